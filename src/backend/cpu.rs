@@ -1,0 +1,165 @@
+//! The CPU backend: the reference kernels of each stage, on all threads (rayon).
+
+use super::{Backend, BackendInfo};
+use crate::error::Result;
+use crate::grid::Grid;
+use crate::sampling::{self, Candidates, Sample, SampleParams};
+use crate::sensing::{self, MASS_BLOCK};
+use crate::voronoi::{self, LabelField};
+use rayon::prelude::*;
+
+/// Runs every stage on the CPU.
+#[derive(Default)]
+pub struct CpuBackend {
+    grid: Grid,
+    pod: Vec<f32>,
+    counts: Vec<u32>,
+    touched: Vec<u32>,
+    blocks: Vec<f32>,
+    dirty: Vec<u32>,
+}
+
+impl CpuBackend {
+    /// A CPU backend (allocates nothing until [`Backend::prepare`]).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn refresh_block(&mut self, b: usize) {
+        let lo = b * MASS_BLOCK;
+        let hi = (lo + MASS_BLOCK).min(self.pod.len());
+        self.blocks[b] = sensing::block_sum(&self.pod[lo..hi]);
+    }
+}
+
+impl Backend for CpuBackend {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "cpu".into(),
+            device: format!("{} threads", rayon::current_num_threads()),
+        }
+    }
+
+    fn prepare(
+        &mut self,
+        grid: &Grid,
+        pod: &[f32],
+        _max_robots: usize,
+        _max_positions: usize,
+        _samples: usize,
+    ) -> Result<()> {
+        self.grid = grid.clone();
+        self.pod = pod.to_vec();
+        self.counts = vec![0; grid.cells()];
+        self.touched.clear();
+        let nb = grid.cells().div_ceil(MASS_BLOCK);
+        self.blocks = vec![0.0; nb];
+        for b in 0..nb {
+            self.refresh_block(b);
+        }
+        Ok(())
+    }
+
+    fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()> {
+        voronoi::compute_labels(&self.grid, sites, homes, out);
+        Ok(())
+    }
+
+    fn candidates(
+        &mut self,
+        labels: &LabelField,
+        ids: &[u32],
+        params: &SampleParams,
+        k: usize,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        let n = ids.len();
+        out.k = k;
+        out.cells.resize(n * k, u32::MAX);
+        out.values.resize(n * k, f32::NAN);
+        let pod = &self.pod;
+        out.cells
+            .par_chunks_mut(k)
+            .zip(out.values.par_chunks_mut(k))
+            .enumerate()
+            .for_each_init(
+                || (Vec::new(), Vec::new()),
+                |(samples, top), (i, (cells, values))| {
+                    sampling::draw_samples(
+                        &labels.label,
+                        labels.width,
+                        labels.boxes[i],
+                        i as u32,
+                        ids[i],
+                        params,
+                        pod,
+                        samples,
+                    );
+                    sampling::top_k(samples, k, top);
+                    cells.fill(u32::MAX);
+                    values.fill(f32::NAN);
+                    for (j, &s) in top.iter().enumerate() {
+                        let smp: Sample = samples[s as usize];
+                        cells[j] = smp.cell;
+                        values[j] = smp.value().unwrap_or(f32::NAN);
+                    }
+                },
+            );
+        Ok(())
+    }
+
+    fn all_samples(
+        &mut self,
+        labels: &LabelField,
+        robot: usize,
+        id: u32,
+        params: &SampleParams,
+        out: &mut Vec<Sample>,
+    ) -> Result<()> {
+        sampling::draw_samples(
+            &labels.label,
+            labels.width,
+            labels.boxes[robot],
+            robot as u32,
+            id,
+            params,
+            &self.pod,
+            out,
+        );
+        Ok(())
+    }
+
+    fn sense(
+        &mut self,
+        positions: &[[i32; 2]],
+        radius2: u32,
+        reach: i32,
+        beta: f32,
+    ) -> Result<()> {
+        let (w, h) = (self.grid.width, self.grid.height);
+        sensing::scatter(w, h, positions, radius2, reach, &mut self.counts, &mut self.touched);
+        self.dirty.clear();
+        self.dirty
+            .extend(self.touched.iter().map(|&i| i / MASS_BLOCK as u32));
+        sensing::apply(&mut self.pod, &mut self.counts, &mut self.touched, beta);
+        self.dirty.sort_unstable();
+        self.dirty.dedup();
+        for k in 0..self.dirty.len() {
+            let b = self.dirty[k] as usize;
+            self.refresh_block(b);
+        }
+        Ok(())
+    }
+
+    fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
+        out.clear();
+        out.extend_from_slice(&self.blocks);
+        Ok(())
+    }
+
+    fn read_pod(&mut self, out: &mut Vec<f32>) -> Result<()> {
+        out.clear();
+        out.extend_from_slice(&self.pod);
+        Ok(())
+    }
+}

@@ -1,0 +1,126 @@
+//! The backend interface: the per-cell stages of an iteration (labels, Monte Carlo samples,
+//! sensing decay, the remaining-mass reduction) behind one trait, with a CPU implementation
+//! ([`CpuBackend`]) and a `wgpu` one (`GpuBackend`, feature `gpu`). The POD map lives inside
+//! the backend (on the GPU: resident in device memory) from [`Backend::prepare`] on.
+//!
+//! The navigation function and the control law are not here: they run on the CPU for every
+//! backend ([`crate::navfn`], [`crate::control`]).
+
+mod cpu;
+
+pub use cpu::CpuBackend;
+
+use crate::error::Result;
+use crate::grid::Grid;
+use crate::sampling::{Candidates, Sample, SampleParams};
+use crate::voronoi::LabelField;
+
+/// What a backend is, for logs and `metrics.json`.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct BackendInfo {
+    /// `"cpu"` or `"gpu"`.
+    pub kind: String,
+    /// The adapter (GPU name and driver), or the CPU thread count.
+    pub device: String,
+}
+
+/// The per-cell stages of one iteration.
+pub trait Backend: Send {
+    /// Describes the backend.
+    fn info(&self) -> BackendInfo;
+
+    /// Allocates everything for `grid` and at most `max_robots` robots and `max_positions`
+    /// sensing positions per iteration, and takes the initial POD map (row-major, zero on
+    /// obstacles). Buffers are reused by every later call.
+    fn prepare(
+        &mut self,
+        grid: &Grid,
+        pod: &[f32],
+        max_robots: usize,
+        max_positions: usize,
+        samples: usize,
+    ) -> Result<()>;
+
+    /// Stage 1: labels for robots at fixed-point `sites` with home cells `homes`
+    /// ([`crate::voronoi`]). Fills `out` (the CPU needs the labels for the navigation function).
+    fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()>;
+
+    /// Stage 2: the best `k` candidates of every robot ([`crate::sampling`]), from the labels
+    /// of the last [`Backend::labels`] call (passed again as `labels` for backends that do not
+    /// keep them) and the current map. `ids` are the robots' stable ids (counter words).
+    fn candidates(
+        &mut self,
+        labels: &LabelField,
+        ids: &[u32],
+        params: &SampleParams,
+        k: usize,
+        out: &mut Candidates,
+    ) -> Result<()>;
+
+    /// All `N` samples of robot `robot`, in sample order (for a robot whose best `k` were all
+    /// unreachable).
+    fn all_samples(
+        &mut self,
+        labels: &LabelField,
+        robot: usize,
+        id: u32,
+        params: &SampleParams,
+        out: &mut Vec<Sample>,
+    ) -> Result<()>;
+
+    /// Stage 6: decays the map around every fixed-point position in `positions` (all robots,
+    /// all control steps of the iteration) ([`crate::sensing`]).
+    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32)
+        -> Result<()>;
+
+    /// Per-block sums of the map ([`crate::sensing::block_sum`]).
+    fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()>;
+
+    /// Copies the current map out.
+    fn read_pod(&mut self, out: &mut Vec<f32>) -> Result<()>;
+}
+
+/// Which backend to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// A GPU when an adapter exists, else the CPU (says which on stderr).
+    Auto,
+    /// The CPU.
+    Cpu,
+    /// The GPU; an error when there is no adapter.
+    Gpu,
+}
+
+/// Creates the backend for `choice`. `auto` reports its decision through `log`.
+pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dyn Backend>> {
+    match choice {
+        BackendChoice::Cpu => Ok(Box::new(CpuBackend::new())),
+        #[cfg(feature = "gpux")]
+        BackendChoice::Gpu => {
+            let b = GpuBackend::new()?;
+            log(&format!("podsearch: GPU backend on {}", b.info().device));
+            Ok(Box::new(b))
+        }
+        #[cfg(not(feature = "gpux"))]
+        BackendChoice::Gpu => Err(crate::Error::Gpu(
+            "this build has no GPU support (built without the `gpu` feature)".into(),
+        )),
+        #[cfg(feature = "gpux")]
+        BackendChoice::Auto => match GpuBackend::new() {
+            Ok(b) => {
+                log(&format!("podsearch: using GPU adapter {}", b.info().device));
+                Ok(Box::new(b))
+            }
+            Err(e) => {
+                log(&format!("podsearch: no usable GPU ({e}); falling back to the CPU backend"));
+                Ok(Box::new(CpuBackend::new()))
+            }
+        },
+        #[cfg(not(feature = "gpux"))]
+        BackendChoice::Auto => {
+            log("podsearch: built without the `gpu` feature; using the CPU backend");
+            Ok(Box::new(CpuBackend::new()))
+        }
+    }
+}

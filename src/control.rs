@@ -1,0 +1,231 @@
+//! Stage 5: the control law `u = -k grad f`, `k = |p - g|`, saturated at `u_max` (paper, eq. 3),
+//! integrated so that the robot never leaves `D_i`.
+//!
+//! # Integration
+//! One iteration is a sequence of control steps of length `dt` (the scenario's
+//! `search.dt`, default 0.5); the robot stops when it is within `goal_tolerance` of the goal or
+//! after `max_control_steps` steps, and takes at least one step (it senses after each).
+//!
+//! Inside a step the field's gradient is constant per triangle, so the motion is integrated
+//! *exactly per triangle*: the robot moves in a straight line with the triangle's velocity
+//! (evaluated at the start of the segment) until the step's time runs out or it reaches the
+//! triangle's boundary; then the velocity is evaluated afresh. At a point on the boundary of
+//! several triangles the first triangle (cells in row, column order) into which the velocity
+//! points is used. Where the velocity points out of every triangle — the boundary of `D_i`, or a
+//! valley along a cell edge where two triangles push against each other — the robot slides
+//! along the edge towards its lower end at speed `min(k, u_max)` (the gradient along an edge is
+//! exactly one, see [`crate::navfn`]), which is the projection of the control onto the edge.
+//! Every move is thus inside a closed triangle of a cell of `D_i`: a robot never enters an
+//! obstacle nor another robot's cell.
+
+use crate::navfn::{triangles, NavField, Triangle};
+
+/// Control and integration parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlParams {
+    /// Speed limit `u_max` (cells per unit time).
+    pub u_max: f64,
+    /// Control step `dt`.
+    pub dt: f64,
+    /// Most control steps per iteration.
+    pub max_steps: u32,
+    /// Distance to the goal at which the robot counts as arrived.
+    pub goal_tolerance: f64,
+}
+
+const EPS: f64 = 1e-9;
+const MAX_SEGMENTS: usize = 64;
+
+/// `-k grad`, saturated at `u_max`.
+#[inline]
+pub fn control_law(k: f64, grad: [f64; 2], u_max: f64) -> [f64; 2] {
+    let u = [-k * grad[0], -k * grad[1]];
+    let n = (u[0] * u[0] + u[1] * u[1]).sqrt();
+    if n < u_max {
+        u
+    } else {
+        [u[0] / n * u_max, u[1] / n * u_max]
+    }
+}
+
+fn snap(x: f64) -> f64 {
+    let r = x.round();
+    if (x - r).abs() < EPS {
+        r
+    } else {
+        x
+    }
+}
+
+/// Index ranges of the cells (along one axis) whose closed interval holds `x`.
+fn cells_at(x: f64, n: usize) -> impl Iterator<Item = isize> {
+    let f = x.floor() as isize;
+    let lo = if x == x.floor() { f - 1 } else { f };
+    (lo.max(0)..=f.min(n as isize - 1)).filter(move |_| n > 0)
+}
+
+/// If moving from `p` with velocity `v` stays inside `t`, the time to its boundary.
+fn exit_time(t: &Triangle, p: [f64; 2], v: [f64; 2]) -> Option<f64> {
+    let mut t_exit = f64::INFINITY;
+    for e in 0..3 {
+        let (a, b, c) = (t.p[e], t.p[(e + 1) % 3], t.p[(e + 2) % 3]);
+        let mut n = [-(b[1] - a[1]), b[0] - a[0]];
+        if n[0] * (c[0] - a[0]) + n[1] * (c[1] - a[1]) < 0.0 {
+            n = [-n[0], -n[1]];
+        }
+        let h = n[0] * (p[0] - a[0]) + n[1] * (p[1] - a[1]);
+        let vn = n[0] * v[0] + n[1] * v[1];
+        if h < -EPS {
+            return None; // p is not in this triangle
+        }
+        if vn < -1e-12 {
+            if h <= EPS {
+                return None; // on this edge, heading out
+            }
+            t_exit = t_exit.min(h / -vn);
+        }
+    }
+    (t_exit > 1e-12).then_some(t_exit)
+}
+
+/// The position after one control step from `p` (local field coordinates) towards `goal`.
+/// Returns the new position.
+pub fn step(field: &NavField, mut p: [f64; 2], goal: [f64; 2], params: &ControlParams) -> [f64; 2] {
+    let mut tau = params.dt;
+    for _ in 0..MAX_SEGMENTS {
+        if tau <= 1e-12 {
+            break;
+        }
+        let k = ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt();
+        if k <= 1e-12 {
+            break;
+        }
+        match segment(field, p, k, params.u_max) {
+            Some((v, t_max, end)) => {
+                let t = t_max.min(tau);
+                if t >= t_max {
+                    if let Some(e) = end {
+                        p = e;
+                    } else {
+                        p = [p[0] + v[0] * t, p[1] + v[1] * t];
+                    }
+                } else {
+                    p = [p[0] + v[0] * t, p[1] + v[1] * t];
+                }
+                p = [snap(p[0]), snap(p[1])];
+                tau -= t;
+            }
+            None => break,
+        }
+    }
+    p
+}
+
+/// The next straight segment from `p`: velocity, its duration bound, and (for slides) the
+/// exact end point.
+fn segment(
+    field: &NavField,
+    p: [f64; 2],
+    k: f64,
+    u_max: f64,
+) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
+    // 1. A triangle the control law points into.
+    for i in cells_at(p[1], field.rows) {
+        for j in cells_at(p[0], field.cols) {
+            let Some(f) = field.corners(i, j) else {
+                continue;
+            };
+            for t in triangles(i, j, &f) {
+                let v = control_law(k, t.grad, u_max);
+                if let Some(te) = exit_time(&t, p, v) {
+                    return Some((v, te, None));
+                }
+            }
+        }
+    }
+    // 2. Slide along an edge of a cell of D_i towards its lower end.
+    let speed = k.min(u_max);
+    let value_at = |x: usize, y: usize| field.dist[y * field.vertex_cols() + x];
+    let mut best: Option<(u32, [f64; 2], [f64; 2])> = None;
+    let mut consider = |target: [usize; 2], other: [usize; 2], cells: [(isize, isize); 2]| {
+        if !cells.iter().any(|&(i, j)| field.corners(i, j).is_some()) {
+            return;
+        }
+        let (ft, fo) = (value_at(target[0], target[1]), value_at(other[0], other[1]));
+        if ft < fo && best.is_none_or(|b| ft < b.0) {
+            let tp = [target[0] as f64, target[1] as f64];
+            let d = ((tp[0] - p[0]).powi(2) + (tp[1] - p[1]).powi(2)).sqrt();
+            if d > 1e-12 {
+                let dir = [(tp[0] - p[0]) / d, (tp[1] - p[1]) / d];
+                best = Some((ft, [dir[0] * speed, dir[1] * speed], tp));
+            }
+        }
+    };
+    let on_row = p[1] == p[1].floor();
+    let on_col = p[0] == p[0].floor();
+    if on_row {
+        let a = p[1] as usize;
+        if a <= field.rows {
+            // edges along the row line: columns b..b+1
+            let bl = if on_col { p[0] as isize - 1 } else { p[0].floor() as isize };
+            let br = p[0].floor() as isize;
+            for (b, left) in [(bl, true), (br, false)] {
+                if b < 0 || b >= field.cols as isize {
+                    continue;
+                }
+                let bu = b as usize;
+                let (t, o) = if left { (bu, bu + 1) } else { (bu + 1, bu) };
+                let ai = a as isize;
+                consider([t, a], [o, a], [(ai - 1, b), (ai, b)]);
+            }
+        }
+    }
+    if on_col {
+        let b = p[0] as usize;
+        if b <= field.cols {
+            let au = if on_row { p[1] as isize - 1 } else { p[1].floor() as isize };
+            let ad = p[1].floor() as isize;
+            for (a, up) in [(au, true), (ad, false)] {
+                if a < 0 || a >= field.rows as isize {
+                    continue;
+                }
+                let aa = a as usize;
+                let (t, o) = if up { (aa, aa + 1) } else { (aa + 1, aa) };
+                let bi = b as isize;
+                consider([b, t], [b, o], [(a, bi - 1), (a, bi)]);
+            }
+        }
+    }
+    best.map(|(_, v, tp)| {
+        let d = ((tp[0] - p[0]).powi(2) + (tp[1] - p[1]).powi(2)).sqrt();
+        (v, d / speed, Some(tp))
+    })
+}
+
+/// A local cell of `D_i` (known field) whose closed square holds `p` (local coordinates).
+pub fn cell_holding(field: &NavField, p: [f64; 2]) -> Option<(usize, usize)> {
+    for i in cells_at(p[1], field.rows) {
+        for j in cells_at(p[0], field.cols) {
+            if field.corners(i, j).is_some() {
+                return Some((i as usize, j as usize));
+            }
+        }
+    }
+    None
+}
+
+/// Runs the control steps of one iteration from `start` (grid coordinates) to the goal
+/// vertex of `field`, appending the position after each step to `out` (at least one).
+pub fn drive(field: &NavField, start: [f64; 2], params: &ControlParams, out: &mut Vec<[f64; 2]>) {
+    let (ox, oy) = (field.c0 as f64, field.r0 as f64);
+    let goal = [field.goal.0 as f64 - ox, field.goal.1 as f64 - oy];
+    let mut p = [start[0] - ox, start[1] - oy];
+    for _ in 0..params.max_steps.max(1) {
+        p = step(field, p, goal, params);
+        out.push([p[0] + ox, p[1] + oy]);
+        let d = ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt();
+        if d <= params.goal_tolerance {
+            break;
+        }
+    }
+}

@@ -1,0 +1,73 @@
+//! The crate's error type: every failure names what it is about (file, field, value).
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in podsearch, with enough context to fix it.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scenario (or a file it names) holds a value that is not allowed.
+    #[error("{file}: field `{field}`: {message}")]
+    Invalid {
+        /// The file the value came from (the scenario, a map or a POD array).
+        file: PathBuf,
+        /// The field, in TOML dotted form (`search.beta`, `robots.positions[2]`).
+        field: String,
+        /// What is wrong, with the offending value.
+        message: String,
+    },
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating-system error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file is not in the format it should be in (TOML syntax, map header, npy header...).
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        message: String,
+    },
+    /// The GPU backend could not be created or used.
+    #[error("GPU backend: {0}")]
+    Gpu(String),
+    /// A call into the library with arguments that do not fit the simulation state.
+    #[error("{0}")]
+    Usage(String),
+}
+
+impl Error {
+    /// Shorthand for [`Error::Invalid`].
+    pub fn invalid(
+        file: impl Into<PathBuf>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Invalid {
+            file: file.into(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+    /// Shorthand for [`Error::Io`].
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+    /// Shorthand for [`Error::Format`].
+    pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Format {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// `Result` with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,60 @@
+//! # podsearch — prioritized multi-robot search
+//!
+//! A team of robots with short-range sensors visits the places most likely to hold what it
+//! looks for first (Voronoi partition + Monte Carlo global optimisation + the Ogren–Leonard
+//! navigation function, after "Prioritized Sensor Detection via Dynamic Voronoi-Based
+//! Navigation"). The per-cell stages run on the CPU or as WGSL compute shaders through `wgpu`;
+//! both compute the same numbers.
+//!
+//! ## The loop, one stage per module
+//! Every iteration, for every robot `i` ([`Simulation::step`]):
+//! 1. [`voronoi`] — Voronoi labels of the cells; `D_i` = robot `i`'s free cells.
+//!    (`shaders/voronoi.wgsl`)
+//! 2. [`sampling`] — `N` counter-based ([`rng`]) uniform samples of `D_i`, ordered by POD value;
+//!    `N = ceil(ln(1-Pr) / ln(1-alpha1))` ([`sampling::sample_count`]).
+//!    (`shaders/sampling.wgsl`, `shaders/rng.wgsl`)
+//! 3. feasibility — the best candidate whose goal vertex is reachable inside `D_i`
+//!    ([`sim`]), else the next.
+//! 4. [`navfn`] — navigation function: breadth-first shortest paths on the corner graph of
+//!    `D_i`, triangles split through the highest corner, linear interpolation. (CPU, shared)
+//! 5. [`control`] — `u = -k grad f`, `k = |p - g|`, saturated at `u_max`, integrated exactly per
+//!    triangle, never leaving `D_i`. (CPU, shared)
+//! 6. [`sensing`] — `M = beta * M` within `R` of the robot at every control step; all robots
+//!    decay the one global map (step 7 of the paper). (`shaders/sensing.wgsl`)
+//!
+//! The stages that touch every cell sit behind [`backend::Backend`]: [`backend::CpuBackend`]
+//! and, with the default `gpu` feature, `backend::GpuBackend` (device and queue made by it or
+//! handed in by the caller). Output (JSON, CSV, npy, PNG figures) is in [`output`], kept out of
+//! the core.
+//!
+//! ## Quick start
+//! ```
+//! use podsearch::{Scenario, SearchParams, Simulation, grid::Grid};
+//! let grid = Grid::new(20, 20);
+//! let pod = podsearch::scenario::gaussian_pod(
+//!     &grid, &[podsearch::scenario::Gaussian { x: 4.0, y: 4.0, sigma: 2.0, weight: 1.0 }], 0.0);
+//! let params = SearchParams { iterations: 5, ..SearchParams::default() };
+//! let scenario = Scenario::new(grid, pod, vec![[10.5, 10.5], [12.5, 9.5]], params);
+//! let mut sim = Simulation::new(&scenario)?;
+//! sim.run(5, |_| {})?;
+//! assert!(sim.history().last().unwrap().detected_fraction > 0.0);
+//! # Ok::<(), podsearch::Error>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod backend;
+pub mod control;
+pub mod error;
+pub mod grid;
+pub mod navfn;
+pub mod output;
+pub mod rng;
+pub mod sampling;
+pub mod scenario;
+pub mod sensing;
+pub mod sim;
+pub mod voronoi;
+
+pub use error::{Error, Result};
+pub use scenario::{Scenario, SearchParams};
+pub use sim::{plan_robot, Simulation};

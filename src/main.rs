@@ -1,0 +1,270 @@
+//! The `podsearch` command-line tool: `run`, `voronoi`, `navfn`.
+
+use clap::{Parser, Subcommand};
+use podsearch::backend::{self, BackendChoice};
+use podsearch::navfn::{NavField, Stop};
+use podsearch::output::{self, figures};
+use podsearch::scenario::npy;
+use podsearch::{Error, Result, Scenario, Simulation};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "podsearch", version, about = "Prioritized multi-robot search (Voronoi + Monte Carlo + navigation functions)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run the search and write metrics, trajectories, the final map and figures.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Iterations (default: the scenario's `search.iterations`).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Seed (default: the scenario's `search.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: BackendChoice,
+        /// At most this many navigation-function figures (one per robot, lowest ids first).
+        #[arg(long, default_value_t = 16)]
+        navfn_figures: usize,
+        /// Skip the PNG figures.
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// Write the Voronoi labels of the initial positions as int32 [row, col], -1 on obstacles.
+    Voronoi {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output `.npy`.
+        #[arg(long)]
+        out: PathBuf,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: BackendChoice,
+    },
+    /// Write robot I's navigation function for a goal vertex, float32 (H+1, W+1), +inf where
+    /// a vertex is not in its graph or not reachable.
+    Navfn {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Robot index (0-based, scenario order).
+        #[arg(long)]
+        robot: usize,
+        /// Goal corner vertex `COL,ROW`.
+        #[arg(long)]
+        goal: String,
+        /// Output `.npy`.
+        #[arg(long)]
+        out: PathBuf,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: BackendChoice,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = real_main(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn make_backend(choice: BackendChoice) -> Result<Box<dyn backend::Backend>> {
+    backend::create(choice, &mut |msg| eprintln!("{msg}"))
+}
+
+fn real_main(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Run { scenario, out, iterations, seed, backend, navfn_figures, no_figures } => {
+            let mut sc = Scenario::load(&scenario)?;
+            if let Some(s) = seed {
+                sc.params.seed = s;
+            }
+            if let Some(n) = iterations {
+                sc.params.iterations = n;
+            }
+            run(&sc, &out, backend, navfn_figures, !no_figures)
+        }
+        Cmd::Voronoi { scenario, out, backend } => {
+            let sc = Scenario::load(&scenario)?;
+            let (labels, _) = initial_labels(&sc, backend)?;
+            npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+        Cmd::Navfn { scenario, robot, goal, out, backend } => {
+            let sc = Scenario::load(&scenario)?;
+            let n = sc.robots.len();
+            if robot >= n {
+                return Err(Error::Usage(format!("--robot {robot}: the scenario has {n} robots (0..{n})")));
+            }
+            let parse = || -> Option<(usize, usize)> {
+                let (a, b) = goal.split_once(',')?;
+                Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
+            };
+            let (gc, gr) = parse().ok_or_else(|| Error::Usage(format!("--goal `{goal}`: expected COL,ROW (two non-negative integers)")))?;
+            let (w, h) = (sc.grid.width, sc.grid.height);
+            if gc > w || gr > h {
+                return Err(Error::Usage(format!("--goal {gc},{gr}: vertices run 0..={w}, 0..={h}")));
+            }
+            let (labels, _) = initial_labels(&sc, backend)?;
+            let own = |r: isize, c: isize| {
+                r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels.label[r as usize * w + c as usize] == robot as i32
+            };
+            let (gr_i, gc_i) = (gr as isize, gc as isize);
+            if !(own(gr_i - 1, gc_i - 1) || own(gr_i - 1, gc_i) || own(gr_i, gc_i - 1) || own(gr_i, gc_i)) {
+                return Err(Error::Usage(format!(
+                    "--goal {gc},{gr}: not a corner of any cell of robot {robot}'s region D_{robot}"
+                )));
+            }
+            let mut field = NavField::default();
+            field.prepare(&labels, robot, labels.boxes[robot]);
+            field.search((gc, gr), Stop::Never);
+            npy::write_f32(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+    }
+}
+
+fn initial_labels(sc: &Scenario, choice: BackendChoice) -> Result<(podsearch::voronoi::LabelField, String)> {
+    sc.validate()?;
+    let mut b = make_backend(choice)?;
+    b.prepare(&sc.grid, &sc.pod, sc.robots.len(), sc.robots.len(), sc.params.samples)?;
+    let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| podsearch::grid::to_fixed(p)).collect();
+    let homes: Vec<u32> = sc
+        .robots
+        .iter()
+        .map(|p| {
+            let (r, c) = sc.grid.cell_of(p[0], p[1]).expect("validated");
+            sc.grid.index(r, c) as u32
+        })
+        .collect();
+    let mut labels = podsearch::voronoi::LabelField::default();
+    b.labels(&sites, &homes, &mut labels)?;
+    Ok((labels, b.info().kind))
+}
+
+fn run(sc: &Scenario, out: &Path, choice: BackendChoice, navfn_figures: usize, draw: bool) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let start = Instant::now();
+    let backend = make_backend(choice)?;
+    let mut sim = Simulation::with_backend(sc, backend)?;
+    let initial = sim.pod()?;
+    let iterations = sc.params.iterations;
+    let bar = indicatif::ProgressBar::with_draw_target(Some(iterations as u64), indicatif::ProgressDrawTarget::stderr());
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} iterations  {msg}  [{elapsed} < {eta}]")
+            .expect("valid template"),
+    );
+    let mut rows = Vec::new();
+    let mut first: Option<(Vec<i32>, Vec<Vec<[f64; 2]>>, Vec<Option<[f64; 2]>>, Vec<(u32, NavField)>)> = None;
+    for _ in 0..iterations {
+        let rec = sim.step()?;
+        bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
+        bar.inc(1);
+        let it = sim.iteration() - 1;
+        for (robot, path) in sim.robots().iter().zip(sim.paths()) {
+            for (s, p) in path.iter().enumerate() {
+                rows.push((it, s, robot.id, *p));
+            }
+        }
+        if first.is_none() && draw {
+            let fields = (0..sim.robots().len().min(navfn_figures))
+                .filter_map(|i| sim.full_navigation_field(i).map(|f| (sim.robots()[i].id, f)))
+                .collect();
+            first = Some((
+                sim.labels().label.clone(),
+                sim.paths().to_vec(),
+                sim.goals().iter().map(|g| g.map(|g| [g.0 as f64, g.1 as f64])).collect(),
+                fields,
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    let final_pod = sim.pod()?;
+    let (w, h) = (sc.grid.width, sc.grid.height);
+    npy::write_f32(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
+    output::write_trajectories(&out.join("trajectories.csv"), &rows)?;
+    let medians = output::stage_medians(sim.history());
+    let metrics = output::Metrics {
+        scenario: &sc.name,
+        width: w,
+        height: h,
+        free_cells: sc.grid.free_cells(),
+        robots: sc.robots.len(),
+        backend: sim.backend_info(),
+        params: &sc.params,
+        initial_mass: sim.initial_mass(),
+        stage_median_seconds: medians,
+        total_seconds: start.elapsed().as_secs_f64(),
+        iterations: sim.history(),
+    };
+    output::write_json(&out.join("metrics.json"), &metrics)?;
+    if draw {
+        let grid = &sc.grid;
+        figures::pod_before_after(
+            &out.join("fig1_pod.png"),
+            grid,
+            &initial,
+            &final_pod,
+            &format!("after {iterations} iterations"),
+        )?;
+        if let Some((labels, paths, goals, fields)) = &first {
+            let ids: Vec<u32> = sc.robots.iter().enumerate().map(|(i, _)| i as u32).collect();
+            let marks: Vec<figures::PathMark> = paths
+                .iter()
+                .zip(goals)
+                .zip(&ids)
+                .map(|((p, g), &id)| figures::PathMark { id, points: p, goal: *g })
+                .collect();
+            figures::partition(&out.join("fig2_partition.png"), grid, labels, &marks, "Voronoi partition and iteration-0 trajectories")?;
+            for (id, f) in fields {
+                let mark = &marks[*id as usize];
+                figures::navigation_function(
+                    &out.join(format!("fig3_navfn_robot{id}.png")),
+                    grid,
+                    f,
+                    mark,
+                    &format!("navigation function of robot {id}, iteration 0"),
+                )?;
+            }
+        }
+        let fr: Vec<f64> = sim.history().iter().map(|r| r.detected_fraction).collect();
+        figures::detected_fraction(&out.join("detected_fraction.png"), &fr, &format!("{}: detected fraction", sc.name))?;
+    }
+    let last = sim.history().last().map(|r| r.detected_fraction).unwrap_or(0.0);
+    println!(
+        "{}: {} iterations, {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
+        sc.name,
+        iterations,
+        sc.robots.len(),
+        w,
+        h,
+        metrics.backend.kind,
+        metrics.backend.device,
+        last * 100.0
+    );
+    println!(
+        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
+        medians.labels * 1e3,
+        medians.sampling * 1e3,
+        medians.navfn * 1e3,
+        medians.control * 1e3,
+        medians.sensing * 1e3,
+        medians.total * 1e3
+    );
+    println!("wrote {}", out.display());
+    Ok(())
+}

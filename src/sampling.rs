@@ -1,0 +1,161 @@
+//! Stage 2: Monte Carlo global optimisation over `D_i` (paper, Sec. II-B).
+//!
+//! GPU twin: `shaders/sampling.wgsl` (with `shaders/rng.wgsl`).
+//!
+//! For robot `i` in iteration `t`, sample `s` (`0..N`) draws cells uniformly from the robot's
+//! box ([`crate::voronoi::CellBox`]) with the counter-based generator
+//! [`crate::rng::philox4x32_10`] keyed by the seed, counter `(t, robot id, s, attempt)`, and
+//! keeps the first cell that lies in `D_i` (rejection sampling, at most `attempts` tries;
+//! conditional on acceptance the cell is exactly uniform over `D_i`, and a sample whose
+//! tries all miss is void). Its value is the POD map at that cell.
+//!
+//! The candidates are then ordered by value, best first, ties by sample index: this is a total
+//! order, so every backend, and any sorting or selection method, gives the same list. The
+//! ordering key is [`order_key`]. The feasibility step (in [`crate::sim`]) walks the list.
+
+use crate::rng::{below, philox4x32_10, seed_key};
+use crate::voronoi::CellBox;
+
+/// One Monte Carlo sample: `key` is `0` for a void sample and `value.to_bits() + 1` otherwise
+/// (POD values are non-negative, so a larger key is a larger value); `cell` is the row-major
+/// cell index (`u32::MAX` when void).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Sample {
+    /// Value key (see the type docs).
+    pub key: u32,
+    /// Cell index.
+    pub cell: u32,
+}
+
+impl Sample {
+    /// A void sample.
+    pub const VOID: Sample = Sample {
+        key: 0,
+        cell: u32::MAX,
+    };
+    /// True when the sample found no cell of `D_i`.
+    pub fn is_void(&self) -> bool {
+        self.key == 0
+    }
+    /// The POD value at the sampled cell (`None` for a void sample).
+    pub fn value(&self) -> Option<f32> {
+        (self.key != 0).then(|| f32::from_bits(self.key - 1))
+    }
+}
+
+/// Number of samples `N = ceil(ln(1 - Pr) / ln(1 - alpha1))` (paper, eq. 2): the smallest `N`
+/// for which `N` uniform samples hit a region of measure fraction `alpha1` with probability at
+/// least `Pr`. `alpha = 0.01`, `confidence = 0.98` give 390.
+pub fn sample_count(alpha: f64, confidence: f64) -> usize {
+    ((1.0 - confidence).ln() / (1.0 - alpha).ln()).ceil() as usize
+}
+
+/// The parameters every backend's sampling kernel takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleParams {
+    /// The scenario seed.
+    pub seed: u64,
+    /// The iteration (first counter word).
+    pub iteration: u32,
+    /// Samples per robot, `N`.
+    pub samples: u32,
+    /// Rejection tries per sample.
+    pub attempts: u32,
+}
+
+/// Sort key of sample `index` with value key `key`: ascending order is best first.
+#[inline]
+pub fn order_key(key: u32, index: u32) -> u64 {
+    ((!key as u64) << 32) | index as u64
+}
+
+/// CPU mirror of the `draw_samples` kernel: sample `s` of robot `robot` (active index; `id` is
+/// its stable id used in the counter).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn draw_sample(
+    labels: &[i32],
+    width: usize,
+    bx: CellBox,
+    robot: u32,
+    id: u32,
+    s: u32,
+    p: &SampleParams,
+    pod: &[f32],
+) -> Sample {
+    if bx.is_empty() {
+        return Sample::VOID;
+    }
+    let key = seed_key(p.seed);
+    let (h, w) = (bx.r1 - bx.r0 + 1, bx.c1 - bx.c0 + 1);
+    for attempt in 0..p.attempts {
+        let r = philox4x32_10([p.iteration, id, s, attempt], key);
+        let col = bx.c0 + below(r[0], w);
+        let row = bx.r0 + below(r[1], h);
+        let cell = row * width as u32 + col;
+        if labels[cell as usize] == robot as i32 {
+            return Sample {
+                key: pod[cell as usize].to_bits() + 1,
+                cell,
+            };
+        }
+    }
+    Sample::VOID
+}
+
+/// All `N` samples of one robot, in sample order.
+#[allow(clippy::too_many_arguments)]
+pub fn draw_samples(
+    labels: &[i32],
+    width: usize,
+    bx: CellBox,
+    robot: u32,
+    id: u32,
+    p: &SampleParams,
+    pod: &[f32],
+    out: &mut Vec<Sample>,
+) {
+    out.clear();
+    out.extend((0..p.samples).map(|s| draw_sample(labels, width, bx, robot, id, s, p, pod)));
+}
+
+/// CPU mirror of the `select_top` kernel: the sample indices of the best `k` samples (void ones
+/// excluded), best first.
+pub fn top_k(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
+    out.clear();
+    let mut keys: Vec<u64> = samples
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| !s.is_void())
+        .map(|(i, s)| order_key(s.key, i as u32))
+        .collect();
+    if keys.len() > k {
+        keys.select_nth_unstable(k);
+        keys.truncate(k);
+    }
+    keys.sort_unstable();
+    out.extend(keys.iter().map(|k| *k as u32));
+}
+
+/// The ordered candidate lists of all robots, as the feasibility step reads them.
+#[derive(Clone, Debug, Default)]
+pub struct Candidates {
+    /// Candidates kept per robot (`k`); a robot whose `k` are all unreachable asks the backend
+    /// for its whole list.
+    pub k: usize,
+    /// `cells[i * k + j]`: the `j`-th best cell of robot `i` (`u32::MAX` past its valid ones).
+    pub cells: Vec<u32>,
+    /// The matching values (`NaN` past the valid ones).
+    pub values: Vec<f32>,
+}
+
+impl Candidates {
+    /// The valid candidate cells of robot `i`, best first.
+    pub fn of(&self, i: usize) -> impl Iterator<Item = u32> + '_ {
+        self.cells[i * self.k..(i + 1) * self.k]
+            .iter()
+            .copied()
+            .take_while(|&c| c != u32::MAX)
+    }
+}

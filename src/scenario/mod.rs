@@ -1,0 +1,520 @@
+//! Scenarios: the TOML schema, map and POD readers, and validation.
+//!
+//! ```toml
+//! name = "optional name"
+//! [grid]
+//! map = "obstacles.map"     # MovingAI .map, or a ROS map_server .yaml (+ its image)
+//! # or: width = 30, height = 30
+//! unknown_free = false      # ROS maps: unknown cells are blocked unless true
+//! [[obstacles]]             # any number of simple polygons (non-convex allowed), grid coords
+//! points = [[3.0, 4.0], [10.0, 4.0], [10.0, 12.0], [7.0, 8.0]]
+//! [pod]
+//! file = "pod.npy"          # H x W float32 or float64, row-major [row, col]
+//! # or: gaussians = [{ x = 8.0, y = 20.0, sigma = 3.0, weight = 1.0 }]
+//! [robots]
+//! positions = [[15.2, 14.8], [15.8, 15.1]]   # or: random = 64 (distinct free cells, seeded)
+//! [search]
+//! beta = 0.2
+//! sensing_radius = 1.0
+//! u_max = 1.0
+//! samples = 390             # or: alpha = 0.01 and confidence = 0.98
+//! iterations = 75
+//! seed = 1
+//! # optional: dt = 0.5, max_control_steps = 40, goal_tolerance = 0.05,
+//! #           sample_attempts = 64, candidates = 16
+//! ```
+//! Paths are relative to the scenario file. A cell is an obstacle when the map blocks it or
+//! its centre lies inside a polygon (parry2d's point-in-polygon test). The POD map is zero on
+//! obstacles, and values below `f32::MIN_POSITIVE` become zero. See [`crate::grid`] for the
+//! coordinate convention and [`maps::RosMapInfo`] for metres.
+
+pub mod maps;
+pub mod npy;
+
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::rng::{below, philox4x32_10, seed_key, stream};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The search parameters (the `[search]` table).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SearchParams {
+    /// Decay factor `beta` in `(0, 1]`.
+    pub beta: f64,
+    /// Sensing radius `R` in cells.
+    pub sensing_radius: f64,
+    /// Speed limit `u_max`.
+    pub u_max: f64,
+    /// Monte Carlo samples per robot and iteration, `N`.
+    pub samples: usize,
+    /// Iterations `T_search`.
+    pub iterations: usize,
+    /// Seed of every random number.
+    pub seed: u64,
+    /// Control step.
+    pub dt: f64,
+    /// Most control steps per iteration.
+    pub max_control_steps: u32,
+    /// Arrival distance.
+    pub goal_tolerance: f64,
+    /// Rejection-sampling tries per sample.
+    pub sample_attempts: u32,
+    /// Candidates the backend returns per robot before the full list is needed.
+    pub candidates: usize,
+}
+
+impl Default for SearchParams {
+    /// The paper's parameters: beta 0.2, R 1, u_max 1, N 390, 75 iterations.
+    fn default() -> Self {
+        SearchParams {
+            beta: 0.2,
+            sensing_radius: 1.0,
+            u_max: 1.0,
+            samples: 390,
+            iterations: 75,
+            seed: 1,
+            dt: 0.5,
+            max_control_steps: 40,
+            goal_tolerance: 0.05,
+            sample_attempts: 64,
+            candidates: 16,
+        }
+    }
+}
+
+/// A complete scenario: grid, POD map, robots and parameters.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// A name for figures and logs.
+    pub name: String,
+    /// The grid with its obstacles.
+    pub grid: Grid,
+    /// Initial POD map, row-major, zero on obstacles.
+    pub pod: Vec<f32>,
+    /// Robot start positions `(x, y)`.
+    pub robots: Vec<[f64; 2]>,
+    /// Search parameters.
+    pub params: SearchParams,
+    /// The file it came from (for error messages); `None` when built in code.
+    pub source: Option<PathBuf>,
+    /// Where the grid lies in the world, for ROS maps.
+    pub ros: Option<maps::RosMapInfo>,
+}
+
+/// One Gaussian of a POD mixture: `weight * exp(-|q - (x, y)|^2 / (2 sigma^2))`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gaussian {
+    /// Centre x (column).
+    pub x: f64,
+    /// Centre y (row).
+    pub y: f64,
+    /// Standard deviation in cells.
+    pub sigma: f64,
+    /// Peak value.
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileScenario {
+    name: Option<String>,
+    grid: FileGrid,
+    #[serde(default)]
+    obstacles: Vec<FilePolygon>,
+    pod: FilePod,
+    robots: FileRobots,
+    search: FileSearch,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileGrid {
+    map: Option<String>,
+    width: Option<i64>,
+    height: Option<i64>,
+    #[serde(default)]
+    unknown_free: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FilePolygon {
+    points: Vec<[f64; 2]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FilePod {
+    file: Option<String>,
+    gaussians: Option<Vec<Gaussian>>,
+    #[serde(default)]
+    floor: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileRobots {
+    positions: Option<Vec<[f64; 2]>>,
+    random: Option<i64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSearch {
+    beta: f64,
+    sensing_radius: f64,
+    u_max: f64,
+    samples: Option<i64>,
+    alpha: Option<f64>,
+    confidence: Option<f64>,
+    iterations: i64,
+    #[serde(default)]
+    seed: u64,
+    dt: Option<f64>,
+    max_control_steps: Option<i64>,
+    goal_tolerance: Option<f64>,
+    sample_attempts: Option<i64>,
+    candidates: Option<i64>,
+}
+
+/// Evaluates a Gaussian mixture (plus `floor`) at every cell centre.
+pub fn gaussian_pod(grid: &Grid, gaussians: &[Gaussian], floor: f64) -> Vec<f32> {
+    let mut pod = vec![0f32; grid.cells()];
+    for r in 0..grid.height {
+        for c in 0..grid.width {
+            let (x, y) = (c as f64 + 0.5, r as f64 + 0.5);
+            let v: f64 = floor
+                + gaussians
+                    .iter()
+                    .map(|g| {
+                        g.weight
+                            * (-((x - g.x).powi(2) + (y - g.y).powi(2)) / (2.0 * g.sigma * g.sigma))
+                                .exp()
+                    })
+                    .sum::<f64>();
+            pod[r * grid.width + c] = v as f32;
+        }
+    }
+    pod
+}
+
+/// Blocks every cell whose centre lies inside the simple polygon `points`.
+pub fn rasterize_polygon(grid: &mut Grid, points: &[[f64; 2]]) {
+    use parry2d::math::Point;
+    let poly: Vec<Point<f32>> = points.iter().map(|p| Point::new(p[0] as f32, p[1] as f32)).collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in points {
+        x0 = x0.min(p[0]);
+        y0 = y0.min(p[1]);
+        x1 = x1.max(p[0]);
+        y1 = y1.max(p[1]);
+    }
+    let c0 = (x0.floor().max(0.0)) as usize;
+    let r0 = (y0.floor().max(0.0)) as usize;
+    let c1 = (x1.ceil().max(0.0) as usize).min(grid.width);
+    let r1 = (y1.ceil().max(0.0) as usize).min(grid.height);
+    for r in r0..r1 {
+        for c in c0..c1 {
+            let q = Point::new(c as f32 + 0.5, r as f32 + 0.5);
+            if parry2d::utils::point_in_poly2d(&q, &poly) {
+                let i = grid.index(r, c);
+                grid.blocked[i] = true;
+            }
+        }
+    }
+}
+
+/// `count` distinct free cells drawn with the counter-based generator (stream
+/// [`stream::PLACEMENT`]); robots stand at the cell centres.
+pub fn random_positions(grid: &Grid, count: usize, seed: u64) -> Option<Vec<[f64; 2]>> {
+    if grid.free_cells() < count {
+        return None;
+    }
+    let mut used = std::collections::HashSet::new();
+    let mut out = Vec::with_capacity(count);
+    let key = seed_key(seed);
+    let mut draw = 0u32;
+    while out.len() < count {
+        let r = philox4x32_10([draw, 0, 0, stream::PLACEMENT], key);
+        draw += 1;
+        let cell = below(r[0], grid.cells() as u32) as usize;
+        if !grid.blocked[cell] && used.insert(cell) {
+            out.push([(cell % grid.width) as f64 + 0.5, (cell / grid.width) as f64 + 0.5]);
+        }
+        if draw > 1000 * (count as u32 + 16) {
+            // Nearly full grid: take free cells in order to finish.
+            for (i, b) in grid.blocked.iter().enumerate() {
+                if out.len() == count {
+                    break;
+                }
+                if !*b && used.insert(i) {
+                    out.push([(i % grid.width) as f64 + 0.5, (i / grid.width) as f64 + 0.5]);
+                }
+            }
+        }
+    }
+    Some(out)
+}
+
+fn int_field(file: &Path, field: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
+    if v < lo || v > hi {
+        return Err(Error::invalid(file, field, format!("must be in {lo}..={hi}, got {v}")));
+    }
+    Ok(v)
+}
+
+impl Scenario {
+    /// Builds a scenario in code; call [`Scenario::validate`] (done by
+    /// [`crate::Simulation::new`]) to check it. The POD map is zeroed on obstacles.
+    pub fn new(grid: Grid, mut pod: Vec<f32>, robots: Vec<[f64; 2]>, params: SearchParams) -> Self {
+        clean_pod(&grid, &mut pod);
+        Scenario {
+            name: "scenario".into(),
+            grid,
+            pod,
+            robots,
+            params,
+            source: None,
+            ros: None,
+        }
+    }
+
+    /// Loads a scenario file (see the module docs for the schema).
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let f: FileScenario = toml::from_str(&text).map_err(|e| Error::format(path, e.to_string()))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut ros = None;
+        let mut grid = match (&f.grid.map, f.grid.width, f.grid.height) {
+            (Some(m), None, None) => {
+                let mp = dir.join(m);
+                if !mp.exists() {
+                    return Err(Error::invalid(path, "grid.map", format!("file `{}` not found", mp.display())));
+                }
+                match mp.extension().and_then(|e| e.to_str()) {
+                    Some("map") => maps::read_movingai(&mp)?,
+                    Some("yaml") | Some("yml") => {
+                        let (g, info) = maps::read_ros(&mp, f.grid.unknown_free)?;
+                        ros = Some(info);
+                        g
+                    }
+                    _ => {
+                        return Err(Error::invalid(
+                            path,
+                            "grid.map",
+                            format!("`{m}`: expected a MovingAI .map or a ROS .yaml"),
+                        ))
+                    }
+                }
+            }
+            (None, Some(w), Some(h)) => {
+                let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
+                let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
+                Grid::new(w as usize, h as usize)
+            }
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "grid",
+                    "give either `map` or both `width` and `height`",
+                ))
+            }
+        };
+        for (k, poly) in f.obstacles.iter().enumerate() {
+            if poly.points.len() < 3 || poly.points.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(
+                    path,
+                    format!("obstacles[{k}].points"),
+                    "a polygon needs at least three finite points",
+                ));
+            }
+            rasterize_polygon(&mut grid, &poly.points);
+        }
+        let (w, h) = (grid.width, grid.height);
+        let pod: Vec<f32> = match (&f.pod.file, &f.pod.gaussians) {
+            (Some(file), None) => {
+                let pp = dir.join(file);
+                if !pp.exists() {
+                    return Err(Error::invalid(path, "pod.file", format!("file `{}` not found", pp.display())));
+                }
+                let (shape, vals) = npy::read_f64_2d(&pp)?;
+                if shape != [h, w] {
+                    return Err(Error::invalid(
+                        &pp,
+                        "pod.file",
+                        format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
+                    ));
+                }
+                if let Some((i, v)) = vals.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+                    return Err(Error::invalid(
+                        &pp,
+                        "pod.file",
+                        format!("value {v} at [{}, {}] is negative or not finite", i / w, i % w),
+                    ));
+                }
+                vals.iter().map(|&v| (v + f.pod.floor) as f32).collect()
+            }
+            (None, Some(gs)) => {
+                for (k, g) in gs.iter().enumerate() {
+                    let bad = |field: &str, v: f64| {
+                        Error::invalid(path, format!("pod.gaussians[{k}].{field}"), format!("must be finite and > 0, got {v}"))
+                    };
+                    if !(g.sigma > 0.0 && g.sigma.is_finite()) {
+                        return Err(bad("sigma", g.sigma));
+                    }
+                    if !(g.weight >= 0.0 && g.weight.is_finite()) {
+                        return Err(Error::invalid(path, format!("pod.gaussians[{k}].weight"), format!("must be finite and >= 0, got {}", g.weight)));
+                    }
+                    if !(g.x.is_finite() && g.y.is_finite()) {
+                        return Err(bad("x/y", if g.x.is_finite() { g.y } else { g.x }));
+                    }
+                }
+                gaussian_pod(&grid, gs, f.pod.floor)
+            }
+            _ => return Err(Error::invalid(path, "pod", "give either `file` or `gaussians`")),
+        };
+        if !(f.pod.floor >= 0.0 && f.pod.floor.is_finite()) {
+            return Err(Error::invalid(path, "pod.floor", format!("must be finite and >= 0, got {}", f.pod.floor)));
+        }
+        let s = &f.search;
+        let samples = match (s.samples, s.alpha, s.confidence) {
+            (Some(n), None, None) => int_field(path, "search.samples", n, 1, 1 << 20)? as usize,
+            (None, Some(a), Some(c)) => {
+                if !(a > 0.0 && a < 1.0) {
+                    return Err(Error::invalid(path, "search.alpha", format!("must be in (0, 1), got {a}")));
+                }
+                if !(c > 0.0 && c < 1.0) {
+                    return Err(Error::invalid(path, "search.confidence", format!("must be in (0, 1), got {c}")));
+                }
+                let n = crate::sampling::sample_count(a, c);
+                int_field(path, "search.samples (from alpha, confidence)", n as i64, 1, 1 << 20)? as usize
+            }
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "search.samples",
+                    "give either `samples` or both `alpha` and `confidence`",
+                ))
+            }
+        };
+        let d = SearchParams::default();
+        let params = SearchParams {
+            beta: s.beta,
+            sensing_radius: s.sensing_radius,
+            u_max: s.u_max,
+            samples,
+            iterations: int_field(path, "search.iterations", s.iterations, 0, 1 << 24)? as usize,
+            seed: s.seed,
+            dt: s.dt.unwrap_or(d.dt),
+            max_control_steps: match s.max_control_steps {
+                Some(v) => int_field(path, "search.max_control_steps", v, 1, 1 << 16)? as u32,
+                None => d.max_control_steps,
+            },
+            goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
+            sample_attempts: match s.sample_attempts {
+                Some(v) => int_field(path, "search.sample_attempts", v, 1, 1 << 16)? as u32,
+                None => d.sample_attempts,
+            },
+            candidates: match s.candidates {
+                Some(v) => int_field(path, "search.candidates", v, 1, 1024)? as usize,
+                None => d.candidates,
+            },
+        };
+        let robots = match (&f.robots.positions, f.robots.random) {
+            (Some(p), None) => p.clone(),
+            (None, Some(n)) => {
+                let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
+                random_positions(&grid, n, params.seed).ok_or_else(|| {
+                    Error::invalid(path, "robots.random", format!("{n} robots but only {} free cells", grid.free_cells()))
+                })?
+            }
+            _ => return Err(Error::invalid(path, "robots", "give either `positions` or `random`")),
+        };
+        let mut sc = Scenario::new(grid, pod, robots, params);
+        sc.name = f.name.unwrap_or_else(|| {
+            path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+        });
+        sc.source = Some(path.to_path_buf());
+        sc.ros = ros;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// Checks every value; errors name the file, the field and the value.
+    pub fn validate(&self) -> Result<()> {
+        let file = self.source.clone().unwrap_or_else(|| PathBuf::from("<scenario>"));
+        let p = &self.params;
+        let g = &self.grid;
+        let inv = |field: &str, msg: String| Err(Error::invalid(&file, field, msg));
+        if g.width == 0 || g.height == 0 || g.width > crate::grid::MAX_SIDE || g.height > crate::grid::MAX_SIDE {
+            return inv("grid", format!("size {} x {} outside 1..={}", g.width, g.height, crate::grid::MAX_SIDE));
+        }
+        if g.blocked.len() != g.cells() {
+            return inv("grid", "obstacle mask size does not match width x height".into());
+        }
+        if self.pod.len() != g.cells() {
+            return inv("pod", format!("{} values for a {} x {} grid", self.pod.len(), g.width, g.height));
+        }
+        if let Some((i, v)) = self.pod.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+            return inv("pod", format!("value {v} at [{}, {}] is negative or not finite", i / g.width, i % g.width));
+        }
+        if !(p.beta > 0.0 && p.beta <= 1.0) {
+            return inv("search.beta", format!("must be in (0, 1], got {}", p.beta));
+        }
+        if !(p.sensing_radius > 0.0 && p.sensing_radius <= crate::sensing::MAX_RADIUS) {
+            return inv("search.sensing_radius", format!("must be in (0, {}], got {}", crate::sensing::MAX_RADIUS, p.sensing_radius));
+        }
+        if !(p.u_max > 0.0 && p.u_max.is_finite()) {
+            return inv("search.u_max", format!("must be finite and > 0, got {}", p.u_max));
+        }
+        if !(p.dt > 0.0 && p.dt.is_finite()) {
+            return inv("search.dt", format!("must be finite and > 0, got {}", p.dt));
+        }
+        if !(p.goal_tolerance >= 0.0 && p.goal_tolerance.is_finite()) {
+            return inv("search.goal_tolerance", format!("must be finite and >= 0, got {}", p.goal_tolerance));
+        }
+        if p.samples == 0 {
+            return inv("search.samples", "must be at least 1".into());
+        }
+        if p.sample_attempts == 0 || p.candidates == 0 || p.max_control_steps == 0 {
+            return inv("search", "sample_attempts, candidates and max_control_steps must be at least 1".into());
+        }
+        if self.robots.is_empty() {
+            return inv("robots", "at least one robot is needed".into());
+        }
+        let mut cells = std::collections::HashMap::new();
+        for (i, r) in self.robots.iter().enumerate() {
+            let field = format!("robots.positions[{i}]");
+            let Some((row, col)) = g.cell_of(r[0], r[1]).filter(|_| r[0].is_finite() && r[1].is_finite()) else {
+                return inv(&field, format!("({}, {}) is outside the {} x {} grid", r[0], r[1], g.width, g.height));
+            };
+            if !g.is_free(row, col) {
+                return inv(&field, format!("({}, {}) is inside an obstacle (cell row {row}, col {col})", r[0], r[1]));
+            }
+            if let Some(j) = cells.insert((row, col), i) {
+                return inv(&field, format!("({}, {}) shares cell (row {row}, col {col}) with robot {j}; robots need distinct cells", r[0], r[1]));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Zeroes the map on obstacles and flushes values below `f32::MIN_POSITIVE` to zero.
+fn clean_pod(grid: &Grid, pod: &mut [f32]) {
+    if pod.len() != grid.cells() {
+        return;
+    }
+    for (v, &b) in pod.iter_mut().zip(&grid.blocked) {
+        if b || (*v >= 0.0 && *v < f32::MIN_POSITIVE) {
+            *v = 0.0;
+        }
+    }
+}

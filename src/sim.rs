@@ -1,0 +1,511 @@
+//! The search loop (paper, Sec. III-B): [`Simulation::step`] runs one iteration of all
+//! stages, [`Simulation::run`] runs them all; [`plan_robot`] is the per-robot planner for a
+//! robot that computes its own goal on board.
+
+use crate::backend::{Backend, BackendInfo, CpuBackend};
+use crate::control::{self, ControlParams};
+use crate::error::{Error, Result};
+use crate::grid::{to_fixed, Grid};
+use crate::navfn::{nearest_corner, NavField, Stop};
+use crate::sampling::{self, Candidates, SampleParams};
+use crate::scenario::{Scenario, SearchParams};
+use crate::sensing;
+use crate::voronoi::{self, LabelField};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// One robot of the team.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Robot {
+    /// Stable id (its index in the scenario); kept when other robots are removed.
+    pub id: u32,
+    /// Position `(x, y)` in cells.
+    pub position: [f64; 2],
+    /// The cell of `D_i` it stands in (row-major index); it keeps that cell in the next
+    /// partition (see [`crate::voronoi`]).
+    pub home: u32,
+}
+
+/// Wall-clock seconds spent in each stage of one iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StageSeconds {
+    /// Voronoi labels (with the GPU: dispatch and read-back).
+    pub labels: f64,
+    /// Monte Carlo samples and candidate selection.
+    pub sampling: f64,
+    /// Feasibility and navigation functions.
+    pub navfn: f64,
+    /// Control-law integration.
+    pub control: f64,
+    /// Sensing decay and the remaining-mass reduction.
+    pub sensing: f64,
+    /// The whole iteration.
+    pub total: f64,
+}
+
+/// What one robot did in one iteration.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RobotRecord {
+    /// Robot id.
+    pub id: u32,
+    /// Position at the start of the iteration.
+    pub start: [f64; 2],
+    /// Goal vertex `(x, y)`, or `None` when no candidate was reachable (the robot stays).
+    pub goal: Option<[f64; 2]>,
+    /// Position at the end.
+    pub end: [f64; 2],
+    /// Control steps taken.
+    pub steps: usize,
+}
+
+/// The metrics of one iteration.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct IterationRecord {
+    /// Iteration number (0-based).
+    pub iteration: u32,
+    /// POD mass left after the iteration's sensing.
+    pub mass: f64,
+    /// `1 - mass / initial mass`.
+    pub detected_fraction: f64,
+    /// Per robot.
+    pub robots: Vec<RobotRecord>,
+    /// Per stage.
+    pub seconds: StageSeconds,
+}
+
+/// A search in progress.
+pub struct Simulation {
+    grid: Grid,
+    params: SearchParams,
+    control: ControlParams,
+    robots: Vec<Robot>,
+    backend: Box<dyn Backend>,
+    iteration: u32,
+    labels: LabelField,
+    cands: Candidates,
+    fields: Vec<NavField>,
+    goals: Vec<Option<(usize, usize)>>,
+    paths: Vec<Vec<[f64; 2]>>,
+    history: Vec<IterationRecord>,
+    initial_mass: f64,
+    mass: f64,
+    blocks: Vec<f32>,
+    positions: Vec<[i32; 2]>,
+}
+
+/// Outcome of walking a candidate list.
+enum Plan {
+    Goal((usize, usize)),
+    NoGoal,
+    /// All `k` candidates given were valid and unreachable: the full list is needed.
+    Exhausted,
+}
+
+fn try_candidates(
+    field: &mut NavField,
+    width: usize,
+    pos: [f64; 2],
+    home: u32,
+    cells: impl Iterator<Item = u32>,
+    k: usize,
+) -> Plan {
+    let home_rc = (home as usize / width, home as usize % width);
+    let mut tried = 0;
+    for cell in cells {
+        tried += 1;
+        let g = nearest_corner(cell as usize, width, pos);
+        if field.is_dead(g.0, g.1) {
+            continue;
+        }
+        if field.search(g, Stop::Robot(home_rc.0, home_rc.1)).reached_robot {
+            return Plan::Goal(g);
+        }
+        field.mark_dead();
+    }
+    if tried == k {
+        Plan::Exhausted
+    } else {
+        Plan::NoGoal
+    }
+}
+
+impl Simulation {
+    /// A simulation of `scenario` on the CPU backend.
+    pub fn new(scenario: &Scenario) -> Result<Self> {
+        Self::with_backend(scenario, Box::new(CpuBackend::new()))
+    }
+
+    /// A simulation of `scenario` on `backend` (validates the scenario first).
+    pub fn with_backend(scenario: &Scenario, mut backend: Box<dyn Backend>) -> Result<Self> {
+        scenario.validate()?;
+        let p = scenario.params.clone();
+        let grid = scenario.grid.clone();
+        let n = scenario.robots.len();
+        let max_positions = n * (p.max_control_steps as usize).max(1);
+        backend.prepare(&grid, &scenario.pod, n, max_positions, p.samples)?;
+        let robots: Vec<Robot> = scenario
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, &pos)| {
+                let (r, c) = grid.cell_of(pos[0], pos[1]).expect("validated");
+                Robot {
+                    id: i as u32,
+                    position: pos,
+                    home: grid.index(r, c) as u32,
+                }
+            })
+            .collect();
+        let mut blocks = Vec::new();
+        backend.mass_blocks(&mut blocks)?;
+        let mass = sensing::total_mass(&blocks);
+        Ok(Simulation {
+            control: ControlParams {
+                u_max: p.u_max,
+                dt: p.dt,
+                max_steps: p.max_control_steps,
+                goal_tolerance: p.goal_tolerance,
+            },
+            grid,
+            params: p,
+            robots,
+            backend,
+            iteration: 0,
+            labels: LabelField::default(),
+            cands: Candidates::default(),
+            fields: Vec::new(),
+            goals: Vec::new(),
+            paths: Vec::new(),
+            history: Vec::new(),
+            initial_mass: mass,
+            mass,
+            blocks,
+            positions: Vec::new(),
+        })
+    }
+
+    /// The backend in use.
+    pub fn backend_info(&self) -> BackendInfo {
+        self.backend.info()
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The search parameters.
+    pub fn params(&self) -> &SearchParams {
+        &self.params
+    }
+
+    /// The active robots, in partition order (ascending id).
+    pub fn robots(&self) -> &[Robot] {
+        &self.robots
+    }
+
+    /// Iterations done so far.
+    pub fn iteration(&self) -> u32 {
+        self.iteration
+    }
+
+    /// The partition of the last iteration (robot `i` of [`Simulation::robots`] owns label `i`).
+    pub fn labels(&self) -> &LabelField {
+        &self.labels
+    }
+
+    /// The goal vertices `(col, row)` of the last iteration, per active robot.
+    pub fn goals(&self) -> &[Option<(usize, usize)>] {
+        &self.goals
+    }
+
+    /// The navigation fields of the last iteration, per active robot (computed as far as the
+    /// robot needed; use [`Simulation::full_navigation_field`] for the whole field).
+    pub fn navigation_fields(&self) -> &[NavField] {
+        &self.fields
+    }
+
+    /// The path of each active robot in the last iteration: its start, then its position after
+    /// each control step.
+    pub fn paths(&self) -> &[Vec<[f64; 2]>] {
+        &self.paths
+    }
+
+    /// Metrics of every iteration so far.
+    pub fn history(&self) -> &[IterationRecord] {
+        &self.history
+    }
+
+    /// POD mass at the start.
+    pub fn initial_mass(&self) -> f64 {
+        self.initial_mass
+    }
+
+    /// POD mass now.
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+
+    /// The current POD map (row-major).
+    pub fn pod(&mut self) -> Result<Vec<f32>> {
+        let mut v = Vec::new();
+        self.backend.read_pod(&mut v)?;
+        Ok(v)
+    }
+
+    /// The whole navigation function of active robot `i` for its last goal (`None` when it
+    /// had none), over its box.
+    pub fn full_navigation_field(&self, i: usize) -> Option<NavField> {
+        let g = self.goals.get(i).copied().flatten()?;
+        let mut f = NavField::default();
+        f.prepare(&self.labels, i, self.labels.boxes[i]);
+        f.search(g, Stop::Never);
+        Some(f)
+    }
+
+    /// Removes the robot with id `id` (a failed robot); from the next iteration on the others
+    /// partition its area among themselves.
+    pub fn remove_robot(&mut self, id: u32) -> Result<()> {
+        let i = self
+            .robots
+            .iter()
+            .position(|r| r.id == id)
+            .ok_or_else(|| Error::Usage(format!("no active robot with id {id}")))?;
+        if self.robots.len() == 1 {
+            return Err(Error::Usage("cannot remove the last robot".into()));
+        }
+        self.robots.remove(i);
+        Ok(())
+    }
+
+    /// The sample parameters of the current iteration.
+    pub fn sample_params(&self) -> SampleParams {
+        SampleParams {
+            seed: self.params.seed,
+            iteration: self.iteration,
+            samples: self.params.samples as u32,
+            attempts: self.params.sample_attempts,
+        }
+    }
+
+    /// Runs one iteration: labels, samples, feasibility and navigation functions, control,
+    /// sensing, mass.
+    pub fn step(&mut self) -> Result<&IterationRecord> {
+        let t0 = Instant::now();
+        let n = self.robots.len();
+        let w = self.grid.width;
+        let sites: Vec<[i32; 2]> = self.robots.iter().map(|r| to_fixed(r.position)).collect();
+        let homes: Vec<u32> = self.robots.iter().map(|r| r.home).collect();
+        let ids: Vec<u32> = self.robots.iter().map(|r| r.id).collect();
+
+        // 1. Voronoi labels.
+        self.backend.labels(&sites, &homes, &mut self.labels)?;
+        let t1 = Instant::now();
+
+        // 2. Monte Carlo candidates.
+        let sp = self.sample_params();
+        let k = self.params.candidates.min(self.params.samples).max(1);
+        self.backend
+            .candidates(&self.labels, &ids, &sp, k, &mut self.cands)?;
+        let t2 = Instant::now();
+
+        // 3-4. Feasibility and navigation functions.
+        self.fields.resize_with(n, NavField::default);
+        let (labels, cands, robots) = (&self.labels, &self.cands, &self.robots);
+        let plans: Vec<Plan> = self
+            .fields
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, field)| {
+                field.prepare(labels, i, labels.boxes[i]);
+                let r = &robots[i];
+                try_candidates(field, w, r.position, r.home, cands.of(i), k)
+            })
+            .collect();
+        self.goals.clear();
+        let mut all = Vec::new();
+        for (i, plan) in plans.into_iter().enumerate() {
+            let goal = match plan {
+                Plan::Goal(g) => Some(g),
+                Plan::NoGoal => None,
+                Plan::Exhausted => {
+                    self.backend
+                        .all_samples(&self.labels, i, ids[i], &sp, &mut all)?;
+                    let mut order = Vec::new();
+                    sampling::top_k(&all, all.len(), &mut order);
+                    let r = self.robots[i];
+                    let rest = order.iter().skip(k).map(|&s| all[s as usize].cell);
+                    match try_candidates(&mut self.fields[i], w, r.position, r.home, rest, usize::MAX)
+                    {
+                        Plan::Goal(g) => Some(g),
+                        _ => None,
+                    }
+                }
+            };
+            self.goals.push(goal);
+        }
+        let t3 = Instant::now();
+
+        // 5. Control.
+        self.paths.resize_with(n, Vec::new);
+        let (fields, goals, control) = (&self.fields, &self.goals, &self.control);
+        self.robots
+            .par_iter_mut()
+            .zip(self.paths.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (robot, path))| {
+                path.clear();
+                path.push(robot.position);
+                let field = &fields[i];
+                match goals[i] {
+                    Some(_) => {
+                        control::drive(field, robot.position, control, path);
+                        let end = *path.last().expect("one step at least");
+                        let local = [end[0] - field.c0 as f64, end[1] - field.r0 as f64];
+                        if let Some((li, lj)) = control::cell_holding(field, local) {
+                            robot.home = ((li + field.r0) * w + lj + field.c0) as u32;
+                        }
+                        robot.position = end;
+                    }
+                    None => path.push(robot.position),
+                }
+            });
+        let t4 = Instant::now();
+
+        // 6-7. Sensing at every control step, merged into the one global map.
+        self.positions.clear();
+        for path in &self.paths {
+            self.positions
+                .extend(path[1..].iter().map(|&p| to_fixed(p)));
+        }
+        let r = self.params.sensing_radius;
+        self.backend.sense(
+            &self.positions,
+            sensing::radius2_fixed(r),
+            sensing::reach_cells(r),
+            self.params.beta as f32,
+        )?;
+        self.backend.mass_blocks(&mut self.blocks)?;
+        self.mass = sensing::total_mass(&self.blocks);
+        let t5 = Instant::now();
+
+        let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+        let record = IterationRecord {
+            iteration: self.iteration,
+            mass: self.mass,
+            detected_fraction: if self.initial_mass > 0.0 {
+                1.0 - self.mass / self.initial_mass
+            } else {
+                0.0
+            },
+            robots: (0..n)
+                .map(|i| RobotRecord {
+                    id: self.robots[i].id,
+                    start: self.paths[i][0],
+                    goal: self.goals[i].map(|g| [g.0 as f64, g.1 as f64]),
+                    end: self.robots[i].position,
+                    steps: self.paths[i].len() - 1,
+                })
+                .collect(),
+            seconds: StageSeconds {
+                labels: secs(t0, t1),
+                sampling: secs(t1, t2),
+                navfn: secs(t2, t3),
+                control: secs(t3, t4),
+                sensing: secs(t4, t5),
+                total: secs(t0, t5),
+            },
+        };
+        self.iteration += 1;
+        self.history.push(record);
+        Ok(self.history.last().expect("just pushed"))
+    }
+
+    /// Runs `iterations` iterations, calling `progress` after each.
+    pub fn run(&mut self, iterations: usize, mut progress: impl FnMut(&IterationRecord)) -> Result<()> {
+        for _ in 0..iterations {
+            let rec = self.step()?;
+            progress(rec);
+        }
+        Ok(())
+    }
+}
+
+/// A robot as another robot knows it: its id, position and home cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotView {
+    /// Robot id (the tie-break order and the random-number stream).
+    pub id: u32,
+    /// Position `(x, y)`.
+    pub position: [f64; 2],
+    /// Home cell (row-major index): the cell it stands in.
+    pub home: u32,
+}
+
+/// A robot's own plan for one iteration.
+#[derive(Clone, Debug)]
+pub struct RobotPlan {
+    /// The robot's `D_i`, as labels over the grid (`true` where the cell is its own).
+    pub own_cells: Vec<bool>,
+    /// The goal vertex `(col, row)`, or `None` when nothing reachable was sampled.
+    pub goal: Option<(usize, usize)>,
+    /// Its whole navigation function (over its box), when it has a goal.
+    pub field: Option<NavField>,
+}
+
+/// The per-robot planner, for a robot that plans on board from its own view: its own state,
+/// its neighbours' positions (the robots whose Voronoi cells touch its own; more robots do no
+/// harm), the map and the POD map. It gives the same goal as [`Simulation::step`] for the same
+/// iteration when the neighbours are complete.
+pub fn plan_robot(
+    grid: &Grid,
+    pod: &[f32],
+    params: &SearchParams,
+    iteration: u32,
+    me: RobotView,
+    neighbours: &[RobotView],
+) -> Result<RobotPlan> {
+    let mut team: Vec<RobotView> = neighbours.iter().copied().filter(|r| r.id != me.id).collect();
+    team.push(me);
+    team.sort_by_key(|r| r.id);
+    let sites: Vec<[i32; 2]> = team.iter().map(|r| to_fixed(r.position)).collect();
+    let homes: Vec<u32> = team.iter().map(|r| r.home).collect();
+    let mut labels = LabelField::default();
+    voronoi::compute_labels(grid, &sites, &homes, &mut labels);
+    let i = team.iter().position(|r| r.id == me.id).expect("pushed");
+    let sp = SampleParams {
+        seed: params.seed,
+        iteration,
+        samples: params.samples as u32,
+        attempts: params.sample_attempts,
+    };
+    let mut samples = Vec::new();
+    sampling::draw_samples(
+        &labels.label,
+        grid.width,
+        labels.boxes[i],
+        i as u32,
+        me.id,
+        &sp,
+        pod,
+        &mut samples,
+    );
+    let mut order = Vec::new();
+    sampling::top_k(&samples, samples.len(), &mut order);
+    let mut field = NavField::default();
+    field.prepare(&labels, i, labels.boxes[i]);
+    let cells = order.iter().map(|&s| samples[s as usize].cell);
+    let goal = match try_candidates(&mut field, grid.width, me.position, me.home, cells, usize::MAX) {
+        Plan::Goal(g) => Some(g),
+        _ => None,
+    };
+    let field = goal.map(|g| {
+        field.search(g, Stop::Never);
+        field
+    });
+    Ok(RobotPlan {
+        own_cells: labels.label.iter().map(|&l| l == i as i32).collect(),
+        goal,
+        field,
+    })
+}

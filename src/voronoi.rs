@@ -1,0 +1,251 @@
+//! Stage 1: Voronoi labels — the nearest robot to every cell centre (ties to the lowest
+//! robot index), with obstacles labelled [`OBSTACLE`]. `D_i` is the set of cells labelled `i`.
+//!
+//! GPU twin: `shaders/voronoi.wgsl`. Both compute the exact integer argmin of
+//! `(squared fixed-point distance, robot index)` (see [`crate::grid`] for the fixed-point
+//! convention), so the labels are identical on every backend.
+//!
+//! # Algorithm: tiled exact search
+//! Brute force costs cells x robots. Instead the grid is cut into [`TILE`] x [`TILE`] tiles;
+//! for a tile, a robot can only own one of its cells if its smallest distance to the tile is
+//! at most the smallest *largest* distance of any robot to the tile. That prunes the robots
+//! to a handful of candidates per tile, and each cell takes the exact argmin over them. The
+//! pruning is conservative (it never drops the true nearest robot), so the result is the
+//! brute-force result. On the CPU a first pass prunes for [`SUPER`] x [`SUPER`] super-tiles so
+//! that each tile only looks at the super-tile's candidates (cost ~ cells x candidates +
+//! robots x cells / SUPER^2 instead of cells x robots).
+//!
+//! # The robot's own cell
+//! A discrete partition can give the cell a robot stands in to a neighbour (robot `i` at the
+//! far corner of its cell, robot `j` just across the edge). The robot would then stand
+//! outside its own `D_i`. So after the argmin, each robot's *home cell* (the cell of `D_i`
+//! it ended the last iteration in; homes are distinct because the `D_i` are disjoint) is
+//! given to it. The bounding box [`CellBox`] of robot `i` covers the free cells whose argmin is
+//! `i`, plus its home cell; the Monte Carlo stage samples in it.
+
+use crate::grid::{centre_fixed, Grid};
+use rayon::prelude::*;
+
+/// Label of an obstacle cell.
+pub const OBSTACLE: i32 = -1;
+/// Tile side (cells) of the exact tiled search; also the GPU workgroup is TILE x TILE.
+pub const TILE: usize = 16;
+/// Super-tile side of the CPU's first pruning pass.
+pub const SUPER: usize = 128;
+
+/// Inclusive bounding box of cells, `r0..=r1` x `c0..=c1`; empty when `r0 > r1`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CellBox {
+    /// First row.
+    pub r0: u32,
+    /// First column.
+    pub c0: u32,
+    /// Last row (inclusive).
+    pub r1: u32,
+    /// Last column (inclusive).
+    pub c1: u32,
+}
+
+impl CellBox {
+    /// The empty box (grows with [`CellBox::add`]).
+    pub const EMPTY: CellBox = CellBox {
+        r0: u32::MAX,
+        c0: u32::MAX,
+        r1: 0,
+        c1: 0,
+    };
+    /// True when no cell was added.
+    pub fn is_empty(&self) -> bool {
+        self.r0 > self.r1
+    }
+    /// Grows the box to hold cell `(r, c)`.
+    #[inline]
+    pub fn add(&mut self, r: u32, c: u32) {
+        self.r0 = self.r0.min(r);
+        self.c0 = self.c0.min(c);
+        self.r1 = self.r1.max(r);
+        self.c1 = self.c1.max(c);
+    }
+    /// The union of two boxes.
+    pub fn union(self, o: CellBox) -> CellBox {
+        CellBox {
+            r0: self.r0.min(o.r0),
+            c0: self.c0.min(o.c0),
+            r1: self.r1.max(o.r1),
+            c1: self.c1.max(o.c1),
+        }
+    }
+    /// Rows spanned.
+    pub fn rows(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            (self.r1 - self.r0 + 1) as usize
+        }
+    }
+    /// Columns spanned.
+    pub fn cols(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            (self.c1 - self.c0 + 1) as usize
+        }
+    }
+}
+
+/// The partition: one label per cell and one bounding box per robot.
+#[derive(Clone, Debug, Default)]
+pub struct LabelField {
+    /// Grid width.
+    pub width: usize,
+    /// Grid height.
+    pub height: usize,
+    /// `label[r * width + c]`: the robot (0-based index among the active robots) owning the
+    /// cell, or [`OBSTACLE`].
+    pub label: Vec<i32>,
+    /// Per robot, the box that holds its cells (see the module docs).
+    pub boxes: Vec<CellBox>,
+}
+
+/// Squared fixed-point distance from cell centre `(r, c)` to a site.
+#[inline(always)]
+pub fn dist2(r: usize, c: usize, site: [i32; 2]) -> u64 {
+    let dx = centre_fixed(c) - site[0] as i64;
+    let dy = centre_fixed(r) - site[1] as i64;
+    (dx * dx + dy * dy) as u64
+}
+
+/// Smallest and largest squared distance from `site` to the cell centres of a rectangle
+/// `rows r0..=r1, cols c0..=c1`.
+#[inline]
+pub fn rect_dist2(r0: usize, c0: usize, r1: usize, c1: usize, site: [i32; 2]) -> (u64, u64) {
+    let axis = |lo: usize, hi: usize, s: i32| -> (i64, i64) {
+        let (a, b, s) = (centre_fixed(lo), centre_fixed(hi), s as i64);
+        let near = if s < a {
+            a - s
+        } else if s > b {
+            s - b
+        } else {
+            0
+        };
+        let far = (s - a).abs().max((s - b).abs());
+        (near, far)
+    };
+    let (nx, fx) = axis(c0, c1, site[0]);
+    let (ny, fy) = axis(r0, r1, site[1]);
+    ((nx * nx + ny * ny) as u64, (fx * fx + fy * fy) as u64)
+}
+
+/// The robots (indices into `sites`, taken from `from`) that can own a cell of the rectangle.
+pub fn rect_candidates(
+    r0: usize,
+    c0: usize,
+    r1: usize,
+    c1: usize,
+    sites: &[[i32; 2]],
+    from: &[u32],
+    out: &mut Vec<u32>,
+) {
+    let mut bound = u64::MAX;
+    for &s in from {
+        bound = bound.min(rect_dist2(r0, c0, r1, c1, sites[s as usize]).1);
+    }
+    out.clear();
+    out.extend(
+        from.iter()
+            .copied()
+            .filter(|&s| rect_dist2(r0, c0, r1, c1, sites[s as usize]).0 <= bound),
+    );
+}
+
+/// CPU mirror of the `label_tile` kernel: exact labels for the cells of one tile.
+/// `out` is the tile's rows of the label array (row stride `grid.width`, first row `tr0`).
+#[allow(clippy::too_many_arguments)]
+pub fn label_tile(
+    grid: &Grid,
+    sites: &[[i32; 2]],
+    candidates: &[u32],
+    tr0: usize,
+    tc0: usize,
+    out: &mut [i32],
+    row0: usize,
+    boxes: &mut [CellBox],
+) {
+    let w = grid.width;
+    let tr1 = (tr0 + TILE).min(grid.height);
+    let tc1 = (tc0 + TILE).min(w);
+    for r in tr0..tr1 {
+        for c in tc0..tc1 {
+            let o = (r - row0) * w + c;
+            if grid.blocked[r * w + c] {
+                out[o] = OBSTACLE;
+                continue;
+            }
+            let mut best = u64::MAX;
+            let mut best_i = u32::MAX;
+            for &s in candidates {
+                let d = dist2(r, c, sites[s as usize]);
+                if d < best || (d == best && s < best_i) {
+                    best = d;
+                    best_i = s;
+                }
+            }
+            out[o] = best_i as i32;
+            boxes[best_i as usize].add(r as u32, c as u32);
+        }
+    }
+}
+
+/// Computes the labels of every cell for robots at fixed-point `sites` with home cells
+/// `homes` (row-major cell indices), on all CPU threads.
+pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) {
+    let (w, h, n) = (grid.width, grid.height, sites.len());
+    out.width = w;
+    out.height = h;
+    out.label.resize(w * h, OBSTACLE);
+    let all: Vec<u32> = (0..n as u32).collect();
+    let band = SUPER * w;
+    let partial: Vec<Vec<CellBox>> = out
+        .label
+        .par_chunks_mut(band)
+        .enumerate()
+        .map(|(bi, rows)| {
+            let mut boxes = vec![CellBox::EMPTY; n];
+            let (mut sup, mut cand) = (Vec::new(), Vec::new());
+            let sr0 = bi * SUPER;
+            let sr1 = (sr0 + SUPER).min(h) - 1;
+            for sc0 in (0..w).step_by(SUPER) {
+                let sc1 = (sc0 + SUPER).min(w) - 1;
+                rect_candidates(sr0, sc0, sr1, sc1, sites, &all, &mut sup);
+                for tr0 in (sr0..=sr1).step_by(TILE) {
+                    for tc0 in (sc0..=sc1).step_by(TILE) {
+                        let tr1 = (tr0 + TILE).min(h) - 1;
+                        let tc1 = (tc0 + TILE).min(w) - 1;
+                        rect_candidates(tr0, tc0, tr1, tc1, sites, &sup, &mut cand);
+                        label_tile(grid, sites, &cand, tr0, tc0, rows, sr0, &mut boxes);
+                    }
+                }
+            }
+            boxes
+        })
+        .collect();
+    out.boxes.clear();
+    out.boxes.resize(n, CellBox::EMPTY);
+    for p in partial {
+        for (b, q) in out.boxes.iter_mut().zip(p) {
+            *b = b.union(q);
+        }
+    }
+    apply_homes(w, homes, out);
+}
+
+/// Gives every robot its home cell and grows its box to hold it (the last step of the stage,
+/// shared by every backend).
+pub fn apply_homes(width: usize, homes: &[u32], out: &mut LabelField) {
+    for (i, &hcell) in homes.iter().enumerate() {
+        out.label[hcell as usize] = i as i32;
+        let (r, c) = (hcell as usize / width, hcell as usize % width);
+        out.boxes[i].add(r as u32, c as u32);
+    }
+}
