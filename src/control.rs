@@ -18,7 +18,7 @@
 //! Every move is thus inside a closed triangle of a cell of `D_i`: a robot never enters an
 //! obstacle nor another robot's cell.
 
-use crate::navfn::{triangles, NavField, Triangle};
+use crate::navfn::{cells_at, triangles, NavField, Triangle};
 
 /// Control and integration parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,13 +55,6 @@ fn snap(x: f64) -> f64 {
     } else {
         x
     }
-}
-
-/// Index ranges of the cells (along one axis) whose closed interval holds `x`.
-fn cells_at(x: f64, n: usize) -> impl Iterator<Item = isize> {
-    let f = x.floor() as isize;
-    let lo = if x == x.floor() { f - 1 } else { f };
-    (lo.max(0)..=f.min(n as isize - 1)).filter(move |_| n > 0)
 }
 
 /// If moving from `p` with velocity `v` stays inside `t`, the time to its boundary.

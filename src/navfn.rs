@@ -231,9 +231,12 @@ impl NavField {
     /// of the cell that holds it (`None` outside `D_i` or where the field is not known).
     pub fn interpolate(&self, x: f64, y: f64) -> Option<f64> {
         let (lx, ly) = (x - self.c0 as f64, y - self.r0 as f64);
-        let j = (lx.floor() as isize).min(self.cols as isize - 1);
-        let i = (ly.floor() as isize).min(self.rows as isize - 1);
-        let f = self.corners(i, j)?;
+        if !(lx >= 0.0 && ly >= 0.0 && lx <= self.cols as f64 && ly <= self.rows as f64) {
+            return None;
+        }
+        let (i, j, f) = cells_at(ly, self.rows)
+            .flat_map(|i| cells_at(lx, self.cols).map(move |j| (i, j)))
+            .find_map(|(i, j)| self.corners(i, j).map(|f| (i, j, f)))?;
         let tri = triangles(i, j, &f);
         let (u, v) = (lx - j as f64, ly - i as f64);
         let t = if split_main_diagonal(&f) {
@@ -265,6 +268,14 @@ impl NavField {
         }
         out
     }
+}
+
+/// The cells (indices along one axis, `0..n`) whose closed interval `[i, i + 1]` holds `x`:
+/// one, or two when `x` is an integer between two cells.
+pub fn cells_at(x: f64, n: usize) -> impl Iterator<Item = isize> {
+    let f = x.floor() as isize;
+    let lo = if x == x.floor() { f - 1 } else { f };
+    (lo.max(0)..=f.min(n as isize - 1)).filter(move |_| n > 0)
 }
 
 /// True when the diagonal through the highest corner is the `f00`-`f11` one.

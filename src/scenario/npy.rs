@@ -15,7 +15,7 @@ pub fn read_f64_2d(path: &Path) -> Result<([usize; 2], Vec<f64>)> {
     if npy.order() != npyz::Order::C {
         return Err(Error::format(path, "Fortran-order arrays are not supported; save in C order"));
     }
-    let descr = npy.dtype().descr();
+    let descr = npy.dtype().descr().trim_matches(|c| c == '\'' || c == '"').to_string();
     let values: Vec<f64> = match descr.as_str() {
         "<f8" => npy.into_vec::<f64>(),
         "<f4" => npy.into_vec::<f32>().map(|v| v.into_iter().map(|x| x as f64).collect()),

@@ -1,0 +1,369 @@
+//! Properties of the CPU search loop, each against an independent expectation.
+
+mod common;
+use common::*;
+use podsearch::control::{self, ControlParams};
+use podsearch::grid::{to_fixed, Grid};
+use podsearch::navfn::{NavField, Stop, UNREACHED};
+use podsearch::rng::philox4x32_10;
+use podsearch::sampling::sample_count;
+use podsearch::voronoi::{compute_labels, LabelField};
+use podsearch::{Error, Scenario, Simulation};
+use proptest::prelude::*;
+use std::path::Path;
+
+fn homes_of(grid: &Grid, positions: &[[f64; 2]]) -> Vec<u32> {
+    positions
+        .iter()
+        .map(|p| {
+            let (r, c) = grid.cell_of(p[0], p[1]).unwrap();
+            grid.index(r, c) as u32
+        })
+        .collect()
+}
+
+fn labels_of(grid: &Grid, positions: &[[f64; 2]]) -> LabelField {
+    let sites: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
+    let mut lf = LabelField::default();
+    compute_labels(grid, &sites, &homes_of(grid, positions), &mut lf);
+    lf
+}
+
+#[test]
+fn philox_matches_random123_known_answers() {
+    // Random123 kat_vectors, philox4x32 with 10 rounds.
+    assert_eq!(philox4x32_10([0; 4], [0; 2]), [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]);
+    assert_eq!(
+        philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
+        [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
+    );
+    assert_eq!(
+        philox4x32_10([0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344], [0xa4093822, 0x299f31d0]),
+        [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
+    );
+}
+
+#[test]
+fn sample_count_matches_the_formula() {
+    assert_eq!(sample_count(0.01, 0.98), 390);
+    for (a, c) in [(0.05, 0.9), (0.001, 0.99), (0.2, 0.5), (0.01, 0.999)] {
+        let n = sample_count(a, c) as i32;
+        // n is the smallest count with 1 - (1 - a)^n >= c
+        assert!(1.0 - (1.0 - a).powi(n) >= c - 1e-12, "{a} {c} {n}");
+        assert!(1.0 - (1.0 - a).powi(n - 1) < c, "{a} {c} {n}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+    #[test]
+    fn labels_equal_brute_force(seed in 0u64..10_000, w in 1usize..90, h in 1usize..90, n in 1usize..40, density in 0.0f64..0.4) {
+        let sc = random_scenario(seed, w, h, n.min(w * h / 3).max(1), density);
+        let lf = labels_of(&sc.grid, &sc.robots);
+        let mut expect = brute_force_labels(&sc.grid, &sc.robots);
+        for (i, hc) in homes_of(&sc.grid, &sc.robots).into_iter().enumerate() {
+            expect[hc as usize] = i as i32; // each robot keeps the cell it stands in
+        }
+        prop_assert_eq!(&lf.label, &expect);
+        // boxes hold every cell of their robot
+        for (k, &l) in lf.label.iter().enumerate() {
+            if l >= 0 {
+                let b = lf.boxes[l as usize];
+                let (r, c) = ((k / w) as u32, (k % w) as u32);
+                prop_assert!(b.r0 <= r && r <= b.r1 && b.c0 <= c && c <= b.c1);
+            }
+        }
+    }
+}
+
+#[test]
+fn exact_ties_go_to_the_lowest_index() {
+    let grid = Grid::new(11, 3);
+    // cell column 5 (centre 5.5) is exactly between x = 2.5 and x = 8.5
+    let lf = labels_of(&grid, &[[8.5, 1.5], [2.5, 1.5]]);
+    assert_eq!(lf.label[grid.index(1, 5)], 0);
+    let lf = labels_of(&grid, &[[2.5, 1.5], [8.5, 1.5]]);
+    assert_eq!(lf.label[grid.index(1, 5)], 0);
+    assert_eq!(lf.label[grid.index(1, 6)], 1);
+}
+
+/// Fields for every robot, to a goal at a corner of a random cell of its region.
+fn fields_for(sc: &Scenario, lf: &LabelField, pick: u64) -> Vec<(usize, NavField)> {
+    let w = sc.grid.width;
+    let mut out = Vec::new();
+    for i in 0..sc.robots.len() {
+        let cells: Vec<usize> = (0..lf.label.len()).filter(|&k| lf.label[k] == i as i32).collect();
+        let cell = cells[(pick as usize * 7919 + i * 31) % cells.len()];
+        let goal = (cell % w, cell / w);
+        let mut f = NavField::default();
+        f.prepare(lf, i, lf.boxes[i]);
+        f.search(goal, Stop::Never);
+        out.push((i, f));
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, failure_persistence: None, ..ProptestConfig::default() })]
+    #[test]
+    fn navigation_values_equal_plain_bfs_and_have_one_minimum(seed in 0u64..10_000, w in 2usize..70, h in 2usize..70, n in 1usize..12) {
+        let sc = random_scenario(seed, w, h, n.min(w * h / 4).max(1), 0.3);
+        let lf = labels_of(&sc.grid, &sc.robots);
+        for (i, f) in fields_for(&sc, &lf, seed) {
+            let expect = brute_force_bfs(&lf.label, w, h, i as i32, f.goal);
+            let got = f.to_grid(w, h);
+            prop_assert_eq!(&got, &expect);
+            // the goal is the only local minimum: every other reached vertex has a lower neighbour
+            let vw = w + 1;
+            for r in 0..=h {
+                for c in 0..=w {
+                    let v = got[r * vw + c];
+                    if !v.is_finite() || (c, r) == f.goal { continue; }
+                    let nbs = [(c.wrapping_sub(1), r), (c + 1, r), (c, r.wrapping_sub(1)), (c, r + 1)];
+                    let lower = nbs.iter().any(|&(nc, nr)| nc <= w && nr <= h && got[nr * vw + nc] == v - 1.0);
+                    prop_assert!(lower, "vertex ({}, {}) value {} has no lower neighbour", c, r, v);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn descent_from_any_point_reaches_the_goal_inside_the_region(seed in 0u64..10_000, w in 3usize..50, h in 3usize..50, n in 1usize..8) {
+        let sc = random_scenario(seed, w, h, n.min(w * h / 4).max(1), 0.3);
+        let lf = labels_of(&sc.grid, &sc.robots);
+        let params = ControlParams { u_max: 1.0, dt: 0.5, max_steps: 1, goal_tolerance: 0.0 };
+        for (i, f) in fields_for(&sc, &lf, seed) {
+            // start points: random points of cells whose four corners are reached
+            for k in 0..20u64 {
+                let (a, b) = ((seed * 13 + k * 7) % 97, (seed * 5 + k * 11) % 89);
+                let cells: Vec<usize> = (0..lf.label.len())
+                    .filter(|&q| lf.label[q] == i as i32)
+                    .filter(|&q| {
+                        let (r, c) = (q / w, q % w);
+                        [(c, r), (c + 1, r), (c, r + 1), (c + 1, r + 1)].iter().all(|&(vc, vr)| f.value(vc, vr).is_some())
+                    })
+                    .collect();
+                if cells.is_empty() { continue; }
+                let q = cells[(a as usize * 131 + b as usize) % cells.len()];
+                let p0 = [(q % w) as f64 + a as f64 / 97.0, (q / w) as f64 + b as f64 / 89.0];
+                let (ox, oy) = (f.c0 as f64, f.r0 as f64);
+                let goal = [f.goal.0 as f64 - ox, f.goal.1 as f64 - oy];
+                let mut p = [p0[0] - ox, p0[1] - oy];
+                let d0 = f.interpolate(p0[0], p0[1]).unwrap();
+                let mut last = d0;
+                for _ in 0..20_000 {
+                    p = control::step(&f, p, goal, &params);
+                    let g = [p[0] + ox, p[1] + oy];
+                    prop_assert!(in_closed_region(&lf.label, w, h, i as i32, g), "left D_{} at {:?}", i, g);
+                    let fv = f.interpolate(g[0], g[1]).unwrap();
+                    prop_assert!(fv <= last + 1e-9, "f rose from {} to {} at {:?}", last, fv, g);
+                    last = fv;
+                    if ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt() < 1e-3 { break; }
+                }
+                let d = ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt();
+                prop_assert!(d < 1e-3, "robot {} from {:?} stopped {} from the goal {:?}", i, p0, d, f.goal);
+            }
+        }
+    }
+}
+
+#[test]
+fn robots_never_enter_obstacles_nor_leave_their_cells() {
+    for (seed, w, h, n) in [(1u64, 60, 50, 12), (2, 40, 40, 30), (3, 90, 30, 5)] {
+        let sc = random_scenario(seed, w, h, n, 0.35);
+        let mut sim = Simulation::new(&sc).unwrap();
+        for _ in 0..15 {
+            sim.step().unwrap();
+            let labels = sim.labels().label.clone();
+            for (i, path) in sim.paths().iter().enumerate() {
+                for p in path {
+                    assert!(in_closed_region(&labels, w, h, i as i32, *p), "robot {i} at {p:?} outside D_{i}");
+                    // inside a free cell's closed square, never strictly inside an obstacle
+                    let (c, r) = (p[0].floor() as usize, p[1].floor() as usize);
+                    let strictly_inside = p[0] > p[0].floor() && p[1] > p[1].floor();
+                    if strictly_inside && c < w && r < h {
+                        assert!(sc.grid.is_free(r, c), "robot {i} inside obstacle cell ({r}, {c})");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_result_other_seed_other_result() {
+    let run = |seed: u64| {
+        let mut sc = random_scenario(11, 50, 40, 6, 0.2);
+        sc.params.seed = seed;
+        let mut sim = Simulation::new(&sc).unwrap();
+        sim.run(12, |_| {}).unwrap();
+        let pos: Vec<_> = sim.history().iter().flat_map(|h| h.robots.iter().map(|r| r.end)).collect();
+        (sim.pod().unwrap(), pos)
+    };
+    let (a, pa) = run(5);
+    let (b, pb) = run(5);
+    assert_eq!(a, b);
+    assert_eq!(pa, pb);
+    let (c, pc) = run(6);
+    assert!(a != c || pa != pc);
+}
+
+fn paper() -> Scenario {
+    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml")).unwrap()
+}
+
+#[test]
+fn paper_scenario_detects_more_every_iteration_and_starts_at_high_pod() {
+    let sc = paper();
+    assert_eq!(sc.params.samples, 390);
+    assert_eq!(sc.params.iterations, 75);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.step().unwrap();
+    // first goals: the goal vertex is a corner of the chosen cell; the chosen cells lie in the
+    // top decile of the POD values of the robot's region.
+    let labels = sim.labels().label.clone();
+    for (i, g) in sim.goals().iter().enumerate() {
+        let g = g.expect("a goal");
+        let mut vals: Vec<f32> = (0..labels.len()).filter(|&k| labels[k] == i as i32).map(|k| sc.pod[k]).collect();
+        vals.sort_by(|a, b| b.total_cmp(a));
+        let top_decile = vals[vals.len() / 10];
+        let w = sc.grid.width;
+        let best_corner_cell = [(0, 0), (0, 1), (1, 0), (1, 1)]
+            .iter()
+            .filter_map(|&(dr, dc): &(usize, usize)| {
+                let (r, c) = (g.1.checked_sub(dr)?, g.0.checked_sub(dc)?);
+                (r < sc.grid.height && c < w && labels[r * w + c] == i as i32).then(|| sc.pod[r * w + c])
+            })
+            .fold(0f32, f32::max);
+        assert!(best_corner_cell >= top_decile, "robot {i}: goal POD {best_corner_cell} below top decile {top_decile}");
+    }
+    let mut last = sim.history()[0].detected_fraction;
+    assert!(last > 0.0);
+    for _ in 1..sc.params.iterations {
+        let f = sim.step().unwrap().detected_fraction;
+        assert!(f > last, "detected fraction did not rise: {last} -> {f}");
+        last = f;
+    }
+}
+
+#[test]
+fn a_removed_robot_leaves_no_gap() {
+    let sc = random_scenario(21, 40, 30, 6, 0.15);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.step().unwrap();
+    sim.remove_robot(2).unwrap();
+    sim.step().unwrap();
+    let ids: Vec<u32> = sim.robots().iter().map(|r| r.id).collect();
+    assert_eq!(ids, vec![0, 1, 3, 4, 5]);
+    let lf = sim.labels();
+    let expect = brute_force_labels(&sc.grid, &sc.robots); // sizes only
+    for (k, &l) in lf.label.iter().enumerate() {
+        assert_eq!(l < 0, expect[k] < 0, "free cells are all labelled, obstacles never");
+        assert!(l < 5);
+    }
+    assert!(matches!(sim.remove_robot(2), Err(Error::Usage(_))));
+}
+
+#[test]
+fn onboard_planner_agrees_with_the_simulation() {
+    let sc = random_scenario(8, 45, 35, 7, 0.2);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.step().unwrap();
+    sim.step().unwrap();
+    // plan iteration 2 from each robot's own view and compare with the simulation's step
+    let pod = sim.pod().unwrap();
+    let views: Vec<podsearch::sim::RobotView> = sim
+        .robots()
+        .iter()
+        .map(|r| podsearch::sim::RobotView { id: r.id, position: r.position, home: r.home })
+        .collect();
+    let plans: Vec<_> = views
+        .iter()
+        .map(|me| podsearch::plan_robot(&sc.grid, &pod, &sc.params, 2, *me, &views).unwrap())
+        .collect();
+    sim.step().unwrap();
+    for (i, p) in plans.iter().enumerate() {
+        assert_eq!(p.goal, sim.goals()[i], "robot {i}");
+        let own: Vec<bool> = sim.labels().label.iter().map(|&l| l == i as i32).collect();
+        assert_eq!(p.own_cells, own);
+    }
+}
+
+#[test]
+fn sensing_decays_exactly_the_cells_within_r() {
+    use podsearch::sensing;
+    let (w, h) = (40, 30);
+    let positions: Vec<[f64; 2]> = (0..25).map(|k| [1.3 + k as f64 * 1.57 % 38.0, 0.7 + k as f64 * 2.31 % 28.0]).collect();
+    for r in [0.5, 1.0, 2.5, 7.0] {
+        let fixed: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
+        let mut counts = vec![0u32; w * h];
+        let mut touched = Vec::new();
+        sensing::scatter(w, h, &fixed, sensing::radius2_fixed(r), sensing::reach_cells(r), &mut counts, &mut touched);
+        for row in 0..h {
+            for col in 0..w {
+                let expect = fixed
+                    .iter()
+                    .filter(|q| {
+                        let (x, y) = (q[0] as f64 / 256.0, q[1] as f64 / 256.0);
+                        (col as f64 + 0.5 - x).powi(2) + (row as f64 + 0.5 - y).powi(2) <= r * r
+                    })
+                    .count() as u32;
+                assert_eq!(counts[row * w + col], expect, "r {r} cell ({row}, {col})");
+            }
+        }
+        let mut pod = vec![1.0f32; w * h];
+        let before = counts.clone();
+        sensing::apply(&mut pod, &mut counts, &mut touched, 0.5);
+        for k in 0..w * h {
+            assert_eq!(pod[k], 0.5f32.powi(before[k] as i32));
+            assert_eq!(counts[k], 0);
+        }
+    }
+}
+
+#[test]
+fn real_maps_read_as_their_files_say() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/maps");
+    let g = podsearch::scenario::maps::read_movingai(&dir.join("den312d.map")).unwrap();
+    let text = std::fs::read_to_string(dir.join("den312d.map")).unwrap();
+    let rows: Vec<&str> = text.lines().skip(4).collect();
+    assert_eq!((g.width, g.height), (rows[0].len(), rows.len()));
+    let free = rows.iter().flat_map(|r| r.bytes()).filter(|b| matches!(b, b'.' | b'G' | b'S')).count();
+    assert_eq!(g.free_cells(), free);
+    let (g, info) = podsearch::scenario::maps::read_ros(&dir.join("ros/warehouse.yaml"), false).unwrap();
+    assert_eq!((g.width, g.height), (1006, 1674));
+    assert_eq!(info.resolution, 0.03);
+    let w = info.to_world(g.height, 10.0, 20.0);
+    let back = info.to_grid(g.height, w[0], w[1]);
+    assert!((back[0] - 10.0).abs() < 1e-9 && (back[1] - 20.0).abs() < 1e-9);
+}
+
+#[test]
+fn shipped_real_map_scenario_runs() {
+    let sc = Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/room-64.toml")).unwrap();
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run(10, |_| {}).unwrap();
+    let h = sim.history();
+    assert!(h.windows(2).all(|p| p[1].detected_fraction >= p[0].detected_fraction));
+    assert!(h.last().unwrap().detected_fraction > 0.01);
+}
+
+#[test]
+fn never_unreached_inside_the_robot_cell() {
+    // the early-stopped search always knows the robot's own cell
+    let sc = random_scenario(4, 64, 64, 16, 0.25);
+    let mut sim = Simulation::new(&sc).unwrap();
+    for _ in 0..5 {
+        let homes: Vec<u32> = sim.robots().iter().map(|r| r.home).collect();
+        sim.step().unwrap();
+        for (i, f) in sim.navigation_fields().iter().enumerate() {
+            if sim.goals()[i].is_none() {
+                continue;
+            }
+            let (r, c) = (homes[i] as usize / 64, homes[i] as usize % 64);
+            for (vc, vr) in [(c, r), (c + 1, r), (c, r + 1), (c + 1, r + 1)] {
+                assert!(f.value(vc, vr).is_some_and(|v| v != UNREACHED));
+            }
+        }
+    }
+}
