@@ -52,6 +52,7 @@ pub mod rng;
 pub mod sampling;
 pub mod scenario;
 pub mod sensing;
+pub mod shaders;
 pub mod sim;
 pub mod voronoi;
 

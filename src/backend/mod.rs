@@ -7,8 +7,12 @@
 //! backend ([`crate::navfn`], [`crate::control`]).
 
 mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 
 pub use cpu::CpuBackend;
+#[cfg(feature = "gpu")]
+pub use gpu::{GpuBackend, GpuContext};
 
 use crate::error::Result;
 use crate::grid::Grid;
@@ -96,17 +100,17 @@ pub enum BackendChoice {
 pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dyn Backend>> {
     match choice {
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new())),
-        #[cfg(feature = "gpux")]
+        #[cfg(feature = "gpu")]
         BackendChoice::Gpu => {
             let b = GpuBackend::new()?;
             log(&format!("podsearch: GPU backend on {}", b.info().device));
             Ok(Box::new(b))
         }
-        #[cfg(not(feature = "gpux"))]
+        #[cfg(not(feature = "gpu"))]
         BackendChoice::Gpu => Err(crate::Error::Gpu(
             "this build has no GPU support (built without the `gpu` feature)".into(),
         )),
-        #[cfg(feature = "gpux")]
+        #[cfg(feature = "gpu")]
         BackendChoice::Auto => match GpuBackend::new() {
             Ok(b) => {
                 log(&format!("podsearch: using GPU adapter {}", b.info().device));
@@ -117,7 +121,7 @@ pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dy
                 Ok(Box::new(CpuBackend::new()))
             }
         },
-        #[cfg(not(feature = "gpux"))]
+        #[cfg(not(feature = "gpu"))]
         BackendChoice::Auto => {
             log("podsearch: built without the `gpu` feature; using the CPU backend");
             Ok(Box::new(CpuBackend::new()))
