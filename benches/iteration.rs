@@ -1,1 +1,81 @@
-fn main(){}
+//! Criterion benchmarks of every stage and of the whole iteration, on the CPU and (when an
+//! adapter exists) the GPU backend, at a 1000 x 1000 grid with 4, 64 and 1024 robots
+//! (`podsearch generate --size 1000 --robots N --seed 1`), throughput in cells.
+//!
+//! `PODSEARCH_BENCH_BACKEND=cpu` (or `gpu`) measures one backend only.
+//! `PODSEARCH_BENCH_SMALL=1` runs a 128 x 128 grid with 4 and 16 robots so that CI can
+//! smoke-run every benchmark in seconds (`cargo bench --bench iteration -- --test`).
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use podsearch::backend::{Backend, CpuBackend};
+use podsearch::{Scenario, Simulation};
+use std::path::Path;
+use std::time::Duration;
+
+fn small() -> bool {
+    std::env::var("PODSEARCH_BENCH_SMALL").is_ok_and(|v| v == "1")
+}
+
+fn scenario(size: usize, robots: usize) -> Scenario {
+    let text = podsearch::scenario::synthetic_toml(size, robots, 1, 50);
+    Scenario::parse(&text, Path::new("generated.toml")).expect("generated scenario")
+}
+
+type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
+
+/// The backends to measure: `PODSEARCH_BENCH_BACKEND=cpu` or `gpu` picks one (default both).
+fn backends() -> Vec<(&'static str, Factory)> {
+    let want = std::env::var("PODSEARCH_BENCH_BACKEND").unwrap_or_default();
+    let mut v: Vec<(&'static str, Factory)> = Vec::new();
+    if want != "gpu" {
+        v.push(("cpu", Box::new(|| Box::new(CpuBackend::new()))));
+    }
+    if want == "cpu" {
+        return v;
+    }
+    #[cfg(feature = "gpu")]
+    match podsearch::backend::GpuBackend::new() {
+        Ok(b) => {
+            eprintln!("benchmarks: GPU adapter {}", b.info().device);
+            v.push(("gpu", Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter")))));
+        }
+        Err(e) => eprintln!("benchmarks: no GPU backend ({e}); CPU only"),
+    }
+    v
+}
+
+fn stages(c: &mut Criterion) {
+    let (size, robots): (usize, &[usize]) = if small() { (128, &[4, 16]) } else { (1000, &[4, 64, 1024]) };
+    for (name, make) in backends() {
+        for &n in robots {
+            let sc = scenario(size, n);
+            let cells = sc.grid.cells() as u64;
+            let mut sim = Simulation::with_backend(&sc, make()).expect("simulation");
+            for _ in 0..3 {
+                sim.step().expect("warm-up");
+            }
+            let mut g = c.benchmark_group(format!("{name}/{size}x{size}/{n}-robots"));
+            g.throughput(Throughput::Elements(cells));
+            if small() {
+                g.sample_size(10).warm_up_time(Duration::from_millis(100)).measurement_time(Duration::from_millis(300));
+            } else {
+                g.sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+            }
+            sim.stage_labels().unwrap();
+            g.bench_function("labels", |b| b.iter(|| sim.stage_labels().unwrap()));
+            sim.stage_labels().unwrap();
+            g.bench_function("sampling", |b| b.iter(|| sim.stage_sampling().unwrap()));
+            sim.stage_sampling().unwrap();
+            g.bench_function("navfn", |b| b.iter(|| sim.stage_navfn().unwrap()));
+            sim.stage_navfn().unwrap();
+            g.bench_function("control", |b| b.iter(|| sim.stage_control()));
+            sim.stage_control();
+            g.bench_function("sensing", |b| b.iter(|| sim.stage_sensing().unwrap()));
+            g.bench_function("iteration", |b| b.iter(|| sim.step().map(|_| ()).unwrap()));
+            g.finish();
+        }
+    }
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);

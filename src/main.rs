@@ -41,6 +41,27 @@ enum Cmd {
         #[arg(long)]
         no_figures: bool,
     },
+    /// Write a synthetic scenario (square grid, random polygon obstacles, Gaussian POD, random
+    /// robots), all drawn from `--seed`.
+    Generate {
+        /// Grid side in cells.
+        #[arg(long)]
+        size: usize,
+        /// Number of robots.
+        #[arg(long)]
+        robots: usize,
+        /// Seed of the obstacles, POD, robots and search.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Iterations written into the scenario.
+        #[arg(long, default_value_t = 50)]
+        iterations: usize,
+        /// Output `.toml`.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Print the GPU adapter that `--backend gpu` would use (exit status 1 when there is none).
+    GpuInfo,
     /// Write the Voronoi labels of the initial positions as int32 [row, col], -1 on obstacles.
     Voronoi {
         /// Scenario file (TOML).
@@ -86,6 +107,18 @@ fn make_backend(choice: BackendChoice) -> Result<Box<dyn backend::Backend>> {
 
 fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
+        Cmd::Generate { size, robots, seed, iterations, out } => {
+            let text = podsearch::scenario::synthetic_toml(size, robots, seed, iterations);
+            std::fs::write(&out, text).map_err(|e| Error::io(&out, e))?;
+            Scenario::load(&out)?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+        Cmd::GpuInfo => {
+            let b = make_backend(BackendChoice::Gpu)?;
+            println!("{}", b.info().device);
+            Ok(())
+        }
         Cmd::Run { scenario, out, iterations, seed, backend, navfn_figures, no_figures } => {
             let mut sc = Scenario::load(&scenario)?;
             if let Some(s) = seed {

@@ -91,6 +91,10 @@ pub struct Simulation {
     mass: f64,
     blocks: Vec<f32>,
     positions: Vec<[i32; 2]>,
+    sites: Vec<[i32; 2]>,
+    homes: Vec<u32>,
+    ids: Vec<u32>,
+    next_homes: Vec<u32>,
 }
 
 /// Outcome of walking a candidate list.
@@ -181,6 +185,10 @@ impl Simulation {
             mass,
             blocks,
             positions: Vec::new(),
+            sites: Vec::new(),
+            homes: Vec::new(),
+            ids: Vec::new(),
+            next_homes: Vec::new(),
         })
     }
 
@@ -288,28 +296,29 @@ impl Simulation {
         }
     }
 
-    /// Runs one iteration: labels, samples, feasibility and navigation functions, control,
-    /// sensing, mass.
-    pub fn step(&mut self) -> Result<&IterationRecord> {
-        let t0 = Instant::now();
-        let n = self.robots.len();
-        let w = self.grid.width;
-        let sites: Vec<[i32; 2]> = self.robots.iter().map(|r| to_fixed(r.position)).collect();
-        let homes: Vec<u32> = self.robots.iter().map(|r| r.home).collect();
-        let ids: Vec<u32> = self.robots.iter().map(|r| r.id).collect();
+    /// Stage 1: labels for the current positions.
+    pub fn stage_labels(&mut self) -> Result<()> {
+        self.sites.clear();
+        self.sites.extend(self.robots.iter().map(|r| to_fixed(r.position)));
+        self.homes.clear();
+        self.homes.extend(self.robots.iter().map(|r| r.home));
+        self.backend.labels(&self.sites, &self.homes, &mut self.labels)
+    }
 
-        // 1. Voronoi labels.
-        self.backend.labels(&sites, &homes, &mut self.labels)?;
-        let t1 = Instant::now();
-
-        // 2. Monte Carlo candidates.
+    /// Stage 2: Monte Carlo candidates from the labels of [`Simulation::stage_labels`].
+    pub fn stage_sampling(&mut self) -> Result<()> {
+        self.ids.clear();
+        self.ids.extend(self.robots.iter().map(|r| r.id));
         let sp = self.sample_params();
         let k = self.params.candidates.min(self.params.samples).max(1);
-        self.backend
-            .candidates(&self.labels, &ids, &sp, k, &mut self.cands)?;
-        let t2 = Instant::now();
+        self.backend.candidates(&self.labels, &self.ids, &sp, k, &mut self.cands)
+    }
 
-        // 3-4. Feasibility and navigation functions.
+    /// Stages 3-4: the first reachable candidate of each robot and its navigation function.
+    pub fn stage_navfn(&mut self) -> Result<()> {
+        let n = self.robots.len();
+        let w = self.grid.width;
+        let k = self.cands.k;
         self.fields.resize_with(n, NavField::default);
         let (labels, cands, robots) = (&self.labels, &self.cands, &self.robots);
         let plans: Vec<Plan> = self
@@ -323,20 +332,20 @@ impl Simulation {
             })
             .collect();
         self.goals.clear();
+        let sp = self.sample_params();
         let mut all = Vec::new();
         for (i, plan) in plans.into_iter().enumerate() {
             let goal = match plan {
                 Plan::Goal(g) => Some(g),
                 Plan::NoGoal => None,
                 Plan::Exhausted => {
-                    self.backend
-                        .all_samples(&self.labels, i, ids[i], &sp, &mut all)?;
+                    let id = self.robots[i].id;
+                    self.backend.all_samples(&self.labels, i, id, &sp, &mut all)?;
                     let mut order = Vec::new();
                     sampling::top_k(&all, all.len(), &mut order);
                     let r = self.robots[i];
                     let rest = order.iter().skip(k).map(|&s| all[s as usize].cell);
-                    match try_candidates(&mut self.fields[i], w, r.position, r.home, rest, usize::MAX)
-                    {
+                    match try_candidates(&mut self.fields[i], w, r.position, r.home, rest, usize::MAX) {
                         Plan::Goal(g) => Some(g),
                         _ => None,
                     }
@@ -344,18 +353,26 @@ impl Simulation {
             };
             self.goals.push(goal);
         }
-        let t3 = Instant::now();
+        Ok(())
+    }
 
-        // 5. Control.
+    /// Stage 5: each robot's path for this iteration (start, then one point per control step)
+    /// into [`Simulation::paths`]; the robots move when [`Simulation::stage_sensing`] commits.
+    pub fn stage_control(&mut self) {
+        let n = self.robots.len();
+        let w = self.grid.width;
         self.paths.resize_with(n, Vec::new);
+        self.next_homes.resize(n, 0);
         let (fields, goals, control) = (&self.fields, &self.goals, &self.control);
         self.robots
-            .par_iter_mut()
+            .par_iter()
             .zip(self.paths.par_iter_mut())
+            .zip(self.next_homes.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (robot, path))| {
+            .for_each(|(i, ((robot, path), home))| {
                 path.clear();
                 path.push(robot.position);
+                *home = robot.home;
                 let field = &fields[i];
                 match goals[i] {
                     Some(_) => {
@@ -363,20 +380,20 @@ impl Simulation {
                         let end = *path.last().expect("one step at least");
                         let local = [end[0] - field.c0 as f64, end[1] - field.r0 as f64];
                         if let Some((li, lj)) = control::cell_holding(field, local) {
-                            robot.home = ((li + field.r0) * w + lj + field.c0) as u32;
+                            *home = ((li + field.r0) * w + lj + field.c0) as u32;
                         }
-                        robot.position = end;
                     }
                     None => path.push(robot.position),
                 }
             });
-        let t4 = Instant::now();
+    }
 
-        // 6-7. Sensing at every control step, merged into the one global map.
+    /// Stages 6-7: every robot senses at every point of its path, all into the one global map;
+    /// then the robots move to the ends of their paths and the remaining mass is summed.
+    pub fn stage_sensing(&mut self) -> Result<()> {
         self.positions.clear();
         for path in &self.paths {
-            self.positions
-                .extend(path[1..].iter().map(|&p| to_fixed(p)));
+            self.positions.extend(path[1..].iter().map(|&p| to_fixed(p)));
         }
         let r = self.params.sensing_radius;
         self.backend.sense(
@@ -385,10 +402,30 @@ impl Simulation {
             sensing::reach_cells(r),
             self.params.beta as f32,
         )?;
+        for ((robot, path), &home) in self.robots.iter_mut().zip(&self.paths).zip(&self.next_homes) {
+            robot.position = *path.last().expect("start at least");
+            robot.home = home;
+        }
         self.backend.mass_blocks(&mut self.blocks)?;
         self.mass = sensing::total_mass(&self.blocks);
-        let t5 = Instant::now();
+        Ok(())
+    }
 
+    /// Runs one iteration: labels, samples, feasibility and navigation functions, control,
+    /// sensing, mass.
+    pub fn step(&mut self) -> Result<&IterationRecord> {
+        let t0 = Instant::now();
+        self.stage_labels()?;
+        let t1 = Instant::now();
+        self.stage_sampling()?;
+        let t2 = Instant::now();
+        self.stage_navfn()?;
+        let t3 = Instant::now();
+        self.stage_control();
+        let t4 = Instant::now();
+        self.stage_sensing()?;
+        let t5 = Instant::now();
+        let n = self.robots.len();
         let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
         let record = IterationRecord {
             iteration: self.iteration,
