@@ -60,6 +60,8 @@ pub struct NavField {
     queue: Vec<u32>,
     /// Vertices known to be in a component without the robot.
     dead: Vec<u8>,
+    /// The vertices set in `dead` (to clear them cheaply).
+    dead_list: Vec<u32>,
 }
 
 /// What a search found.
@@ -79,11 +81,15 @@ impl NavField {
         self.rows = bx.rows();
         self.cols = bx.cols();
         let (vr, vc) = (self.rows + 1, self.cols + 1);
-        self.dist.clear();
+        // `dist` and `dead` are all UNREACHED / 0 once the last search's marks are undone, so
+        // a new box only needs them resized (no fill of the whole box).
+        self.reset();
+        for &v in &self.dead_list {
+            self.dead[v as usize] = 0;
+        }
+        self.dead_list.clear();
         self.dist.resize(vr * vc, UNREACHED);
-        self.dead.clear();
         self.dead.resize(vr * vc, 0);
-        self.queue.clear();
         let ow = self.cols + 2;
         self.own.clear();
         self.own.resize((self.rows + 2) * ow, 0);
@@ -137,6 +143,7 @@ impl NavField {
         for &v in &self.queue {
             self.dead[v as usize] = 1;
         }
+        self.dead_list.extend_from_slice(&self.queue);
     }
 
     /// Breadth-first search from grid vertex `goal = (col, row)` (which must be a corner of a
@@ -162,7 +169,9 @@ impl NavField {
             found += targets.iter().filter(|&&t| t == g).count();
         }
         let mut head = 0;
-        let (rows, cols) = (self.rows as isize, self.cols as isize);
+        let (rows, cols) = (self.rows, self.cols);
+        let ow = self.cols + 2;
+        let own = std::mem::take(&mut self.own);
         while head < self.queue.len() {
             let v = self.queue[head] as usize;
             head += 1;
@@ -170,22 +179,19 @@ impl NavField {
             if d > limit {
                 break;
             }
-            let (a, b) = ((v / vc) as isize, (v % vc) as isize);
-            // left, right: horizontal edges; up, down: vertical edges. An edge exists when one
-            // of the two cells beside it is in D_i.
-            let mut nb = [usize::MAX; 4];
-            if b > 0 && (self.own(a - 1, b - 1) || self.own(a, b - 1)) {
-                nb[0] = v - 1;
-            }
-            if b < cols && (self.own(a - 1, b) || self.own(a, b)) {
-                nb[1] = v + 1;
-            }
-            if a > 0 && (self.own(a - 1, b - 1) || self.own(a - 1, b)) {
-                nb[2] = v - vc;
-            }
-            if a < rows && (self.own(a, b - 1) || self.own(a, b)) {
-                nb[3] = v + vc;
-            }
+            let (a, b) = (v / vc, v % vc);
+            // The four cells around vertex (a, b), from the padded bitmap: up-left, up-right,
+            // down-left, down-right. An edge exists when one of the two cells beside it is in
+            // D_i: left = ul | dl, right = ur | dr, up = ul | ur, down = dl | dr.
+            let o = a * ow + b;
+            let (ul, ur) = (own[o] != 0, own[o + 1] != 0);
+            let (dl, dr) = (own[o + ow] != 0, own[o + ow + 1] != 0);
+            let nb = [
+                if b > 0 && (ul || dl) { v - 1 } else { usize::MAX },
+                if b < cols && (ur || dr) { v + 1 } else { usize::MAX },
+                if a > 0 && (ul || ur) { v - vc } else { usize::MAX },
+                if a < rows && (dl || dr) { v + vc } else { usize::MAX },
+            ];
             for u in nb {
                 if u != usize::MAX && self.dist[u] == UNREACHED {
                     self.dist[u] = d + 1;
@@ -200,6 +206,7 @@ impl NavField {
                 }
             }
         }
+        self.own = own;
         Outcome {
             reached_robot: found == 4,
             visited: self.queue.len(),

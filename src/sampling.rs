@@ -104,7 +104,9 @@ pub fn draw_sample(
     Sample::VOID
 }
 
-/// All `N` samples of one robot, in sample order.
+/// All `N` samples of one robot, in sample order: the same result as [`draw_sample`] for each
+/// `s`, computed in batches of 32 samples so that their memory probes (labels, then the map)
+/// are independent loads that the processor overlaps instead of one latency after another.
 #[allow(clippy::too_many_arguments)]
 pub fn draw_samples(
     labels: &[i32],
@@ -116,8 +118,48 @@ pub fn draw_samples(
     pod: &[f32],
     out: &mut Vec<Sample>,
 ) {
+    const B: usize = 32;
+    let n = p.samples as usize;
     out.clear();
-    out.extend((0..p.samples).map(|s| draw_sample(labels, width, bx, robot, id, s, p, pod)));
+    out.resize(n, Sample::VOID);
+    if bx.is_empty() {
+        return;
+    }
+    let key = seed_key(p.seed);
+    let (h, w) = (bx.r1 - bx.r0 + 1, bx.c1 - bx.c0 + 1);
+    let mut pending = [0u32; B];
+    let mut cells = [0u32; B];
+    for base in (0..n).step_by(B) {
+        let m = B.min(n - base);
+        for (j, q) in pending.iter_mut().enumerate().take(m) {
+            *q = (base + j) as u32;
+        }
+        let mut np = m;
+        let mut attempt = 0;
+        while np > 0 && attempt < p.attempts {
+            for j in 0..np {
+                let r = philox4x32_10([p.iteration, id, pending[j], attempt], key);
+                let col = bx.c0 + below(r[0], w);
+                let row = bx.r0 + below(r[1], h);
+                cells[j] = row * width as u32 + col;
+            }
+            let mut keep = 0;
+            for j in 0..np {
+                let cell = cells[j];
+                if labels[cell as usize] == robot as i32 {
+                    out[pending[j] as usize] = Sample {
+                        key: pod[cell as usize].to_bits() + 1,
+                        cell,
+                    };
+                } else {
+                    pending[keep] = pending[j];
+                    keep += 1;
+                }
+            }
+            np = keep;
+            attempt += 1;
+        }
+    }
 }
 
 /// CPU mirror of the `select_top` kernel: the sample indices of the best `k` samples (void ones

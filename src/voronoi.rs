@@ -160,7 +160,13 @@ pub fn rect_candidates(
 }
 
 /// CPU mirror of the `label_tile` kernel: exact labels for the cells of one tile.
-/// `out` is the tile's rows of the label array (row stride `grid.width`, first row `tr0`).
+/// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
+///
+/// The GPU compares 64-bit integers; here the same squared distances are computed in `f64`,
+/// which is exact for them (coordinates are integers below 2^25, so squares and their sum
+/// stay below 2^53) and lets the compiler vectorise the row loop. `candidates` is in
+/// ascending robot order, so a strict `<` keeps the lowest index on ties, as the GPU's
+/// `(distance, index)` comparison does.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
     grid: &Grid,
@@ -175,24 +181,59 @@ pub fn label_tile(
     let w = grid.width;
     let tr1 = (tr0 + TILE).min(grid.height);
     let tc1 = (tc0 + TILE).min(w);
-    for r in tr0..tr1 {
-        for c in tc0..tc1 {
-            let o = (r - row0) * w + c;
-            if grid.blocked[r * w + c] {
-                out[o] = OBSTACLE;
-                continue;
-            }
-            let mut best = u64::MAX;
-            let mut best_i = u32::MAX;
-            for &s in candidates {
-                let d = dist2(r, c, sites[s as usize]);
-                if d < best || (d == best && s < best_i) {
-                    best = d;
-                    best_i = s;
+    let tw = tc1 - tc0;
+    if candidates.len() == 1 {
+        // One robot can own this tile: no distances needed.
+        let s = candidates[0];
+        let b = &mut boxes[s as usize];
+        for r in tr0..tr1 {
+            let row = &mut out[(r - row0) * w + tc0..][..tw];
+            let blocked = &grid.blocked[r * w + tc0..][..tw];
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            for (k, (o, &bl)) in row.iter_mut().zip(blocked).enumerate() {
+                *o = if bl { OBSTACLE } else { s as i32 };
+                if !bl {
+                    lo = lo.min(k);
+                    hi = k;
                 }
             }
-            out[o] = best_i as i32;
-            boxes[best_i as usize].add(r as u32, c as u32);
+            if lo != usize::MAX {
+                b.add(r as u32, (tc0 + lo) as u32);
+                b.add(r as u32, (tc0 + hi) as u32);
+            }
+        }
+        return;
+    }
+    let mut xs = [0f64; TILE];
+    for (k, x) in xs.iter_mut().enumerate().take(tw) {
+        *x = centre_fixed(tc0 + k) as f64;
+    }
+    for r in tr0..tr1 {
+        let cy = centre_fixed(r) as f64;
+        let mut best = [f64::INFINITY; TILE];
+        let mut who = [0u32; TILE];
+        for &s in candidates {
+            let site = sites[s as usize];
+            let dy = cy - site[1] as f64;
+            let dy2 = dy * dy;
+            let sx = site[0] as f64;
+            for k in 0..TILE {
+                let dx = xs[k] - sx;
+                let d = dx * dx + dy2;
+                let better = d < best[k];
+                best[k] = if better { d } else { best[k] };
+                who[k] = if better { s } else { who[k] };
+            }
+        }
+        let row = &mut out[(r - row0) * w + tc0..][..tw];
+        let blocked = &grid.blocked[r * w + tc0..][..tw];
+        for k in 0..tw {
+            if blocked[k] {
+                row[k] = OBSTACLE;
+            } else {
+                row[k] = who[k] as i32;
+                boxes[who[k] as usize].add(r as u32, (tc0 + k) as u32);
+            }
         }
     }
 }

@@ -367,3 +367,19 @@ fn never_unreached_inside_the_robot_cell() {
         }
     }
 }
+
+#[test]
+fn batched_sampling_equals_one_sample_at_a_time() {
+    use podsearch::sampling::{draw_sample, draw_samples, SampleParams};
+    let sc = random_scenario(31, 120, 90, 9, 0.3);
+    let lf = labels_of(&sc.grid, &sc.robots);
+    for attempts in [1u32, 3, 64] {
+        let p = SampleParams { seed: 99, iteration: 4, samples: 390, attempts };
+        for i in 0..sc.robots.len() {
+            let mut batch = Vec::new();
+            draw_samples(&lf.label, sc.grid.width, lf.boxes[i], i as u32, 100 + i as u32, &p, &sc.pod, &mut batch);
+            let single: Vec<_> = (0..390).map(|s| draw_sample(&lf.label, sc.grid.width, lf.boxes[i], i as u32, 100 + i as u32, s, &p, &sc.pod)).collect();
+            assert_eq!(batch, single);
+        }
+    }
+}

@@ -17,6 +17,7 @@ pub struct CpuBackend {
     touched: Vec<u32>,
     blocks: Vec<f32>,
     dirty: Vec<u32>,
+    block_dirty: Vec<bool>,
 }
 
 impl CpuBackend {
@@ -54,6 +55,7 @@ impl Backend for CpuBackend {
         self.touched.clear();
         let nb = grid.cells().div_ceil(MASS_BLOCK);
         self.blocks = vec![0.0; nb];
+        self.block_dirty = vec![false; nb];
         for b in 0..nb {
             self.refresh_block(b);
         }
@@ -139,14 +141,27 @@ impl Backend for CpuBackend {
         let (w, h) = (self.grid.width, self.grid.height);
         sensing::scatter(w, h, positions, radius2, reach, &mut self.counts, &mut self.touched);
         self.dirty.clear();
-        self.dirty
-            .extend(self.touched.iter().map(|&i| i / MASS_BLOCK as u32));
+        for &i in &self.touched {
+            let b = i as usize / MASS_BLOCK;
+            if !self.block_dirty[b] {
+                self.block_dirty[b] = true;
+                self.dirty.push(b as u32);
+            }
+        }
         sensing::apply(&mut self.pod, &mut self.counts, &mut self.touched, beta);
-        self.dirty.sort_unstable();
-        self.dirty.dedup();
-        for k in 0..self.dirty.len() {
-            let b = self.dirty[k] as usize;
-            self.refresh_block(b);
+        // Re-sum the blocks that changed, in parallel (each writes its own entry).
+        let pod = &self.pod;
+        let sums: Vec<f32> = self
+            .dirty
+            .par_iter()
+            .map(|&b| {
+                let lo = b as usize * MASS_BLOCK;
+                sensing::block_sum(&pod[lo..(lo + MASS_BLOCK).min(pod.len())])
+            })
+            .collect();
+        for (&b, v) in self.dirty.iter().zip(sums) {
+            self.blocks[b as usize] = v;
+            self.block_dirty[b as usize] = false;
         }
         Ok(())
     }
