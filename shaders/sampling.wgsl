@@ -35,10 +35,18 @@ fn draw_samples(@builtin(global_invocation_id) gid: vec3<u32>) {
         let h = b.z - b.x + 1u;
         let w = b.w - b.y + 1u;
         let key = vec2<u32>(params.seed_lo, params.seed_hi);
+        var r = vec4<u32>(0u);
         for (var attempt = 0u; attempt < params.attempts; attempt++) {
-            let r = philox4x32_10(vec4<u32>(params.iteration, ids[robot], s, attempt), key);
-            let col = b.y + below(r.x, w);
-            let row = b.x + below(r.y, h);
+            // one Philox call serves two attempts: words x, y, then z, w
+            var rc = r.z;
+            var rr = r.w;
+            if (attempt % 2u == 0u) {
+                r = philox4x32_10(vec4<u32>(params.iteration, ids[robot], s, attempt / 2u), key);
+                rc = r.x;
+                rr = r.y;
+            }
+            let col = b.y + below(rc, w);
+            let row = b.x + below(rr, h);
             let cell = row * params.width + col;
             if (labels[cell] == i32(robot)) {
                 out = vec2<u32>(bitcast<u32>(pod[cell]) + 1u, cell);

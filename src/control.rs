@@ -122,6 +122,10 @@ fn segment(
     k: f64,
     u_max: f64,
 ) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
+    // 0. Fast path: strictly inside one triangle of one cell (the common case).
+    if let Some(seg) = interior_segment(field, p, k, u_max) {
+        return Some(seg);
+    }
     // 1. A triangle the control law points into.
     for i in cells_at(p[1], field.rows) {
         for j in cells_at(p[0], field.cols) {
@@ -193,6 +197,81 @@ fn segment(
         let d = ((tp[0] - p[0]).powi(2) + (tp[1] - p[1]).powi(2)).sqrt();
         (v, d / speed, Some(tp))
     })
+}
+
+/// The segment from a point strictly inside one triangle: the gradient in closed form (see
+/// [`crate::navfn::triangles`] for the split) and the time to the triangle's boundary.
+fn interior_segment(field: &NavField, p: [f64; 2], k: f64, u_max: f64) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
+    let (fx, fy) = (p[0].floor(), p[1].floor());
+    let (u, v) = (p[0] - fx, p[1] - fy);
+    if u < EPS || v < EPS || u > 1.0 - EPS || v > 1.0 - EPS {
+        return None;
+    }
+    let f = field.corners(fy as isize, fx as isize)?;
+    let main = crate::navfn::split_main_diagonal(&f);
+    // (gradient, distance to the diagonal in the "inside" sense)
+    let (grad, upper) = if main {
+        let d = u - v;
+        if d.abs() < EPS {
+            return None;
+        }
+        if d > 0.0 {
+            ([f[1] - f[0], f[3] - f[1]], true)
+        } else {
+            ([f[3] - f[2], f[2] - f[0]], false)
+        }
+    } else {
+        let d = u + v - 1.0;
+        if d.abs() < EPS {
+            return None;
+        }
+        if d < 0.0 {
+            ([f[1] - f[0], f[2] - f[0]], true)
+        } else {
+            ([f[3] - f[2], f[3] - f[1]], false)
+        }
+    };
+    let vel = control_law(k, grad, u_max);
+    let (vx, vy) = (vel[0], vel[1]);
+    let mut t = f64::INFINITY;
+    // the two cell sides of the triangle
+    let (side_x, side_y) = match (main, upper) {
+        (true, true) => (1.0, 0.0),  // u >= v: right side u = 1, top side v = 0
+        (true, false) => (0.0, 1.0), // v >= u: left side u = 0, bottom side v = 1
+        (false, true) => (0.0, 0.0), // u + v <= 1: left and top
+        (false, false) => (1.0, 1.0), // u + v >= 1: right and bottom
+    };
+    if side_x == 1.0 && vx > 0.0 {
+        t = t.min((1.0 - u) / vx);
+    }
+    if side_x == 0.0 && vx < 0.0 {
+        t = t.min(u / -vx);
+    }
+    if side_y == 1.0 && vy > 0.0 {
+        t = t.min((1.0 - v) / vy);
+    }
+    if side_y == 0.0 && vy < 0.0 {
+        t = t.min(v / -vy);
+    }
+    // the diagonal
+    if main {
+        let rate = vx - vy; // d(u - v)/dt
+        if upper && rate < 0.0 {
+            t = t.min((u - v) / -rate);
+        }
+        if !upper && rate > 0.0 {
+            t = t.min((v - u) / rate);
+        }
+    } else {
+        let rate = vx + vy; // d(u + v)/dt
+        if upper && rate > 0.0 {
+            t = t.min((1.0 - u - v) / rate);
+        }
+        if !upper && rate < 0.0 {
+            t = t.min((u + v - 1.0) / -rate);
+        }
+    }
+    (t > 1e-12 && (vx != 0.0 || vy != 0.0)).then_some((vel, t, None))
 }
 
 /// A local cell of `D_i` (known field) whose closed square holds `p` (local coordinates).

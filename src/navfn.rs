@@ -199,8 +199,10 @@ impl NavField {
                     if found < 4 && targets.contains(&u) {
                         found += 1;
                         if found == 4 {
-                            // The last corner reached is the highest: search two levels past it.
-                            limit = d + 1 + 2;
+                            // The last corner reached is the highest, Lmax = d + 1. Expanding
+                            // levels up to Lmax + 1 sets every vertex up to Lmax + 2, the most
+                            // a cell the robot can enter needs (module docs).
+                            limit = d + 1 + 1;
                         }
                     }
                 }

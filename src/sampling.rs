@@ -4,7 +4,8 @@
 //!
 //! For robot `i` in iteration `t`, sample `s` (`0..N`) draws cells uniformly from the robot's
 //! box ([`crate::voronoi::CellBox`]) with the counter-based generator
-//! [`crate::rng::philox4x32_10`] keyed by the seed, counter `(t, robot id, s, attempt)`, and
+//! [`crate::rng::philox4x32_10`] keyed by the seed, counter `(t, robot id, s, attempt / 2)`
+//! (words 0 and 1 give column and row for even attempts, words 2 and 3 for odd ones), and
 //! keeps the first cell that lies in `D_i` (rejection sampling, at most `attempts` tries;
 //! conditional on acceptance the cell is exactly uniform over `D_i`, and a sample whose
 //! tries all miss is void). Its value is the POD map at that cell.
@@ -89,10 +90,15 @@ pub fn draw_sample(
     }
     let key = seed_key(p.seed);
     let (h, w) = (bx.r1 - bx.r0 + 1, bx.c1 - bx.c0 + 1);
+    let mut r = [0u32; 4];
     for attempt in 0..p.attempts {
-        let r = philox4x32_10([p.iteration, id, s, attempt], key);
-        let col = bx.c0 + below(r[0], w);
-        let row = bx.r0 + below(r[1], h);
+        // one Philox call serves two attempts: words 0-1, then words 2-3
+        if attempt % 2 == 0 {
+            r = philox4x32_10([p.iteration, id, s, attempt / 2], key);
+        }
+        let o = (attempt % 2 * 2) as usize;
+        let col = bx.c0 + below(r[o], w);
+        let row = bx.r0 + below(r[o + 1], h);
         let cell = row * width as u32 + col;
         if labels[cell as usize] == robot as i32 {
             return Sample {
@@ -102,6 +108,20 @@ pub fn draw_sample(
         }
     }
     Sample::VOID
+}
+
+/// Hints the processor to fetch `v[i]` (the probes of a batch are random and independent).
+#[inline(always)]
+fn prefetch<T>(v: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if i < v.len() {
+        // SAFETY: a prefetch never faults and reads nothing; the address is in bounds.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch(v.as_ptr().add(i) as *const i8, std::arch::x86_64::_MM_HINT_T0);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (v, i);
 }
 
 /// All `N` samples of one robot, in sample order: the same result as [`draw_sample`] for each
@@ -129,6 +149,7 @@ pub fn draw_samples(
     let (h, w) = (bx.r1 - bx.r0 + 1, bx.c1 - bx.c0 + 1);
     let mut pending = [0u32; B];
     let mut cells = [0u32; B];
+    let mut words = [[0u32; 4]; B];
     for base in (0..n).step_by(B) {
         let m = B.min(n - base);
         for (j, q) in pending.iter_mut().enumerate().take(m) {
@@ -137,24 +158,31 @@ pub fn draw_samples(
         let mut np = m;
         let mut attempt = 0;
         while np > 0 && attempt < p.attempts {
+            let o = (attempt % 2 * 2) as usize;
             for j in 0..np {
-                let r = philox4x32_10([p.iteration, id, pending[j], attempt], key);
-                let col = bx.c0 + below(r[0], w);
-                let row = bx.r0 + below(r[1], h);
+                if attempt % 2 == 0 {
+                    words[j] = philox4x32_10([p.iteration, id, pending[j], attempt / 2], key);
+                }
+                let r = &words[j];
+                let col = bx.c0 + below(r[o], w);
+                let row = bx.r0 + below(r[o + 1], h);
                 cells[j] = row * width as u32 + col;
+                prefetch(labels, cells[j] as usize);
+                prefetch(pod, cells[j] as usize);
             }
+            // Branch-free, so that a mispredicted acceptance does not cancel the other
+            // probes in flight: every probe loads its label and map value, writes its result
+            // (a void sample stays void) and stays pending unless accepted.
             let mut keep = 0;
             for j in 0..np {
                 let cell = cells[j];
-                if labels[cell as usize] == robot as i32 {
-                    out[pending[j] as usize] = Sample {
-                        key: pod[cell as usize].to_bits() + 1,
-                        cell,
-                    };
-                } else {
-                    pending[keep] = pending[j];
-                    keep += 1;
-                }
+                let ok = labels[cell as usize] == robot as i32;
+                let key = pod[cell as usize].to_bits() + 1;
+                let q = pending[j];
+                out[q as usize] = if ok { Sample { key, cell } } else { Sample::VOID };
+                pending[keep] = q;
+                words[keep] = words[j];
+                keep += !ok as usize;
             }
             np = keep;
             attempt += 1;
@@ -163,21 +191,26 @@ pub fn draw_samples(
 }
 
 /// CPU mirror of the `select_top` kernel: the sample indices of the best `k` samples (void ones
-/// excluded), best first.
+/// excluded), best first. One pass that keeps the best `k` order keys sorted (insertion), so
+/// the usual case costs one comparison per sample.
 pub fn top_k(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
-    out.clear();
-    let mut keys: Vec<u64> = samples
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| !s.is_void())
-        .map(|(i, s)| order_key(s.key, i as u32))
-        .collect();
-    if keys.len() > k {
-        keys.select_nth_unstable(k);
-        keys.truncate(k);
+    let mut best: Vec<u64> = Vec::with_capacity(k.min(samples.len()) + 1);
+    for (i, s) in samples.iter().enumerate() {
+        if s.is_void() {
+            continue;
+        }
+        let key = order_key(s.key, i as u32);
+        if best.len() == k {
+            if key >= best[k - 1] {
+                continue;
+            }
+            best.pop();
+        }
+        let at = best.partition_point(|&b| b < key);
+        best.insert(at, key);
     }
-    keys.sort_unstable();
-    out.extend(keys.iter().map(|k| *k as u32));
+    out.clear();
+    out.extend(best.iter().map(|&k| k as u32));
 }
 
 /// The ordered candidate lists of all robots, as the feasibility step reads them.

@@ -40,6 +40,19 @@ pub fn decay(mut v: f32, beta: f32, k: u32) -> f32 {
     v
 }
 
+/// Integer square root: the largest `m` with `m * m <= v`.
+#[inline]
+pub fn isqrt(v: u64) -> u64 {
+    let mut m = (v as f64).sqrt() as u64;
+    while m * m > v {
+        m -= 1;
+    }
+    while (m + 1) * (m + 1) <= v {
+        m += 1;
+    }
+    m
+}
+
 /// CPU mirror of the `scatter` kernel: counts hits of the discs around `positions`.
 /// Cells hit for the first time are appended to `touched`.
 pub fn scatter(
@@ -51,37 +64,58 @@ pub fn scatter(
     counts: &mut [u32],
     touched: &mut Vec<u32>,
 ) {
+    scatter_rows(width, 0, height, positions, radius2, reach, counts, touched);
+}
+
+/// [`scatter`] restricted to rows `row_lo..row_hi`; `counts` holds just those rows and the
+/// indices in `touched` are relative to `row_lo`. The GPU tests every cell of the box around a
+/// position; here each row visits only the columns with `dx^2 <= R2 - dy^2` (an exact integer
+/// square root), which is the same set.
+#[allow(clippy::too_many_arguments)]
+pub fn scatter_rows(
+    width: usize,
+    row_lo: usize,
+    row_hi: usize,
+    positions: &[[i32; 2]],
+    radius2: u32,
+    reach: i32,
+    counts: &mut [u32],
+    touched: &mut Vec<u32>,
+) {
     for p in positions {
-        let (pc, pr) = (p[0] >> 8, p[1] >> 8);
-        let c_lo = (pc - reach).max(0);
-        let c_hi = (pc + reach).min(width as i32 - 1);
-        let r_lo = (pr - reach).max(0);
-        let r_hi = (pr + reach).min(height as i32 - 1);
+        let pr = p[1] >> 8;
+        let r_lo = (pr - reach).max(row_lo as i32);
+        let r_hi = (pr + reach).min(row_hi as i32 - 1);
         for r in r_lo..=r_hi {
-            let dy = r * 256 + 128 - p[1];
+            let dy = (r * 256 + 128 - p[1]) as i64;
+            let rem = radius2 as i64 - dy * dy;
+            if rem < 0 {
+                continue;
+            }
+            let m = isqrt(rem as u64) as i64;
+            let c_lo = (p[0] as i64 - m - 128 + 255).div_euclid(256).max(0);
+            let c_hi = (p[0] as i64 + m - 128).div_euclid(256).min(width as i64 - 1);
+            let base = (r as usize - row_lo) * width;
             for c in c_lo..=c_hi {
-                let dx = c * 256 + 128 - p[0];
-                let d2 = (dx * dx) as u32 + (dy * dy) as u32;
-                if d2 <= radius2 {
-                    let i = r as usize * width + c as usize;
-                    if counts[i] == 0 {
-                        touched.push(i as u32);
-                    }
-                    counts[i] += 1;
+                let i = base + c as usize;
+                if counts[i] == 0 {
+                    touched.push(i as u32);
                 }
+                counts[i] += 1;
             }
         }
     }
 }
 
 /// CPU mirror of the `apply` kernel: decays the hit cells and clears their counts.
-pub fn apply(pod: &mut [f32], counts: &mut [u32], touched: &mut Vec<u32>, beta: f32) {
+/// The indices in `touched` stay (callers use them to find the changed blocks); clear it
+/// before the next [`scatter`].
+pub fn apply(pod: &mut [f32], counts: &mut [u32], touched: &mut [u32], beta: f32) {
     for &i in touched.iter() {
         let i = i as usize;
         pod[i] = decay(pod[i], beta, counts[i]);
         counts[i] = 0;
     }
-    touched.clear();
 }
 
 /// Cells per block of the remaining-mass reduction (the GPU workgroup size).

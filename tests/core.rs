@@ -383,3 +383,26 @@ fn batched_sampling_equals_one_sample_at_a_time() {
         }
     }
 }
+
+#[test]
+fn top_k_is_the_sorted_prefix() {
+    use podsearch::sampling::{order_key, top_k, Sample};
+    let mut rng_state = 12345u64;
+    let mut next = || {
+        rng_state = rng_state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (rng_state >> 40) as u32
+    };
+    for n in [0usize, 1, 5, 390, 1000] {
+        let samples: Vec<Sample> = (0..n)
+            .map(|_| if next() % 5 == 0 { Sample::VOID } else { Sample { key: 1 + next() % 50, cell: next() } })
+            .collect();
+        let mut all: Vec<u64> = samples.iter().enumerate().filter(|(_, s)| !s.is_void()).map(|(i, s)| order_key(s.key, i as u32)).collect();
+        all.sort();
+        for k in [1usize, 3, 16, 2000] {
+            let mut got = Vec::new();
+            top_k(&samples, k, &mut got);
+            let expect: Vec<u32> = all.iter().take(k).map(|&x| x as u32).collect();
+            assert_eq!(got, expect, "n {n} k {k}");
+        }
+    }
+}

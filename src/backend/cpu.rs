@@ -14,10 +14,10 @@ pub struct CpuBackend {
     grid: Grid,
     pod: Vec<f32>,
     counts: Vec<u32>,
-    touched: Vec<u32>,
     blocks: Vec<f32>,
     dirty: Vec<u32>,
     block_dirty: Vec<bool>,
+    band_touched: Vec<Vec<u32>>,
 }
 
 impl CpuBackend {
@@ -52,7 +52,6 @@ impl Backend for CpuBackend {
         self.grid = grid.clone();
         self.pod = pod.to_vec();
         self.counts = vec![0; grid.cells()];
-        self.touched.clear();
         let nb = grid.cells().div_ceil(MASS_BLOCK);
         self.blocks = vec![0.0; nb];
         self.block_dirty = vec![false; nb];
@@ -139,16 +138,34 @@ impl Backend for CpuBackend {
         beta: f32,
     ) -> Result<()> {
         let (w, h) = (self.grid.width, self.grid.height);
-        sensing::scatter(w, h, positions, radius2, reach, &mut self.counts, &mut self.touched);
+        // Row bands in parallel: each band counts and decays its own rows (disjoint slices).
+        let band_rows = h.div_ceil(rayon::current_num_threads() * 4).max(1);
+        let nbands = h.div_ceil(band_rows);
+        self.band_touched.resize_with(nbands, Vec::new);
+        self.counts
+            .par_chunks_mut(band_rows * w)
+            .zip(self.pod.par_chunks_mut(band_rows * w))
+            .zip(self.band_touched.par_iter_mut())
+            .enumerate()
+            .for_each(|(bi, ((counts, pod), touched))| {
+                let r0 = bi * band_rows;
+                let r1 = (r0 + band_rows).min(h);
+                touched.clear();
+                sensing::scatter_rows(w, r0, r1, positions, radius2, reach, counts, touched);
+                // the band-relative indices stay in `touched` for the dirty blocks below
+                sensing::apply(pod, counts, touched, beta);
+            });
         self.dirty.clear();
-        for &i in &self.touched {
-            let b = i as usize / MASS_BLOCK;
-            if !self.block_dirty[b] {
-                self.block_dirty[b] = true;
-                self.dirty.push(b as u32);
+        for (bi, touched) in self.band_touched.iter().enumerate() {
+            let off = bi * band_rows * w;
+            for &i in touched {
+                let b = (off + i as usize) / MASS_BLOCK;
+                if !self.block_dirty[b] {
+                    self.block_dirty[b] = true;
+                    self.dirty.push(b as u32);
+                }
             }
         }
-        sensing::apply(&mut self.pod, &mut self.counts, &mut self.touched, beta);
         // Re-sum the blocks that changed, in parallel (each writes its own entry).
         let pod = &self.pod;
         let sums: Vec<f32> = self
