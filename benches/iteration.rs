@@ -37,7 +37,10 @@ fn backends() -> Vec<(&'static str, Factory)> {
     match podsearch::backend::GpuBackend::new() {
         Ok(b) => {
             eprintln!("benchmarks: GPU adapter {}", b.info().device);
-            v.push(("gpu", Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter")))));
+            v.push((
+                "gpu",
+                Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter"))),
+            ));
         }
         Err(e) => eprintln!("benchmarks: no GPU backend ({e}); CPU only"),
     }
@@ -45,7 +48,11 @@ fn backends() -> Vec<(&'static str, Factory)> {
 }
 
 fn stages(c: &mut Criterion) {
-    let (size, robots): (usize, &[usize]) = if small() { (128, &[4, 16]) } else { (1000, &[4, 64, 1024]) };
+    let (size, robots): (usize, &[usize]) = if small() {
+        (128, &[4, 16])
+    } else {
+        (1000, &[4, 64, 1024])
+    };
     for (name, make) in backends() {
         for &n in robots {
             let sc = scenario(size, n);
@@ -57,9 +64,13 @@ fn stages(c: &mut Criterion) {
             let mut g = c.benchmark_group(format!("{name}/{size}x{size}/{n}-robots"));
             g.throughput(Throughput::Elements(cells));
             if small() {
-                g.sample_size(10).warm_up_time(Duration::from_millis(100)).measurement_time(Duration::from_millis(300));
+                g.sample_size(10)
+                    .warm_up_time(Duration::from_millis(100))
+                    .measurement_time(Duration::from_millis(300));
             } else {
-                g.sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+                g.sample_size(20)
+                    .warm_up_time(Duration::from_millis(500))
+                    .measurement_time(Duration::from_secs(3));
             }
             sim.stage_labels().unwrap();
             g.bench_function("labels", |b| b.iter(|| sim.stage_labels().unwrap()));

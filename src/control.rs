@@ -164,7 +164,11 @@ fn segment(
         let a = p[1] as usize;
         if a <= field.rows {
             // edges along the row line: columns b..b+1
-            let bl = if on_col { p[0] as isize - 1 } else { p[0].floor() as isize };
+            let bl = if on_col {
+                p[0] as isize - 1
+            } else {
+                p[0].floor() as isize
+            };
             let br = p[0].floor() as isize;
             for (b, left) in [(bl, true), (br, false)] {
                 if b < 0 || b >= field.cols as isize {
@@ -180,7 +184,11 @@ fn segment(
     if on_col {
         let b = p[0] as usize;
         if b <= field.cols {
-            let au = if on_row { p[1] as isize - 1 } else { p[1].floor() as isize };
+            let au = if on_row {
+                p[1] as isize - 1
+            } else {
+                p[1].floor() as isize
+            };
             let ad = p[1].floor() as isize;
             for (a, up) in [(au, true), (ad, false)] {
                 if a < 0 || a >= field.rows as isize {
@@ -201,7 +209,12 @@ fn segment(
 
 /// The segment from a point strictly inside one triangle: the gradient in closed form (see
 /// [`crate::navfn::triangles`] for the split) and the time to the triangle's boundary.
-fn interior_segment(field: &NavField, p: [f64; 2], k: f64, u_max: f64) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
+fn interior_segment(
+    field: &NavField,
+    p: [f64; 2],
+    k: f64,
+    u_max: f64,
+) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
     let (fx, fy) = (p[0].floor(), p[1].floor());
     let (u, v) = (p[0] - fx, p[1] - fy);
     if u < EPS || v < EPS || u > 1.0 - EPS || v > 1.0 - EPS {
@@ -236,9 +249,9 @@ fn interior_segment(field: &NavField, p: [f64; 2], k: f64, u_max: f64) -> Option
     let mut t = f64::INFINITY;
     // the two cell sides of the triangle
     let (side_x, side_y) = match (main, upper) {
-        (true, true) => (1.0, 0.0),  // u >= v: right side u = 1, top side v = 0
-        (true, false) => (0.0, 1.0), // v >= u: left side u = 0, bottom side v = 1
-        (false, true) => (0.0, 0.0), // u + v <= 1: left and top
+        (true, true) => (1.0, 0.0),   // u >= v: right side u = 1, top side v = 0
+        (true, false) => (0.0, 1.0),  // v >= u: left side u = 0, bottom side v = 1
+        (false, true) => (0.0, 0.0),  // u + v <= 1: left and top
         (false, false) => (1.0, 1.0), // u + v >= 1: right and bottom
     };
     if side_x == 1.0 && vx > 0.0 {

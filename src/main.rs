@@ -10,7 +10,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "podsearch", version, about = "Prioritized multi-robot search (Voronoi + Monte Carlo + navigation functions)")]
+#[command(
+    name = "podsearch",
+    version,
+    about = "Prioritized multi-robot search (Voronoi + Monte Carlo + navigation functions)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -107,7 +111,13 @@ fn make_backend(choice: BackendChoice) -> Result<Box<dyn backend::Backend>> {
 
 fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Cmd::Generate { size, robots, seed, iterations, out } => {
+        Cmd::Generate {
+            size,
+            robots,
+            seed,
+            iterations,
+            out,
+        } => {
             let text = podsearch::scenario::synthetic_toml(size, robots, seed, iterations);
             std::fs::write(&out, text).map_err(|e| Error::io(&out, e))?;
             Scenario::load(&out)?;
@@ -119,7 +129,15 @@ fn real_main(cli: Cli) -> Result<()> {
             println!("{}", b.info().device);
             Ok(())
         }
-        Cmd::Run { scenario, out, iterations, seed, backend, navfn_figures, no_figures } => {
+        Cmd::Run {
+            scenario,
+            out,
+            iterations,
+            seed,
+            backend,
+            navfn_figures,
+            no_figures,
+        } => {
             let mut sc = Scenario::load(&scenario)?;
             if let Some(s) = seed {
                 sc.params.seed = s;
@@ -129,34 +147,60 @@ fn real_main(cli: Cli) -> Result<()> {
             }
             run(&sc, &out, backend, navfn_figures, !no_figures)
         }
-        Cmd::Voronoi { scenario, out, backend } => {
+        Cmd::Voronoi {
+            scenario,
+            out,
+            backend,
+        } => {
             let sc = Scenario::load(&scenario)?;
             let (labels, _) = initial_labels(&sc, backend)?;
             npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }
-        Cmd::Navfn { scenario, robot, goal, out, backend } => {
+        Cmd::Navfn {
+            scenario,
+            robot,
+            goal,
+            out,
+            backend,
+        } => {
             let sc = Scenario::load(&scenario)?;
             let n = sc.robots.len();
             if robot >= n {
-                return Err(Error::Usage(format!("--robot {robot}: the scenario has {n} robots (0..{n})")));
+                return Err(Error::Usage(format!(
+                    "--robot {robot}: the scenario has {n} robots (0..{n})"
+                )));
             }
             let parse = || -> Option<(usize, usize)> {
                 let (a, b) = goal.split_once(',')?;
                 Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
             };
-            let (gc, gr) = parse().ok_or_else(|| Error::Usage(format!("--goal `{goal}`: expected COL,ROW (two non-negative integers)")))?;
+            let (gc, gr) = parse().ok_or_else(|| {
+                Error::Usage(format!(
+                    "--goal `{goal}`: expected COL,ROW (two non-negative integers)"
+                ))
+            })?;
             let (w, h) = (sc.grid.width, sc.grid.height);
             if gc > w || gr > h {
-                return Err(Error::Usage(format!("--goal {gc},{gr}: vertices run 0..={w}, 0..={h}")));
+                return Err(Error::Usage(format!(
+                    "--goal {gc},{gr}: vertices run 0..={w}, 0..={h}"
+                )));
             }
             let (labels, _) = initial_labels(&sc, backend)?;
             let own = |r: isize, c: isize| {
-                r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels.label[r as usize * w + c as usize] == robot as i32
+                r >= 0
+                    && c >= 0
+                    && (r as usize) < h
+                    && (c as usize) < w
+                    && labels.label[r as usize * w + c as usize] == robot as i32
             };
             let (gr_i, gc_i) = (gr as isize, gc as isize);
-            if !(own(gr_i - 1, gc_i - 1) || own(gr_i - 1, gc_i) || own(gr_i, gc_i - 1) || own(gr_i, gc_i)) {
+            if !(own(gr_i - 1, gc_i - 1)
+                || own(gr_i - 1, gc_i)
+                || own(gr_i, gc_i - 1)
+                || own(gr_i, gc_i))
+            {
                 return Err(Error::Usage(format!(
                     "--goal {gc},{gr}: not a corner of any cell of robot {robot}'s region D_{robot}"
                 )));
@@ -171,11 +215,24 @@ fn real_main(cli: Cli) -> Result<()> {
     }
 }
 
-fn initial_labels(sc: &Scenario, choice: BackendChoice) -> Result<(podsearch::voronoi::LabelField, String)> {
+fn initial_labels(
+    sc: &Scenario,
+    choice: BackendChoice,
+) -> Result<(podsearch::voronoi::LabelField, String)> {
     sc.validate()?;
     let mut b = make_backend(choice)?;
-    b.prepare(&sc.grid, &sc.pod, sc.robots.len(), sc.robots.len(), sc.params.samples)?;
-    let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| podsearch::grid::to_fixed(p)).collect();
+    b.prepare(
+        &sc.grid,
+        &sc.pod,
+        sc.robots.len(),
+        sc.robots.len(),
+        sc.params.samples,
+    )?;
+    let sites: Vec<[i32; 2]> = sc
+        .robots
+        .iter()
+        .map(|&p| podsearch::grid::to_fixed(p))
+        .collect();
     let homes: Vec<u32> = sc
         .robots
         .iter()
@@ -189,20 +246,36 @@ fn initial_labels(sc: &Scenario, choice: BackendChoice) -> Result<(podsearch::vo
     Ok((labels, b.info().kind))
 }
 
-fn run(sc: &Scenario, out: &Path, choice: BackendChoice, navfn_figures: usize, draw: bool) -> Result<()> {
+fn run(
+    sc: &Scenario,
+    out: &Path,
+    choice: BackendChoice,
+    navfn_figures: usize,
+    draw: bool,
+) -> Result<()> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let start = Instant::now();
     let backend = make_backend(choice)?;
     let mut sim = Simulation::with_backend(sc, backend)?;
     let initial = sim.pod()?;
     let iterations = sc.params.iterations;
-    let bar = indicatif::ProgressBar::with_draw_target(Some(iterations as u64), indicatif::ProgressDrawTarget::stderr());
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(iterations as u64),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} iterations  {msg}  [{elapsed} < {eta}]")
-            .expect("valid template"),
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} iterations  {msg}  [{elapsed} < {eta}]",
+        )
+        .expect("valid template"),
     );
     let mut rows = Vec::new();
-    let mut first: Option<(Vec<i32>, Vec<Vec<[f64; 2]>>, Vec<Option<[f64; 2]>>, Vec<(u32, NavField)>)> = None;
+    let mut first: Option<(
+        Vec<i32>,
+        Vec<Vec<[f64; 2]>>,
+        Vec<Option<[f64; 2]>>,
+        Vec<(u32, NavField)>,
+    )> = None;
     for _ in 0..iterations {
         let rec = sim.step()?;
         bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
@@ -215,12 +288,18 @@ fn run(sc: &Scenario, out: &Path, choice: BackendChoice, navfn_figures: usize, d
         }
         if first.is_none() && draw {
             let fields = (0..sim.robots().len().min(navfn_figures))
-                .filter_map(|i| sim.full_navigation_field(i).map(|f| (sim.robots()[i].id, f)))
+                .filter_map(|i| {
+                    sim.full_navigation_field(i)
+                        .map(|f| (sim.robots()[i].id, f))
+                })
                 .collect();
             first = Some((
                 sim.labels().label.clone(),
                 sim.paths().to_vec(),
-                sim.goals().iter().map(|g| g.map(|g| [g.0 as f64, g.1 as f64])).collect(),
+                sim.goals()
+                    .iter()
+                    .map(|g| g.map(|g| [g.0 as f64, g.1 as f64]))
+                    .collect(),
                 fields,
             ));
         }
@@ -255,14 +334,29 @@ fn run(sc: &Scenario, out: &Path, choice: BackendChoice, navfn_figures: usize, d
             &format!("after {iterations} iterations"),
         )?;
         if let Some((labels, paths, goals, fields)) = &first {
-            let ids: Vec<u32> = sc.robots.iter().enumerate().map(|(i, _)| i as u32).collect();
+            let ids: Vec<u32> = sc
+                .robots
+                .iter()
+                .enumerate()
+                .map(|(i, _)| i as u32)
+                .collect();
             let marks: Vec<figures::PathMark> = paths
                 .iter()
                 .zip(goals)
                 .zip(&ids)
-                .map(|((p, g), &id)| figures::PathMark { id, points: p, goal: *g })
+                .map(|((p, g), &id)| figures::PathMark {
+                    id,
+                    points: p,
+                    goal: *g,
+                })
                 .collect();
-            figures::partition(&out.join("fig2_partition.png"), grid, labels, &marks, "Voronoi partition and iteration-0 trajectories")?;
+            figures::partition(
+                &out.join("fig2_partition.png"),
+                grid,
+                labels,
+                &marks,
+                "Voronoi partition and iteration-0 trajectories",
+            )?;
             for (id, f) in fields {
                 let mark = &marks[*id as usize];
                 figures::navigation_function(
@@ -275,9 +369,17 @@ fn run(sc: &Scenario, out: &Path, choice: BackendChoice, navfn_figures: usize, d
             }
         }
         let fr: Vec<f64> = sim.history().iter().map(|r| r.detected_fraction).collect();
-        figures::detected_fraction(&out.join("detected_fraction.png"), &fr, &format!("{}: detected fraction", sc.name))?;
+        figures::detected_fraction(
+            &out.join("detected_fraction.png"),
+            &fr,
+            &format!("{}: detected fraction", sc.name),
+        )?;
     }
-    let last = sim.history().last().map(|r| r.detected_fraction).unwrap_or(0.0);
+    let last = sim
+        .history()
+        .last()
+        .map(|r| r.detected_fraction)
+        .unwrap_or(0.0);
     println!(
         "{}: {} iterations, {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
         sc.name,

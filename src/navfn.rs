@@ -187,10 +187,26 @@ impl NavField {
             let (ul, ur) = (own[o] != 0, own[o + 1] != 0);
             let (dl, dr) = (own[o + ow] != 0, own[o + ow + 1] != 0);
             let nb = [
-                if b > 0 && (ul || dl) { v - 1 } else { usize::MAX },
-                if b < cols && (ur || dr) { v + 1 } else { usize::MAX },
-                if a > 0 && (ul || ur) { v - vc } else { usize::MAX },
-                if a < rows && (dl || dr) { v + vc } else { usize::MAX },
+                if b > 0 && (ul || dl) {
+                    v - 1
+                } else {
+                    usize::MAX
+                },
+                if b < cols && (ur || dr) {
+                    v + 1
+                } else {
+                    usize::MAX
+                },
+                if a > 0 && (ul || ur) {
+                    v - vc
+                } else {
+                    usize::MAX
+                },
+                if a < rows && (dl || dr) {
+                    v + vc
+                } else {
+                    usize::MAX
+                },
             ];
             for u in nb {
                 if u != usize::MAX && self.dist[u] == UNREACHED {
@@ -314,7 +330,10 @@ fn triangle(p: [[f64; 2]; 3], f: [f64; 3]) -> Triangle {
     Triangle {
         p,
         value: f[0],
-        grad: [(d1 * e2[1] - d2 * e1[1]) / det, (d2 * e1[0] - d1 * e2[0]) / det],
+        grad: [
+            (d1 * e2[1] - d2 * e1[1]) / det,
+            (d2 * e1[0] - d1 * e2[0]) / det,
+        ],
     }
 }
 

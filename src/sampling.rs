@@ -117,7 +117,10 @@ fn prefetch<T>(v: &[T], i: usize) {
     if i < v.len() {
         // SAFETY: a prefetch never faults and reads nothing; the address is in bounds.
         unsafe {
-            std::arch::x86_64::_mm_prefetch(v.as_ptr().add(i) as *const i8, std::arch::x86_64::_MM_HINT_T0);
+            std::arch::x86_64::_mm_prefetch(
+                v.as_ptr().add(i) as *const i8,
+                std::arch::x86_64::_MM_HINT_T0,
+            );
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -179,7 +182,11 @@ pub fn draw_samples(
                 let ok = labels[cell as usize] == robot as i32;
                 let key = pod[cell as usize].to_bits() + 1;
                 let q = pending[j];
-                out[q as usize] = if ok { Sample { key, cell } } else { Sample::VOID };
+                out[q as usize] = if ok {
+                    Sample { key, cell }
+                } else {
+                    Sample::VOID
+                };
                 pending[keep] = q;
                 words[keep] = words[j];
                 keep += !ok as usize;

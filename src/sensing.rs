@@ -94,7 +94,9 @@ pub fn scatter_rows(
             }
             let m = isqrt(rem as u64) as i64;
             let c_lo = (p[0] as i64 - m - 128 + 255).div_euclid(256).max(0);
-            let c_hi = (p[0] as i64 + m - 128).div_euclid(256).min(width as i64 - 1);
+            let c_hi = (p[0] as i64 + m - 128)
+                .div_euclid(256)
+                .min(width as i64 - 1);
             let base = (r as usize - row_lo) * width;
             for c in c_lo..=c_hi {
                 let i = base + c as usize;

@@ -15,8 +15,20 @@ pub const SENSING: &str = include_str!("../shaders/sensing.wgsl");
 /// Every compiled module: `(name, full source, entry points)`.
 pub fn modules() -> Vec<(&'static str, String, &'static [&'static str])> {
     vec![
-        ("voronoi", format!("{RNG}\n{VORONOI}"), &["label_tile", "apply_homes"]),
-        ("sampling", format!("{RNG}\n{SAMPLING}"), &["draw_samples", "select_top"]),
-        ("sensing", SENSING.to_string(), &["scatter", "apply", "block_sums"]),
+        (
+            "voronoi",
+            format!("{RNG}\n{VORONOI}"),
+            &["label_tile", "apply_homes"],
+        ),
+        (
+            "sampling",
+            format!("{RNG}\n{SAMPLING}"),
+            &["draw_samples", "select_top"],
+        ),
+        (
+            "sensing",
+            SENSING.to_string(),
+            &["scatter", "apply", "block_sums"],
+        ),
     ]
 }

@@ -121,7 +121,10 @@ fn try_candidates(
         if field.is_dead(g.0, g.1) {
             continue;
         }
-        if field.search(g, Stop::Robot(home_rc.0, home_rc.1)).reached_robot {
+        if field
+            .search(g, Stop::Robot(home_rc.0, home_rc.1))
+            .reached_robot
+        {
             return Plan::Goal(g);
         }
         field.mark_dead();
@@ -299,10 +302,12 @@ impl Simulation {
     /// Stage 1: labels for the current positions.
     pub fn stage_labels(&mut self) -> Result<()> {
         self.sites.clear();
-        self.sites.extend(self.robots.iter().map(|r| to_fixed(r.position)));
+        self.sites
+            .extend(self.robots.iter().map(|r| to_fixed(r.position)));
         self.homes.clear();
         self.homes.extend(self.robots.iter().map(|r| r.home));
-        self.backend.labels(&self.sites, &self.homes, &mut self.labels)
+        self.backend
+            .labels(&self.sites, &self.homes, &mut self.labels)
     }
 
     /// Stage 2: Monte Carlo candidates from the labels of [`Simulation::stage_labels`].
@@ -311,7 +316,8 @@ impl Simulation {
         self.ids.extend(self.robots.iter().map(|r| r.id));
         let sp = self.sample_params();
         let k = self.params.candidates.min(self.params.samples).max(1);
-        self.backend.candidates(&self.labels, &self.ids, &sp, k, &mut self.cands)
+        self.backend
+            .candidates(&self.labels, &self.ids, &sp, k, &mut self.cands)
     }
 
     /// Stages 3-4: the first reachable candidate of each robot and its navigation function.
@@ -340,12 +346,20 @@ impl Simulation {
                 Plan::NoGoal => None,
                 Plan::Exhausted => {
                     let id = self.robots[i].id;
-                    self.backend.all_samples(&self.labels, i, id, &sp, &mut all)?;
+                    self.backend
+                        .all_samples(&self.labels, i, id, &sp, &mut all)?;
                     let mut order = Vec::new();
                     sampling::top_k(&all, all.len(), &mut order);
                     let r = self.robots[i];
                     let rest = order.iter().skip(k).map(|&s| all[s as usize].cell);
-                    match try_candidates(&mut self.fields[i], w, r.position, r.home, rest, usize::MAX) {
+                    match try_candidates(
+                        &mut self.fields[i],
+                        w,
+                        r.position,
+                        r.home,
+                        rest,
+                        usize::MAX,
+                    ) {
                         Plan::Goal(g) => Some(g),
                         _ => None,
                     }
@@ -393,7 +407,8 @@ impl Simulation {
     pub fn stage_sensing(&mut self) -> Result<()> {
         self.positions.clear();
         for path in &self.paths {
-            self.positions.extend(path[1..].iter().map(|&p| to_fixed(p)));
+            self.positions
+                .extend(path[1..].iter().map(|&p| to_fixed(p)));
         }
         let r = self.params.sensing_radius;
         self.backend.sense(
@@ -402,7 +417,12 @@ impl Simulation {
             sensing::reach_cells(r),
             self.params.beta as f32,
         )?;
-        for ((robot, path), &home) in self.robots.iter_mut().zip(&self.paths).zip(&self.next_homes) {
+        for ((robot, path), &home) in self
+            .robots
+            .iter_mut()
+            .zip(&self.paths)
+            .zip(&self.next_homes)
+        {
             robot.position = *path.last().expect("start at least");
             robot.home = home;
         }
@@ -459,7 +479,11 @@ impl Simulation {
     }
 
     /// Runs `iterations` iterations, calling `progress` after each.
-    pub fn run(&mut self, iterations: usize, mut progress: impl FnMut(&IterationRecord)) -> Result<()> {
+    pub fn run(
+        &mut self,
+        iterations: usize,
+        mut progress: impl FnMut(&IterationRecord),
+    ) -> Result<()> {
         for _ in 0..iterations {
             let rec = self.step()?;
             progress(rec);
@@ -502,7 +526,11 @@ pub fn plan_robot(
     me: RobotView,
     neighbours: &[RobotView],
 ) -> Result<RobotPlan> {
-    let mut team: Vec<RobotView> = neighbours.iter().copied().filter(|r| r.id != me.id).collect();
+    let mut team: Vec<RobotView> = neighbours
+        .iter()
+        .copied()
+        .filter(|r| r.id != me.id)
+        .collect();
     team.push(me);
     team.sort_by_key(|r| r.id);
     let sites: Vec<[i32; 2]> = team.iter().map(|r| to_fixed(r.position)).collect();
@@ -532,7 +560,14 @@ pub fn plan_robot(
     let mut field = NavField::default();
     field.prepare(&labels, i, labels.boxes[i]);
     let cells = order.iter().map(|&s| samples[s as usize].cell);
-    let goal = match try_candidates(&mut field, grid.width, me.position, me.home, cells, usize::MAX) {
+    let goal = match try_candidates(
+        &mut field,
+        grid.width,
+        me.position,
+        me.home,
+        cells,
+        usize::MAX,
+    ) {
         Plan::Goal(g) => Some(g),
         _ => None,
     };

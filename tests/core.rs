@@ -32,13 +32,19 @@ fn labels_of(grid: &Grid, positions: &[[f64; 2]]) -> LabelField {
 #[test]
 fn philox_matches_random123_known_answers() {
     // Random123 kat_vectors, philox4x32 with 10 rounds.
-    assert_eq!(philox4x32_10([0; 4], [0; 2]), [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]);
+    assert_eq!(
+        philox4x32_10([0; 4], [0; 2]),
+        [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
+    );
     assert_eq!(
         philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
         [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
     );
     assert_eq!(
-        philox4x32_10([0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344], [0xa4093822, 0x299f31d0]),
+        philox4x32_10(
+            [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+            [0xa4093822, 0x299f31d0]
+        ),
         [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
     );
 }
@@ -92,7 +98,9 @@ fn fields_for(sc: &Scenario, lf: &LabelField, pick: u64) -> Vec<(usize, NavField
     let w = sc.grid.width;
     let mut out = Vec::new();
     for i in 0..sc.robots.len() {
-        let cells: Vec<usize> = (0..lf.label.len()).filter(|&k| lf.label[k] == i as i32).collect();
+        let cells: Vec<usize> = (0..lf.label.len())
+            .filter(|&k| lf.label[k] == i as i32)
+            .collect();
         let cell = cells[(pick as usize * 7919 + i * 31) % cells.len()];
         let goal = (cell % w, cell / w);
         let mut f = NavField::default();
@@ -177,12 +185,18 @@ fn robots_never_enter_obstacles_nor_leave_their_cells() {
             let labels = sim.labels().label.clone();
             for (i, path) in sim.paths().iter().enumerate() {
                 for p in path {
-                    assert!(in_closed_region(&labels, w, h, i as i32, *p), "robot {i} at {p:?} outside D_{i}");
+                    assert!(
+                        in_closed_region(&labels, w, h, i as i32, *p),
+                        "robot {i} at {p:?} outside D_{i}"
+                    );
                     // inside a free cell's closed square, never strictly inside an obstacle
                     let (c, r) = (p[0].floor() as usize, p[1].floor() as usize);
                     let strictly_inside = p[0] > p[0].floor() && p[1] > p[1].floor();
                     if strictly_inside && c < w && r < h {
-                        assert!(sc.grid.is_free(r, c), "robot {i} inside obstacle cell ({r}, {c})");
+                        assert!(
+                            sc.grid.is_free(r, c),
+                            "robot {i} inside obstacle cell ({r}, {c})"
+                        );
                     }
                 }
             }
@@ -197,7 +211,11 @@ fn same_seed_same_result_other_seed_other_result() {
         sc.params.seed = seed;
         let mut sim = Simulation::new(&sc).unwrap();
         sim.run(12, |_| {}).unwrap();
-        let pos: Vec<_> = sim.history().iter().flat_map(|h| h.robots.iter().map(|r| r.end)).collect();
+        let pos: Vec<_> = sim
+            .history()
+            .iter()
+            .flat_map(|h| h.robots.iter().map(|r| r.end))
+            .collect();
         (sim.pod().unwrap(), pos)
     };
     let (a, pa) = run(5);
@@ -209,7 +227,8 @@ fn same_seed_same_result_other_seed_other_result() {
 }
 
 fn paper() -> Scenario {
-    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml")).unwrap()
+    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml"))
+        .unwrap()
 }
 
 #[test]
@@ -224,7 +243,10 @@ fn paper_scenario_detects_more_every_iteration_and_starts_at_high_pod() {
     let labels = sim.labels().label.clone();
     for (i, g) in sim.goals().iter().enumerate() {
         let g = g.expect("a goal");
-        let mut vals: Vec<f32> = (0..labels.len()).filter(|&k| labels[k] == i as i32).map(|k| sc.pod[k]).collect();
+        let mut vals: Vec<f32> = (0..labels.len())
+            .filter(|&k| labels[k] == i as i32)
+            .map(|k| sc.pod[k])
+            .collect();
         vals.sort_by(|a, b| b.total_cmp(a));
         let top_decile = vals[vals.len() / 10];
         let w = sc.grid.width;
@@ -232,10 +254,14 @@ fn paper_scenario_detects_more_every_iteration_and_starts_at_high_pod() {
             .iter()
             .filter_map(|&(dr, dc): &(usize, usize)| {
                 let (r, c) = (g.1.checked_sub(dr)?, g.0.checked_sub(dc)?);
-                (r < sc.grid.height && c < w && labels[r * w + c] == i as i32).then(|| sc.pod[r * w + c])
+                (r < sc.grid.height && c < w && labels[r * w + c] == i as i32)
+                    .then(|| sc.pod[r * w + c])
             })
             .fold(0f32, f32::max);
-        assert!(best_corner_cell >= top_decile, "robot {i}: goal POD {best_corner_cell} below top decile {top_decile}");
+        assert!(
+            best_corner_cell >= top_decile,
+            "robot {i}: goal POD {best_corner_cell} below top decile {top_decile}"
+        );
     }
     let mut last = sim.history()[0].detected_fraction;
     assert!(last > 0.0);
@@ -258,7 +284,11 @@ fn a_removed_robot_leaves_no_gap() {
     let lf = sim.labels();
     let expect = brute_force_labels(&sc.grid, &sc.robots); // sizes only
     for (k, &l) in lf.label.iter().enumerate() {
-        assert_eq!(l < 0, expect[k] < 0, "free cells are all labelled, obstacles never");
+        assert_eq!(
+            l < 0,
+            expect[k] < 0,
+            "free cells are all labelled, obstacles never"
+        );
         assert!(l < 5);
     }
     assert!(matches!(sim.remove_robot(2), Err(Error::Usage(_))));
@@ -275,7 +305,11 @@ fn onboard_planner_agrees_with_the_simulation() {
     let views: Vec<podsearch::sim::RobotView> = sim
         .robots()
         .iter()
-        .map(|r| podsearch::sim::RobotView { id: r.id, position: r.position, home: r.home })
+        .map(|r| podsearch::sim::RobotView {
+            id: r.id,
+            position: r.position,
+            home: r.home,
+        })
         .collect();
     let plans: Vec<_> = views
         .iter()
@@ -293,12 +327,22 @@ fn onboard_planner_agrees_with_the_simulation() {
 fn sensing_decays_exactly_the_cells_within_r() {
     use podsearch::sensing;
     let (w, h) = (40, 30);
-    let positions: Vec<[f64; 2]> = (0..25).map(|k| [1.3 + k as f64 * 1.57 % 38.0, 0.7 + k as f64 * 2.31 % 28.0]).collect();
+    let positions: Vec<[f64; 2]> = (0..25)
+        .map(|k| [1.3 + k as f64 * 1.57 % 38.0, 0.7 + k as f64 * 2.31 % 28.0])
+        .collect();
     for r in [0.5, 1.0, 2.5, 7.0] {
         let fixed: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
         let mut counts = vec![0u32; w * h];
         let mut touched = Vec::new();
-        sensing::scatter(w, h, &fixed, sensing::radius2_fixed(r), sensing::reach_cells(r), &mut counts, &mut touched);
+        sensing::scatter(
+            w,
+            h,
+            &fixed,
+            sensing::radius2_fixed(r),
+            sensing::reach_cells(r),
+            &mut counts,
+            &mut touched,
+        );
         for row in 0..h {
             for col in 0..w {
                 let expect = fixed
@@ -328,9 +372,14 @@ fn real_maps_read_as_their_files_say() {
     let text = std::fs::read_to_string(dir.join("den312d.map")).unwrap();
     let rows: Vec<&str> = text.lines().skip(4).collect();
     assert_eq!((g.width, g.height), (rows[0].len(), rows.len()));
-    let free = rows.iter().flat_map(|r| r.bytes()).filter(|b| matches!(b, b'.' | b'G' | b'S')).count();
+    let free = rows
+        .iter()
+        .flat_map(|r| r.bytes())
+        .filter(|b| matches!(b, b'.' | b'G' | b'S'))
+        .count();
     assert_eq!(g.free_cells(), free);
-    let (g, info) = podsearch::scenario::maps::read_ros(&dir.join("ros/warehouse.yaml"), false).unwrap();
+    let (g, info) =
+        podsearch::scenario::maps::read_ros(&dir.join("ros/warehouse.yaml"), false).unwrap();
     assert_eq!((g.width, g.height), (1006, 1674));
     assert_eq!(info.resolution, 0.03);
     let w = info.to_world(g.height, 10.0, 20.0);
@@ -340,11 +389,15 @@ fn real_maps_read_as_their_files_say() {
 
 #[test]
 fn shipped_real_map_scenario_runs() {
-    let sc = Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/room-64.toml")).unwrap();
+    let sc =
+        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/room-64.toml"))
+            .unwrap();
     let mut sim = Simulation::new(&sc).unwrap();
     sim.run(10, |_| {}).unwrap();
     let h = sim.history();
-    assert!(h.windows(2).all(|p| p[1].detected_fraction >= p[0].detected_fraction));
+    assert!(h
+        .windows(2)
+        .all(|p| p[1].detected_fraction >= p[0].detected_fraction));
     assert!(h.last().unwrap().detected_fraction > 0.01);
 }
 
@@ -374,11 +427,38 @@ fn batched_sampling_equals_one_sample_at_a_time() {
     let sc = random_scenario(31, 120, 90, 9, 0.3);
     let lf = labels_of(&sc.grid, &sc.robots);
     for attempts in [1u32, 3, 64] {
-        let p = SampleParams { seed: 99, iteration: 4, samples: 390, attempts };
+        let p = SampleParams {
+            seed: 99,
+            iteration: 4,
+            samples: 390,
+            attempts,
+        };
         for i in 0..sc.robots.len() {
             let mut batch = Vec::new();
-            draw_samples(&lf.label, sc.grid.width, lf.boxes[i], i as u32, 100 + i as u32, &p, &sc.pod, &mut batch);
-            let single: Vec<_> = (0..390).map(|s| draw_sample(&lf.label, sc.grid.width, lf.boxes[i], i as u32, 100 + i as u32, s, &p, &sc.pod)).collect();
+            draw_samples(
+                &lf.label,
+                sc.grid.width,
+                lf.boxes[i],
+                i as u32,
+                100 + i as u32,
+                &p,
+                &sc.pod,
+                &mut batch,
+            );
+            let single: Vec<_> = (0..390)
+                .map(|s| {
+                    draw_sample(
+                        &lf.label,
+                        sc.grid.width,
+                        lf.boxes[i],
+                        i as u32,
+                        100 + i as u32,
+                        s,
+                        &p,
+                        &sc.pod,
+                    )
+                })
+                .collect();
             assert_eq!(batch, single);
         }
     }
@@ -389,14 +469,30 @@ fn top_k_is_the_sorted_prefix() {
     use podsearch::sampling::{order_key, top_k, Sample};
     let mut rng_state = 12345u64;
     let mut next = || {
-        rng_state = rng_state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        rng_state = rng_state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (rng_state >> 40) as u32
     };
     for n in [0usize, 1, 5, 390, 1000] {
         let samples: Vec<Sample> = (0..n)
-            .map(|_| if next() % 5 == 0 { Sample::VOID } else { Sample { key: 1 + next() % 50, cell: next() } })
+            .map(|_| {
+                if next() % 5 == 0 {
+                    Sample::VOID
+                } else {
+                    Sample {
+                        key: 1 + next() % 50,
+                        cell: next(),
+                    }
+                }
+            })
             .collect();
-        let mut all: Vec<u64> = samples.iter().enumerate().filter(|(_, s)| !s.is_void()).map(|(i, s)| order_key(s.key, i as u32)).collect();
+        let mut all: Vec<u64> = samples
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.is_void())
+            .map(|(i, s)| order_key(s.key, i as u32))
+            .collect();
         all.sort();
         for k in [1usize, 3, 16, 2000] {
             let mut got = Vec::new();

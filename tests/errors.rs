@@ -33,7 +33,12 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 fn npy_f64(path: &Path, h: usize, w: usize, vals: &[f64]) {
     use npyz::WriterBuilder;
     let f = std::fs::File::create(path).unwrap();
-    let mut wr = npyz::WriteOptions::new().default_dtype().shape(&[h as u64, w as u64]).writer(f).begin_nd().unwrap();
+    let mut wr = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[h as u64, w as u64])
+        .writer(f)
+        .begin_nd()
+        .unwrap();
     wr.extend(vals.iter().copied()).unwrap();
     wr.finish().unwrap();
 }
@@ -48,7 +53,14 @@ fn expect_error(text: &str, must: &[&str]) {
     }
     // the CLI: non-zero, message on stderr, no panic
     let out = Command::new(env!("CARGO_BIN_EXE_podsearch"))
-        .args(["run", p.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap(), "--backend", "cpu"])
+        .args([
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ])
         .output()
         .unwrap();
     assert!(!out.status.success());
@@ -69,33 +81,65 @@ fn good_scenario_loads() {
 
 #[test]
 fn beta_outside_range() {
-    expect_error(&GOOD.replace("beta = 0.2", "beta = 1.5"), &["s.toml", "search.beta", "1.5"]);
-    expect_error(&GOOD.replace("beta = 0.2", "beta = 0.0"), &["s.toml", "search.beta", "0"]);
+    expect_error(
+        &GOOD.replace("beta = 0.2", "beta = 1.5"),
+        &["s.toml", "search.beta", "1.5"],
+    );
+    expect_error(
+        &GOOD.replace("beta = 0.2", "beta = 0.0"),
+        &["s.toml", "search.beta", "0"],
+    );
 }
 
 #[test]
 fn robot_inside_an_obstacle_or_outside_the_grid() {
-    expect_error(&GOOD.replace("[10.5, 5.5]", "[3.5, 3.5]"), &["s.toml", "robots.positions[0]", "3.5", "obstacle"]);
-    expect_error(&GOOD.replace("[15.5, 2.5]", "[25.0, 2.5]"), &["s.toml", "robots.positions[1]", "25", "outside"]);
-    expect_error(&GOOD.replace("[15.5, 2.5]", "[10.7, 5.2]"), &["s.toml", "robots.positions[1]", "shares cell"]);
+    expect_error(
+        &GOOD.replace("[10.5, 5.5]", "[3.5, 3.5]"),
+        &["s.toml", "robots.positions[0]", "3.5", "obstacle"],
+    );
+    expect_error(
+        &GOOD.replace("[15.5, 2.5]", "[25.0, 2.5]"),
+        &["s.toml", "robots.positions[1]", "25", "outside"],
+    );
+    expect_error(
+        &GOOD.replace("[15.5, 2.5]", "[10.7, 5.2]"),
+        &["s.toml", "robots.positions[1]", "shares cell"],
+    );
 }
 
 #[test]
 fn malformed_toml() {
-    expect_error(&GOOD.replace("beta = 0.2", "beta = = 0.2"), &["s.toml", "line"]);
-    expect_error(&GOOD.replace("beta = 0.2", "betta = 0.2"), &["s.toml", "betta"]);
+    expect_error(
+        &GOOD.replace("beta = 0.2", "beta = = 0.2"),
+        &["s.toml", "line"],
+    );
+    expect_error(
+        &GOOD.replace("beta = 0.2", "betta = 0.2"),
+        &["s.toml", "betta"],
+    );
 }
 
 #[test]
 fn missing_files() {
-    expect_error(&GOOD.replace("width = 20\nheight = 10", "map = \"nope.map\""), &["s.toml", "grid.map", "nope.map", "not found"]);
     expect_error(
-        &GOOD.replace("gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]", "file = \"missing.npy\""),
+        &GOOD.replace("width = 20\nheight = 10", "map = \"nope.map\""),
+        &["s.toml", "grid.map", "nope.map", "not found"],
+    );
+    expect_error(
+        &GOOD.replace(
+            "gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]",
+            "file = \"missing.npy\"",
+        ),
         &["s.toml", "pod.file", "missing.npy"],
     );
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_podsearch"))
-        .args(["run", dir.path().join("absent.toml").to_str().unwrap(), "--backend", "cpu"])
+        .args([
+            "run",
+            dir.path().join("absent.toml").to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ])
         .output()
         .unwrap();
     assert!(!out.status.success());
@@ -105,14 +149,20 @@ fn missing_files() {
 #[test]
 fn bad_pod_arrays() {
     let dir = tempfile::tempdir().unwrap();
-    let text = GOOD.replace("gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]", "file = \"pod.npy\"");
+    let text = GOOD.replace(
+        "gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]",
+        "file = \"pod.npy\"",
+    );
     let p = write(dir.path(), "s.toml", &text);
     // negative
     let mut v = vec![0.5; 200];
     v[23] = -1.0;
     npy_f64(&dir.path().join("pod.npy"), 10, 20, &v);
     let e = Scenario::load(&p).unwrap_err().to_string();
-    assert!(e.contains("pod.npy") && e.contains("pod.file") && e.contains("-1") && e.contains("[1, 3]"), "{e}");
+    assert!(
+        e.contains("pod.npy") && e.contains("pod.file") && e.contains("-1") && e.contains("[1, 3]"),
+        "{e}"
+    );
     // NaN
     v[23] = f64::NAN;
     npy_f64(&dir.path().join("pod.npy"), 10, 20, &v);
@@ -121,7 +171,10 @@ fn bad_pod_arrays() {
     // size mismatch
     npy_f64(&dir.path().join("pod.npy"), 20, 10, &vec![0.5; 200]);
     let e = Scenario::load(&p).unwrap_err().to_string();
-    assert!(e.contains("pod.npy") && e.contains("[20, 10]") && e.contains("[10, 20]"), "{e}");
+    assert!(
+        e.contains("pod.npy") && e.contains("[20, 10]") && e.contains("[10, 20]"),
+        "{e}"
+    );
     // a good one loads and keeps the values (zero on the obstacle)
     npy_f64(&dir.path().join("pod.npy"), 10, 20, &vec![0.5; 200]);
     let sc = Scenario::load(&p).unwrap();
@@ -133,12 +186,54 @@ fn bad_pod_arrays() {
 fn cli_navfn_and_voronoi_reject_bad_arguments() {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "s.toml", GOOD);
-    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_podsearch")).args(args).output().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_podsearch"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
     let nav = dir.path().join("nav.npy");
-    let o = run(&["navfn", p.to_str().unwrap(), "--robot", "5", "--goal", "1,1", "--out", nav.to_str().unwrap(), "--backend", "cpu"]);
+    let o = run(&[
+        "navfn",
+        p.to_str().unwrap(),
+        "--robot",
+        "5",
+        "--goal",
+        "1,1",
+        "--out",
+        nav.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--robot 5"));
-    let o = run(&["navfn", p.to_str().unwrap(), "--robot", "0", "--goal", "x", "--out", nav.to_str().unwrap(), "--backend", "cpu"]);
+    let o = run(&[
+        "navfn",
+        p.to_str().unwrap(),
+        "--robot",
+        "0",
+        "--goal",
+        "x",
+        "--out",
+        nav.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("COL,ROW"));
-    let o = run(&["navfn", p.to_str().unwrap(), "--robot", "0", "--goal", "19,0", "--out", nav.to_str().unwrap(), "--backend", "cpu"]);
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a corner"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&[
+        "navfn",
+        p.to_str().unwrap(),
+        "--robot",
+        "0",
+        "--goal",
+        "19,0",
+        "--out",
+        nav.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a corner"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

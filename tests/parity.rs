@@ -21,14 +21,22 @@ type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
 
 /// The backends under test (the CPU is always first and is the reference).
 fn backends() -> Vec<(&'static str, Factory)> {
-    let mut v: Vec<(&'static str, Factory)> = vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];
+    let mut v: Vec<(&'static str, Factory)> =
+        vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];
     #[cfg(feature = "gpu")]
     {
         match podsearch::backend::GpuBackend::new() {
             Ok(b) => {
                 eprintln!("parity: GPU adapter {}", b.info().device);
                 drop(b);
-                v.push(("gpu", Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter seen before")))));
+                v.push((
+                    "gpu",
+                    Box::new(|| {
+                        Box::new(
+                            podsearch::backend::GpuBackend::new().expect("adapter seen before"),
+                        )
+                    }),
+                ));
             }
             Err(e) => {
                 if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
@@ -42,10 +50,13 @@ fn backends() -> Vec<(&'static str, Factory)> {
 }
 
 fn homes(sc: &Scenario) -> Vec<u32> {
-    sc.robots.iter().map(|p| {
-        let (r, c) = sc.grid.cell_of(p[0], p[1]).unwrap();
-        sc.grid.index(r, c) as u32
-    }).collect()
+    sc.robots
+        .iter()
+        .map(|p| {
+            let (r, c) = sc.grid.cell_of(p[0], p[1]).unwrap();
+            sc.grid.index(r, c) as u32
+        })
+        .collect()
 }
 
 fn scenarios() -> Vec<Scenario> {
@@ -56,12 +67,31 @@ fn scenarios() -> Vec<Scenario> {
     ];
     // a real map with more robots
     let mut maze = random_scenario(9, 10, 10, 1, 0.0);
-    maze.grid = podsearch::scenario::maps::read_movingai(&root.join("maps/maze-128-128-10.map")).unwrap();
-    maze.pod = podsearch::scenario::gaussian_pod(&maze.grid, &[podsearch::scenario::Gaussian { x: 30.0, y: 90.0, sigma: 25.0, weight: 1.0 }], 0.02);
-    for (v, &b) in maze.pod.iter_mut().zip(&maze.grid.blocked) { if b { *v = 0.0; } }
+    maze.grid =
+        podsearch::scenario::maps::read_movingai(&root.join("maps/maze-128-128-10.map")).unwrap();
+    maze.pod = podsearch::scenario::gaussian_pod(
+        &maze.grid,
+        &[podsearch::scenario::Gaussian {
+            x: 30.0,
+            y: 90.0,
+            sigma: 25.0,
+            weight: 1.0,
+        }],
+        0.02,
+    );
+    for (v, &b) in maze.pod.iter_mut().zip(&maze.grid.blocked) {
+        if b {
+            *v = 0.0;
+        }
+    }
     maze.robots = podsearch::scenario::random_positions(&maze.grid, 40, 3).unwrap();
     v.push(maze);
-    for (seed, w, h, n) in [(1u64, 97, 61, 23), (2, 150, 40, 70), (3, 33, 33, 1), (4, 200, 180, 300)] {
+    for (seed, w, h, n) in [
+        (1u64, 97, 61, 23),
+        (2, 150, 40, 70),
+        (3, 33, 33, 1),
+        (4, 200, 180, 300),
+    ] {
         v.push(random_scenario(seed, w, h, n, 0.25));
     }
     v
@@ -72,12 +102,15 @@ fn labels_match_the_reference_and_brute_force() {
     for (name, make) in backends() {
         for sc in scenarios() {
             let mut b = make();
-            b.prepare(&sc.grid, &sc.pod, sc.robots.len(), 16, sc.params.samples).unwrap();
+            b.prepare(&sc.grid, &sc.pod, sc.robots.len(), 16, sc.params.samples)
+                .unwrap();
             let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
             let mut got = LabelField::default();
             b.labels(&sites, &homes(&sc), &mut got).unwrap();
             let mut expect = brute_force_labels(&sc.grid, &sc.robots);
-            for (i, hc) in homes(&sc).into_iter().enumerate() { expect[hc as usize] = i as i32; }
+            for (i, hc) in homes(&sc).into_iter().enumerate() {
+                expect[hc as usize] = i as i32;
+            }
             assert_eq!(got.label, expect, "{name}: labels of {}", sc.name);
             let mut reference = LabelField::default();
             CpuBackend::new().tap_labels(&sc, &sites, &mut reference);
@@ -90,7 +123,9 @@ fn labels_match_the_reference_and_brute_force() {
 fn dense_robots_overflow_the_tile_candidate_list() {
     // 400 robots packed in a 20 x 20 block: more than 256 candidates for some tiles.
     let mut sc = random_scenario(5, 64, 64, 1, 0.0);
-    sc.robots = (0..400).map(|k| [22.0 + (k % 20) as f64 + 0.5, 22.0 + (k / 20) as f64 + 0.25]).collect();
+    sc.robots = (0..400)
+        .map(|k| [22.0 + (k % 20) as f64 + 0.5, 22.0 + (k / 20) as f64 + 0.25])
+        .collect();
     for (name, make) in backends() {
         let mut b = make();
         b.prepare(&sc.grid, &sc.pod, 400, 16, 8).unwrap();
@@ -107,7 +142,8 @@ trait TapLabels {
 }
 impl TapLabels for CpuBackend {
     fn tap_labels(&mut self, sc: &Scenario, sites: &[[i32; 2]], out: &mut LabelField) {
-        self.prepare(&sc.grid, &sc.pod, sites.len(), 16, sc.params.samples).unwrap();
+        self.prepare(&sc.grid, &sc.pod, sites.len(), 16, sc.params.samples)
+            .unwrap();
         self.labels(sites, &homes(sc), out).unwrap();
     }
 }
@@ -123,11 +159,19 @@ fn samples_and_candidates_are_identical() {
             let mut gpu = make();
             let mut lc = LabelField::default();
             let mut lg = LabelField::default();
-            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] { b.prepare(&sc.grid, &sc.pod, n, 16, sc.params.samples).unwrap(); }
+            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
+                b.prepare(&sc.grid, &sc.pod, n, 16, sc.params.samples)
+                    .unwrap();
+            }
             cpu.labels(&sites, &homes(&sc), &mut lc).unwrap();
             gpu.labels(&sites, &homes(&sc), &mut lg).unwrap();
             for (iteration, k, attempts) in [(0u32, 16usize, 64u32), (7, 5, 3), (1234, 40, 64)] {
-                let p = SampleParams { seed: 0xDEAD_BEEF_1234, iteration, samples: sc.params.samples as u32, attempts };
+                let p = SampleParams {
+                    seed: 0xDEAD_BEEF_1234,
+                    iteration,
+                    samples: sc.params.samples as u32,
+                    attempts,
+                };
                 let (mut cc, mut cg) = (Candidates::default(), Candidates::default());
                 cpu.candidates(&lc, &ids, &p, k, &mut cc).unwrap();
                 gpu.candidates(&lg, &ids, &p, k, &mut cg).unwrap();
@@ -162,7 +206,9 @@ fn sensing_and_mass_are_bit_identical() {
             let (w, h) = (sc.grid.width, sc.grid.height);
             let mut cpu = CpuBackend::new();
             let mut gpu = make();
-            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] { b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap(); }
+            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
+                b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap();
+            }
             for round in 0..6u64 {
                 let positions: Vec<[i32; 2]> = (0..(50 + round as usize * 200))
                     .map(|k| {
@@ -174,16 +220,30 @@ fn sensing_and_mass_are_bit_identical() {
                 let r = [0.5, 1.0, 2.0, 3.7, 1.0, 9.0][round as usize];
                 let beta = [0.2f32, 0.5, 0.01, 0.9, 1.0, 0.2][round as usize];
                 for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
-                    b.sense(&positions, podsearch::sensing::radius2_fixed(r), podsearch::sensing::reach_cells(r), beta).unwrap();
+                    b.sense(
+                        &positions,
+                        podsearch::sensing::radius2_fixed(r),
+                        podsearch::sensing::reach_cells(r),
+                        beta,
+                    )
+                    .unwrap();
                 }
                 let (mut a, mut b) = (Vec::new(), Vec::new());
                 cpu.read_pod(&mut a).unwrap();
                 gpu.read_pod(&mut b).unwrap();
-                assert_eq!(a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "{name}: map after round {round}");
+                assert_eq!(
+                    a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{name}: map after round {round}"
+                );
                 let (mut ma, mut mb) = (Vec::new(), Vec::new());
                 cpu.mass_blocks(&mut ma).unwrap();
                 gpu.mass_blocks(&mut mb).unwrap();
-                assert_eq!(ma.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), mb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "{name}: block sums");
+                assert_eq!(
+                    ma.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    mb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{name}: block sums"
+                );
             }
         }
     }
@@ -202,7 +262,11 @@ fn whole_runs_are_identical_on_every_backend() {
                 sim.step().unwrap();
                 labels.push(sim.labels().label.clone());
             }
-            let robots: Vec<_> = sim.history().iter().map(|h| (h.robots.clone(), h.mass.to_bits())).collect();
+            let robots: Vec<_> = sim
+                .history()
+                .iter()
+                .map(|h| (h.robots.clone(), h.mass.to_bits()))
+                .collect();
             let paths = sim.paths().to_vec();
             let pod: Vec<u32> = sim.pod().unwrap().iter().map(|v| v.to_bits()).collect();
             results.push((*name, labels, robots, paths, pod));
@@ -210,9 +274,17 @@ fn whole_runs_are_identical_on_every_backend() {
         let r0 = &results[0];
         for r in &results[1..] {
             assert_eq!(r0.1, r.1, "{} vs {}: labels of {}", r0.0, r.0, sc.name);
-            assert_eq!(r0.2, r.2, "{} vs {}: goals, trajectories and mass of {}", r0.0, r.0, sc.name);
+            assert_eq!(
+                r0.2, r.2,
+                "{} vs {}: goals, trajectories and mass of {}",
+                r0.0, r.0, sc.name
+            );
             assert_eq!(r0.3, r.3, "{} vs {}: paths", r0.0, r.0);
-            assert_eq!(r0.4, r.4, "{} vs {}: final POD map of {}", r0.0, r.0, sc.name);
+            assert_eq!(
+                r0.4, r.4,
+                "{} vs {}: final POD map of {}",
+                r0.0, r.0, sc.name
+            );
         }
     }
 }
@@ -229,12 +301,21 @@ fn cli_gpu_and_cpu_write_the_same_final_map() {
     for b in ["cpu", "gpu"] {
         let out = dir.path().join(b);
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
-            .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", b, "--no-figures"])
+            .args([
+                "run",
+                sc.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--backend",
+                b,
+                "--no-figures",
+            ])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         maps.push(std::fs::read(out.join("final_pod.npy")).unwrap());
-        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
         assert_eq!(m["backend"]["kind"], b);
     }
     assert_eq!(maps[0], maps[1]);
@@ -247,15 +328,33 @@ fn a_grid_beyond_the_device_limits_is_a_clear_error() {
         return;
     }
     use podsearch::backend::{GpuBackend, GpuContext};
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default())).unwrap();
-    let limits = wgpu::Limits { max_storage_buffer_binding_size: 1 << 20, ..adapter.limits() };
-    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor { required_limits: limits, ..Default::default() })).unwrap();
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter =
+        pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+            .unwrap();
+    let limits = wgpu::Limits {
+        max_storage_buffer_binding_size: 1 << 20,
+        ..adapter.limits()
+    };
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        required_limits: limits,
+        ..Default::default()
+    }))
+    .unwrap();
     // the caller's own device and queue
-    let mut b = GpuBackend::with_context(GpuContext::from_device(device, queue, adapter.get_info())).unwrap();
+    let mut b =
+        GpuBackend::with_context(GpuContext::from_device(device, queue, adapter.get_info()))
+            .unwrap();
     let sc = random_scenario(1, 1024, 512, 3, 0.0);
-    let e = b.prepare(&sc.grid, &sc.pod, 3, 16, 16).unwrap_err().to_string();
-    assert!(e.contains("max_storage_buffer_binding_size") && e.contains("labels"), "{e}");
+    let e = b
+        .prepare(&sc.grid, &sc.pod, 3, 16, 16)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("max_storage_buffer_binding_size") && e.contains("labels"),
+        "{e}"
+    );
     // a grid within the limits works on the same device
     let small = random_scenario(1, 100, 100, 3, 0.1);
     b.prepare(&small.grid, &small.pod, 3, 16, 16).unwrap();

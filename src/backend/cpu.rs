@@ -130,13 +130,7 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn sense(
-        &mut self,
-        positions: &[[i32; 2]],
-        radius2: u32,
-        reach: i32,
-        beta: f32,
-    ) -> Result<()> {
+    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32) -> Result<()> {
         let (w, h) = (self.grid.width, self.grid.height);
         // Row bands in parallel: each band counts and decays its own rows (disjoint slices).
         let band_rows = h.div_ceil(rayon::current_num_threads() * 4).max(1);

@@ -38,7 +38,8 @@ impl GpuContext {
     /// adapter name, case-insensitive) or else the default adapter, among the backends that
     /// `WGPU_BACKEND` allows. Requests the adapter's own limits.
     pub fn new() -> Result<Self> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(pick_adapter(&instance))?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -50,18 +51,29 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| Error::Gpu(format!("requesting a device on {}: {e}", info.name)))?;
-        Ok(GpuContext { device, queue, info })
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+        })
     }
 
     /// Wraps a device and queue that the caller already has.
     pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: wgpu::AdapterInfo) -> Self {
-        GpuContext { device, queue, info }
+        GpuContext {
+            device,
+            queue,
+            info,
+        }
     }
 
     /// "name (backend, driver)".
     pub fn describe(&self) -> String {
         let i = &self.info;
-        format!("{} ({:?}, {:?}, {} {})", i.name, i.backend, i.device_type, i.driver, i.driver_info)
+        format!(
+            "{} ({:?}, {:?}, {} {})",
+            i.name, i.backend, i.device_type, i.driver, i.driver_info
+        )
     }
 }
 
@@ -71,12 +83,22 @@ async fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
         let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
         return adapters
             .into_iter()
-            .find(|a| a.get_info().name.to_lowercase().contains(&want.to_lowercase()))
-            .ok_or_else(|| Error::Gpu(format!("WGPU_ADAPTER_NAME={want:?} matches no adapter (found {names:?})")));
+            .find(|a| {
+                a.get_info()
+                    .name
+                    .to_lowercase()
+                    .contains(&want.to_lowercase())
+            })
+            .ok_or_else(|| {
+                Error::Gpu(format!(
+                    "WGPU_ADAPTER_NAME={want:?} matches no adapter (found {names:?})"
+                ))
+            });
     }
     instance
         .request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::from_env().unwrap_or(wgpu::PowerPreference::HighPerformance),
+            power_preference: wgpu::PowerPreference::from_env()
+                .unwrap_or(wgpu::PowerPreference::HighPerformance),
             force_fallback_adapter: false,
             compatible_surface: None,
             ..Default::default()
@@ -118,13 +140,22 @@ struct Program {
 }
 
 impl Program {
-    fn new(device: &wgpu::Device, name: &str, source: &str, entries: &[&str], layout: &[wgpu::BindGroupLayoutEntry]) -> Result<Self> {
+    fn new(
+        device: &wgpu::Device,
+        name: &str,
+        source: &str,
+        entries: &[&str],
+        layout: &[wgpu::BindGroupLayoutEntry],
+    ) -> Result<Self> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(name),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(name), entries: layout });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(name),
+            entries: layout,
+        });
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(name),
             bind_group_layouts: &[Some(&bgl)],
@@ -146,16 +177,26 @@ impl Program {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!("compiling shaders/{name}.wgsl: {e}")));
         }
-        Ok(Program { layout: bgl, pipelines })
+        Ok(Program {
+            layout: bgl,
+            pipelines,
+        })
     }
 
     fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
             .collect();
-        device.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout: &self.layout, entries: &entries })
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.layout,
+            entries: &entries,
+        })
     }
 }
 
@@ -209,13 +250,32 @@ pub struct VoronoiKernel {
 impl VoronoiKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
         let src = crate::shaders::modules().remove(0).1;
-        let layout = [uniform_entry(0), storage_entry(1, true), storage_entry(2, true), storage_entry(3, false), storage_entry(4, false), storage_entry(5, true)];
-        Ok(VoronoiKernel { program: Program::new(device, "voronoi", &src, &["label_tile", "apply_homes"], &layout)?, bind: None })
+        let layout = [
+            uniform_entry(0),
+            storage_entry(1, true),
+            storage_entry(2, true),
+            storage_entry(3, false),
+            storage_entry(4, false),
+            storage_entry(5, true),
+        ];
+        Ok(VoronoiKernel {
+            program: Program::new(
+                device,
+                "voronoi",
+                &src,
+                &["label_tile", "apply_homes"],
+                &layout,
+            )?,
+            bind: None,
+        })
     }
 
     /// Records the label and home passes for a `width x height` grid and `n` robots.
     pub fn dispatch(&self, enc: &mut wgpu::CommandEncoder, width: usize, height: usize, n: usize) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("voronoi"), timestamp_writes: None });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("voronoi"),
+            timestamp_writes: None,
+        });
         pass.set_bind_group(0, self.bind.as_ref().expect("prepared"), &[]);
         pass.set_pipeline(&self.program.pipelines[0]);
         pass.dispatch_workgroups(width.div_ceil(TILE) as u32, height.div_ceil(TILE) as u32, 1);
@@ -242,12 +302,24 @@ impl SamplingKernel {
             storage_entry(5, false),
             storage_entry(6, false),
         ];
-        Ok(SamplingKernel { program: Program::new(device, "sampling", &src, &["draw_samples", "select_top"], &layout)?, bind: None })
+        Ok(SamplingKernel {
+            program: Program::new(
+                device,
+                "sampling",
+                &src,
+                &["draw_samples", "select_top"],
+                &layout,
+            )?,
+            bind: None,
+        })
     }
 
     /// Records the sample and selection passes for `n` robots, `samples` each.
     pub fn dispatch(&self, enc: &mut wgpu::CommandEncoder, n: usize, samples: usize) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sampling"), timestamp_writes: None });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("sampling"),
+            timestamp_writes: None,
+        });
         pass.set_bind_group(0, self.bind.as_ref().expect("prepared"), &[]);
         pass.set_pipeline(&self.program.pipelines[0]);
         pass.dispatch_workgroups((samples as u32).div_ceil(64), n as u32, 1);
@@ -264,16 +336,36 @@ pub struct SensingKernel {
 
 impl SensingKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
-        let layout = [uniform_entry(0), storage_entry(1, true), storage_entry(2, false), storage_entry(3, false), storage_entry(4, false)];
+        let layout = [
+            uniform_entry(0),
+            storage_entry(1, true),
+            storage_entry(2, false),
+            storage_entry(3, false),
+            storage_entry(4, false),
+        ];
         Ok(SensingKernel {
-            program: Program::new(device, "sensing", crate::shaders::SENSING, &["scatter", "apply", "block_sums"], &layout)?,
+            program: Program::new(
+                device,
+                "sensing",
+                crate::shaders::SENSING,
+                &["scatter", "apply", "block_sums"],
+                &layout,
+            )?,
             bind: None,
         })
     }
 
     /// Records scatter and apply: `pos_groups` and `cell_groups` are the 2-D dispatches.
-    pub fn dispatch_sense(&self, enc: &mut wgpu::CommandEncoder, pos_groups: (u32, u32), cell_groups: (u32, u32)) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sensing"), timestamp_writes: None });
+    pub fn dispatch_sense(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        pos_groups: (u32, u32),
+        cell_groups: (u32, u32),
+    ) {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("sensing"),
+            timestamp_writes: None,
+        });
         pass.set_bind_group(0, self.bind.as_ref().expect("prepared"), &[]);
         pass.set_pipeline(&self.program.pipelines[0]);
         pass.dispatch_workgroups(pos_groups.0, pos_groups.1, 1);
@@ -283,7 +375,10 @@ impl SensingKernel {
 
     /// Records the block sums.
     pub fn dispatch_mass(&self, enc: &mut wgpu::CommandEncoder, block_groups: (u32, u32)) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("mass"), timestamp_writes: None });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("mass"),
+            timestamp_writes: None,
+        });
         pass.set_bind_group(0, self.bind.as_ref().expect("prepared"), &[]);
         pass.set_pipeline(&self.program.pipelines[2]);
         pass.dispatch_workgroups(block_groups.0, block_groups.1, 1);
@@ -338,7 +433,13 @@ impl GpuBackend {
     /// A backend on the caller's device and queue.
     pub fn with_context(ctx: GpuContext) -> Result<Self> {
         let d = &ctx.device;
-        Ok(GpuBackend { voronoi: VoronoiKernel::new(d)?, sampling: SamplingKernel::new(d)?, sensing: SensingKernel::new(d)?, bufs: None, ctx })
+        Ok(GpuBackend {
+            voronoi: VoronoiKernel::new(d)?,
+            sampling: SamplingKernel::new(d)?,
+            sensing: SensingKernel::new(d)?,
+            bufs: None,
+            ctx,
+        })
     }
 
     /// The device and queue in use.
@@ -349,7 +450,9 @@ impl GpuBackend {
     fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
         let l = self.ctx.device.limits();
         let size = size.max(16).next_multiple_of(4);
-        if usage.contains(wgpu::BufferUsages::STORAGE) && size > l.max_storage_buffer_binding_size as u64 {
+        if usage.contains(wgpu::BufferUsages::STORAGE)
+            && size > l.max_storage_buffer_binding_size as u64
+        {
             return Err(Error::Gpu(format!(
                 "the `{label}` buffer needs {size} bytes but the adapter's max_storage_buffer_binding_size is {} bytes; use a smaller grid (or fewer robots/samples) or the CPU backend",
                 l.max_storage_buffer_binding_size
@@ -361,7 +464,12 @@ impl GpuBackend {
                 l.max_buffer_size
             )));
         }
-        Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false }))
+        Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        }))
     }
 
     fn bufs(&self) -> &Buffers {
@@ -371,14 +479,48 @@ impl GpuBackend {
     fn rebind(&mut self) {
         let b = self.bufs.as_ref().expect("prepared");
         let d = &self.ctx.device;
-        self.voronoi.bind = Some(self.voronoi.program.bind(d, &[&b.voronoi_params, &b.sites, &b.blocked, &b.labels, &b.boxes, &b.homes]));
-        self.sampling.bind = Some(self.sampling.program.bind(d, &[&b.sampling_params, &b.labels, &b.boxes, &b.ids, &b.pod, &b.samples_buf, &b.top]));
-        self.sensing.bind = Some(self.sensing.program.bind(d, &[&b.sensing_params, &b.positions, &b.counts, &b.pod, &b.blocks]));
+        self.voronoi.bind = Some(self.voronoi.program.bind(
+            d,
+            &[
+                &b.voronoi_params,
+                &b.sites,
+                &b.blocked,
+                &b.labels,
+                &b.boxes,
+                &b.homes,
+            ],
+        ));
+        self.sampling.bind = Some(self.sampling.program.bind(
+            d,
+            &[
+                &b.sampling_params,
+                &b.labels,
+                &b.boxes,
+                &b.ids,
+                &b.pod,
+                &b.samples_buf,
+                &b.top,
+            ],
+        ));
+        self.sensing.bind = Some(self.sensing.program.bind(
+            d,
+            &[
+                &b.sensing_params,
+                &b.positions,
+                &b.counts,
+                &b.pod,
+                &b.blocks,
+            ],
+        ));
     }
 
     /// Submits `enc` after copying each `(buffer, offset, bytes)` into the staging buffer, waits,
     /// and returns the bytes of each.
-    fn submit_and_read(&mut self, mut enc: wgpu::CommandEncoder, parts: &[(&wgpu::Buffer, u64, u64)]) -> Result<Vec<Vec<u8>>> {
+    fn submit_and_read(
+        &mut self,
+        mut enc: wgpu::CommandEncoder,
+        parts: &[(&wgpu::Buffer, u64, u64)],
+    ) -> Result<Vec<Vec<u8>>> {
         let mut offs = Vec::new();
         let mut total = 0u64;
         for &(_, _, n) in parts {
@@ -386,7 +528,11 @@ impl GpuBackend {
             total = (total + n).next_multiple_of(256);
         }
         if total > self.bufs().staging.size() {
-            let s = self.buffer("staging", total, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST)?;
+            let s = self.buffer(
+                "staging",
+                total,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            )?;
             self.bufs.as_mut().expect("prepared").staging = s;
         }
         let staging = &self.bufs().staging;
@@ -404,24 +550,38 @@ impl GpuBackend {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(gpu_err)?;
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(gpu_err)?;
         rx.recv().map_err(gpu_err)?.map_err(gpu_err)?;
         let out = {
             let view = slice.get_mapped_range().map_err(gpu_err)?;
-            parts.iter().zip(&offs).map(|(&(_, _, n), &o)| view[o as usize..(o + n) as usize].to_vec()).collect()
+            parts
+                .iter()
+                .zip(&offs)
+                .map(|(&(_, _, n), &o)| view[o as usize..(o + n) as usize].to_vec())
+                .collect()
         };
         staging.unmap();
         Ok(out)
     }
 
     fn encoder(&self) -> wgpu::CommandEncoder {
-        self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("podsearch") })
+        self.ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("podsearch"),
+            })
     }
 
     fn check_robots(&self, n: usize) -> Result<()> {
         let b = self.bufs();
         if n > b.max_robots {
-            return Err(Error::Usage(format!("{n} robots but the GPU backend was prepared for {}", b.max_robots)));
+            return Err(Error::Usage(format!(
+                "{n} robots but the GPU backend was prepared for {}",
+                b.max_robots
+            )));
         }
         Ok(())
     }
@@ -429,10 +589,20 @@ impl GpuBackend {
 
 impl Backend for GpuBackend {
     fn info(&self) -> BackendInfo {
-        BackendInfo { kind: "gpu".into(), device: self.ctx.describe() }
+        BackendInfo {
+            kind: "gpu".into(),
+            device: self.ctx.describe(),
+        }
     }
 
-    fn prepare(&mut self, grid: &Grid, pod: &[f32], max_robots: usize, max_positions: usize, samples: usize) -> Result<()> {
+    fn prepare(
+        &mut self,
+        grid: &Grid,
+        pod: &[f32],
+        max_robots: usize,
+        max_positions: usize,
+        samples: usize,
+    ) -> Result<()> {
         let lim = self.ctx.device.limits();
         let max_groups = lim.max_compute_workgroups_per_dimension as usize;
         if max_robots > max_groups {
@@ -441,7 +611,9 @@ impl Backend for GpuBackend {
             )));
         }
         if samples.div_ceil(64) > max_groups {
-            return Err(Error::Gpu(format!("{samples} samples exceed 64 x max_compute_workgroups_per_dimension ({max_groups})")));
+            return Err(Error::Gpu(format!(
+                "{samples} samples exceed 64 x max_compute_workgroups_per_dimension ({max_groups})"
+            )));
         }
         let cells = grid.cells();
         let n = max_robots.max(1);
@@ -475,7 +647,11 @@ impl Backend for GpuBackend {
             voronoi_params: self.buffer("voronoi params", 16, u)?,
             sampling_params: self.buffer("sampling params", 32, u)?,
             sensing_params: self.buffer("sensing params", 32, u)?,
-            staging: self.buffer("staging", (cells * 4) as u64, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST)?,
+            staging: self.buffer(
+                "staging",
+                (cells * 4) as u64,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            )?,
         };
         let q = &self.ctx.queue;
         q.write_buffer(&bufs.blocked, 0, bytemuck::cast_slice(&bits));
@@ -495,11 +671,23 @@ impl Backend for GpuBackend {
         q.write_buffer(&b.sites, 0, bytemuck::cast_slice(sites));
         q.write_buffer(&b.homes, 0, bytemuck::cast_slice(homes));
         q.write_buffer(&b.boxes, 0, bytemuck::cast_slice(&vec![CellBox::EMPTY; n]));
-        q.write_buffer(&b.voronoi_params, 0, bytemuck::bytes_of(&VoronoiParams { width: w as u32, height: h as u32, n_sites: n as u32, _pad: 0 }));
+        q.write_buffer(
+            &b.voronoi_params,
+            0,
+            bytemuck::bytes_of(&VoronoiParams {
+                width: w as u32,
+                height: h as u32,
+                n_sites: n as u32,
+                _pad: 0,
+            }),
+        );
         let mut enc = self.encoder();
         self.voronoi.dispatch(&mut enc, w, h, n);
         let (lb, bb) = (b.labels.clone(), b.boxes.clone());
-        let data = self.submit_and_read(enc, &[(&lb, 0, (w * h * 4) as u64), (&bb, 0, (n * 16) as u64)])?;
+        let data = self.submit_and_read(
+            enc,
+            &[(&lb, 0, (w * h * 4) as u64), (&bb, 0, (n * 16) as u64)],
+        )?;
         out.width = w;
         out.height = h;
         out.label.clear();
@@ -509,7 +697,14 @@ impl Backend for GpuBackend {
         Ok(())
     }
 
-    fn candidates(&mut self, _labels: &LabelField, ids: &[u32], params: &SampleParams, k: usize, out: &mut Candidates) -> Result<()> {
+    fn candidates(
+        &mut self,
+        _labels: &LabelField,
+        ids: &[u32],
+        params: &SampleParams,
+        k: usize,
+        out: &mut Candidates,
+    ) -> Result<()> {
         let n = ids.len();
         self.check_robots(n)?;
         if k > self.bufs().top_k {
@@ -521,7 +716,10 @@ impl Backend for GpuBackend {
         }
         let b = self.bufs();
         if params.samples as usize != b.samples {
-            return Err(Error::Usage(format!("{} samples but the GPU backend was prepared for {}", params.samples, b.samples)));
+            return Err(Error::Usage(format!(
+                "{} samples but the GPU backend was prepared for {}",
+                params.samples, b.samples
+            )));
         }
         let q = &self.ctx.queue;
         q.write_buffer(&b.ids, 0, bytemuck::cast_slice(ids));
@@ -546,12 +744,23 @@ impl Backend for GpuBackend {
         out.values.clear();
         for p in pairs {
             out.cells.push(p[0]);
-            out.values.push(if p[0] == u32::MAX { f32::NAN } else { f32::from_bits(p[1] - 1) });
+            out.values.push(if p[0] == u32::MAX {
+                f32::NAN
+            } else {
+                f32::from_bits(p[1] - 1)
+            });
         }
         Ok(())
     }
 
-    fn all_samples(&mut self, _labels: &LabelField, robot: usize, _id: u32, params: &SampleParams, out: &mut Vec<Sample>) -> Result<()> {
+    fn all_samples(
+        &mut self,
+        _labels: &LabelField,
+        robot: usize,
+        _id: u32,
+        params: &SampleParams,
+        out: &mut Vec<Sample>,
+    ) -> Result<()> {
         let ns = params.samples as u64;
         let sb = self.bufs().samples_buf.clone();
         let enc = self.encoder();
@@ -571,7 +780,11 @@ impl Backend for GpuBackend {
             self.rebind();
         }
         // 2-D dispatches: workgroup (x, y) is number y * groups_x + x, groups_x = the limit.
-        let gx = self.ctx.device.limits().max_compute_workgroups_per_dimension;
+        let gx = self
+            .ctx
+            .device
+            .limits()
+            .max_compute_workgroups_per_dimension;
         let b = self.bufs();
         let cells = (b.width * b.height) as u32;
         let pg = grid2d(positions.len() as u32, gx);
@@ -598,7 +811,11 @@ impl Backend for GpuBackend {
     }
 
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
-        let gx = self.ctx.device.limits().max_compute_workgroups_per_dimension;
+        let gx = self
+            .ctx
+            .device
+            .limits()
+            .max_compute_workgroups_per_dimension;
         let b = self.bufs();
         let cells = b.width * b.height;
         let nb = cells.div_ceil(MASS_BLOCK) as u32;
@@ -613,7 +830,9 @@ impl Backend for GpuBackend {
             groups_x: gx,
             _pad: 0,
         };
-        self.ctx.queue.write_buffer(&b.sensing_params, 0, bytemuck::bytes_of(&sp));
+        self.ctx
+            .queue
+            .write_buffer(&b.sensing_params, 0, bytemuck::bytes_of(&sp));
         let mut enc = self.encoder();
         self.sensing.dispatch_mass(&mut enc, groups);
         let bl = b.blocks.clone();

@@ -74,8 +74,7 @@ pub trait Backend: Send {
 
     /// Stage 6: decays the map around every fixed-point position in `positions` (all robots,
     /// all control steps of the iteration) ([`crate::sensing`]).
-    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32)
-        -> Result<()>;
+    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32) -> Result<()>;
 
     /// Per-block sums of the map ([`crate::sensing::block_sum`]).
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()>;
@@ -117,7 +116,9 @@ pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dy
                 Ok(Box::new(b))
             }
             Err(e) => {
-                log(&format!("podsearch: no usable GPU ({e}); falling back to the CPU backend"));
+                log(&format!(
+                    "podsearch: no usable GPU ({e}); falling back to the CPU backend"
+                ));
                 Ok(Box::new(CpuBackend::new()))
             }
         },

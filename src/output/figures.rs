@@ -36,7 +36,11 @@ pub fn viridis(t: f64) -> [u8; 3] {
         [122.0, 209.0, 81.0],
         [253.0, 231.0, 37.0],
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = t * (STOPS.len() - 1) as f64;
     let i = (x.floor() as usize).min(STOPS.len() - 2);
     let f = x - i as f64;
@@ -66,7 +70,13 @@ fn panel<DB: DrawingBackend>(
     h: usize,
     pixel: &dyn Fn(f64, f64) -> [u8; 3],
     overlay: &mut dyn FnMut(
-        &mut ChartContext<DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+        &mut ChartContext<
+            DB,
+            Cartesian2d<
+                plotters::coord::types::RangedCoordf64,
+                plotters::coord::types::RangedCoordf64,
+            >,
+        >,
     ) -> Result<()>,
 ) -> Result<()>
 where
@@ -99,14 +109,19 @@ where
         }
     }
     if let Some(bm) = BitMapElement::with_owned_buffer((0.0, 0.0), (pw, ph), buf) {
-        chart.draw_series(std::iter::once(bm)).map_err(|e| err(path, e))?;
+        chart
+            .draw_series(std::iter::once(bm))
+            .map_err(|e| err(path, e))?;
     }
     overlay(&mut chart)
 }
 
 fn size_for(w: usize, h: usize, target: u32) -> (u32, u32) {
     let s = target as f64 / w.max(h) as f64;
-    (((w as f64 * s) as u32 + 60).max(200), ((h as f64 * s) as u32 + 60).max(200))
+    (
+        ((w as f64 * s) as u32 + 60).max(200),
+        ((h as f64 * s) as u32 + 60).max(200),
+    )
 }
 
 fn cell_at(grid: &Grid, x: f64, y: f64) -> usize {
@@ -116,12 +131,22 @@ fn cell_at(grid: &Grid, x: f64, y: f64) -> usize {
 }
 
 /// Paper Fig. 1: the POD map before (left) and after (right), on one colour scale.
-pub fn pod_before_after(path: &Path, grid: &Grid, before: &[f32], after: &[f32], after_title: &str) -> Result<()> {
+pub fn pod_before_after(
+    path: &Path,
+    grid: &Grid,
+    before: &[f32],
+    after: &[f32],
+    after_title: &str,
+) -> Result<()> {
     font();
     let (pw, ph) = size_for(grid.width, grid.height, 520);
     let root = BitMapBackend::new(path, (pw * 2, ph)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let max = before.iter().cloned().fold(0f32, f32::max).max(f32::MIN_POSITIVE) as f64;
+    let max = before
+        .iter()
+        .cloned()
+        .fold(0f32, f32::max)
+        .max(f32::MIN_POSITIVE) as f64;
     let halves = root.split_evenly((1, 2));
     for (k, (area, data, title)) in [
         (&halves[0], before, "POD map M(q), initial"),
@@ -139,7 +164,9 @@ pub fn pod_before_after(path: &Path, grid: &Grid, before: &[f32], after: &[f32],
                 viridis(data[i] as f64 / max)
             }
         };
-        panel(area, path, title, grid.width, grid.height, &px, &mut |_| Ok(()))?;
+        panel(area, path, title, grid.width, grid.height, &px, &mut |_| {
+            Ok(())
+        })?;
     }
     root.present().map_err(|e| err(path, e))
 }
@@ -155,7 +182,10 @@ pub struct PathMark<'a> {
 }
 
 fn draw_paths<DB: DrawingBackend>(
-    chart: &mut ChartContext<DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
     path: &Path,
     paths: &[PathMark],
     marker: u32,
@@ -172,12 +202,20 @@ where
             .map_err(|e| err(path, e))?;
         if let Some(s) = p.points.first() {
             chart
-                .draw_series(std::iter::once(Circle::new((s[0], s[1]), marker, ShapeStyle::from(&GREEN).filled())))
+                .draw_series(std::iter::once(Circle::new(
+                    (s[0], s[1]),
+                    marker,
+                    ShapeStyle::from(&GREEN).filled(),
+                )))
                 .map_err(|e| err(path, e))?;
         }
         if let Some(g) = p.goal {
             chart
-                .draw_series(std::iter::once(Cross::new((g[0], g[1]), marker + 1, ShapeStyle::from(&RED).stroke_width(2))))
+                .draw_series(std::iter::once(Cross::new(
+                    (g[0], g[1]),
+                    marker + 1,
+                    ShapeStyle::from(&RED).stroke_width(2),
+                )))
                 .map_err(|e| err(path, e))?;
         }
     }
@@ -186,7 +224,13 @@ where
 
 /// Paper Fig. 2: the Voronoi partition (one colour per robot, obstacles dark, cell boundaries
 /// black), each robot's trajectory in one iteration (blue), start (green) and goal (red cross).
-pub fn partition(path: &Path, grid: &Grid, labels: &[i32], paths: &[PathMark], title: &str) -> Result<()> {
+pub fn partition(
+    path: &Path,
+    grid: &Grid,
+    labels: &[i32],
+    paths: &[PathMark],
+    title: &str,
+) -> Result<()> {
     font();
     let (pw, ph) = size_for(grid.width, grid.height, 760);
     let root = BitMapBackend::new(path, (pw, ph)).into_drawing_area();
@@ -209,13 +253,27 @@ pub fn partition(path: &Path, grid: &Grid, labels: &[i32], paths: &[PathMark], t
         }
     };
     let marker = (px_per_cell * 0.4).clamp(3.0, 6.0) as u32;
-    panel(&root, path, title, grid.width, grid.height, &px, &mut |chart| draw_paths(chart, path, paths, marker))?;
+    panel(
+        &root,
+        path,
+        title,
+        grid.width,
+        grid.height,
+        &px,
+        &mut |chart| draw_paths(chart, path, paths, marker),
+    )?;
     root.present().map_err(|e| err(path, e))
 }
 
 /// Paper Figs. 3-6: one robot's navigation function over its `D_i` (colour, with contour lines
 /// every `step` units), other cells pale, obstacles dark, its trajectory, start and goal.
-pub fn navigation_function(path: &Path, grid: &Grid, field: &NavField, mark: &PathMark, title: &str) -> Result<()> {
+pub fn navigation_function(
+    path: &Path,
+    grid: &Grid,
+    field: &NavField,
+    mark: &PathMark,
+    title: &str,
+) -> Result<()> {
     font();
     let (pw, ph) = size_for(grid.width, grid.height, 640);
     let root = BitMapBackend::new(path, (pw, ph)).into_drawing_area();
@@ -251,9 +309,15 @@ pub fn navigation_function(path: &Path, grid: &Grid, field: &NavField, mark: &Pa
         }
     };
     let marker = (px_per_cell * 0.4).clamp(3.0, 6.0) as u32;
-    panel(&root, path, title, grid.width, grid.height, &px, &mut |chart| {
-        draw_paths(chart, path, std::slice::from_ref(mark), marker)
-    })?;
+    panel(
+        &root,
+        path,
+        title,
+        grid.width,
+        grid.height,
+        &px,
+        &mut |chart| draw_paths(chart, path, std::slice::from_ref(mark), marker),
+    )?;
     root.present().map_err(|e| err(path, e))
 }
 
@@ -279,7 +343,12 @@ pub fn detected_fraction(path: &Path, fractions: &[f64], title: &str) -> Result<
         .map_err(|e| err(path, e))?;
     chart
         .draw_series(LineSeries::new(
-            std::iter::once((0.0, 0.0)).chain(fractions.iter().enumerate().map(|(i, &f)| ((i + 1) as f64, f))),
+            std::iter::once((0.0, 0.0)).chain(
+                fractions
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &f)| ((i + 1) as f64, f)),
+            ),
             ShapeStyle::from(&BLUE).stroke_width(2),
         ))
         .map_err(|e| err(path, e))?;
@@ -287,7 +356,13 @@ pub fn detected_fraction(path: &Path, fractions: &[f64], title: &str) -> Result<
 }
 
 /// A simple line chart of several named series `(x, y)` with log-log axes, for benchmarks.
-pub fn loglog(path: &Path, title: &str, xdesc: &str, ydesc: &str, series: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+pub fn loglog(
+    path: &Path,
+    title: &str,
+    xdesc: &str,
+    ydesc: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
     font();
     let root = BitMapBackend::new(path, (720, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
@@ -307,7 +382,10 @@ pub fn loglog(path: &Path, title: &str, xdesc: &str, ydesc: &str, series: &[(Str
         .margin(10)
         .x_label_area_size(36)
         .y_label_area_size(60)
-        .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.7..y1 * 1.4).log_scale())
+        .build_cartesian_2d(
+            (x0 * 0.8..x1 * 1.25).log_scale(),
+            (y0 * 0.7..y1 * 1.4).log_scale(),
+        )
         .map_err(|e| err(path, e))?;
     chart
         .configure_mesh()
@@ -319,12 +397,18 @@ pub fn loglog(path: &Path, title: &str, xdesc: &str, ydesc: &str, series: &[(Str
     for (k, (name, s)) in series.iter().enumerate() {
         let c = Palette99::pick(k).to_rgba();
         chart
-            .draw_series(LineSeries::new(s.iter().copied(), ShapeStyle::from(&c).stroke_width(2)))
+            .draw_series(LineSeries::new(
+                s.iter().copied(),
+                ShapeStyle::from(&c).stroke_width(2),
+            ))
             .map_err(|e| err(path, e))?
             .label(name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
         chart
-            .draw_series(s.iter().map(|&p| Circle::new(p, 3, ShapeStyle::from(&c).filled())))
+            .draw_series(
+                s.iter()
+                    .map(|&p| Circle::new(p, 3, ShapeStyle::from(&c).filled())),
+            )
             .map_err(|e| err(path, e))?;
     }
     chart

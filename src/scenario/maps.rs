@@ -56,7 +56,12 @@ pub fn read_movingai(path: &Path) -> Result<Grid> {
             (Some("height"), Some(v)) => h = v.parse::<usize>().ok(),
             (Some("width"), Some(v)) => w = v.parse::<usize>().ok(),
             (Some("type"), _) | (None, _) => {}
-            _ => return Err(Error::format(path, format!("unexpected header line `{line}`"))),
+            _ => {
+                return Err(Error::format(
+                    path,
+                    format!("unexpected header line `{line}`"),
+                ))
+            }
         }
     }
     let (Some(w), Some(h)) = (w, h) else {
@@ -79,7 +84,10 @@ pub fn read_movingai(path: &Path) -> Result<Grid> {
         rows += 1;
     }
     if rows != h {
-        return Err(Error::format(path, format!("map has {rows} rows, header says {h}")));
+        return Err(Error::format(
+            path,
+            format!("map has {rows} rows, header says {h}"),
+        ));
     }
     Ok(grid)
 }
@@ -102,13 +110,18 @@ pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
             _ => None,
         }
     };
-    let need = |key: &str| num(key).ok_or_else(|| Error::invalid(path, key, "missing or not a number"));
+    let need =
+        |key: &str| num(key).ok_or_else(|| Error::invalid(path, key, "missing or not a number"));
     let image = doc["image"]
         .as_str()
         .ok_or_else(|| Error::invalid(path, "image", "missing or not a string"))?;
     let resolution = need("resolution")?;
     if !(resolution > 0.0) {
-        return Err(Error::invalid(path, "resolution", format!("must be > 0, got {resolution}")));
+        return Err(Error::invalid(
+            path,
+            "resolution",
+            format!("must be > 0, got {resolution}"),
+        ));
     }
     let occupied = need("occupied_thresh")?;
     let free = need("free_thresh")?;
@@ -139,7 +152,11 @@ pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
     let mut grid = Grid::new(w, h);
     for (i, px) in img.pixels().enumerate() {
         let v = px.0[0] as f64;
-        let occ = if negate { v / 255.0 } else { (255.0 - v) / 255.0 };
+        let occ = if negate {
+            v / 255.0
+        } else {
+            (255.0 - v) / 255.0
+        };
         grid.blocked[i] = if occ > occupied {
             true
         } else if occ < free {

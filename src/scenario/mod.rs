@@ -208,7 +208,10 @@ pub fn gaussian_pod(grid: &Grid, gaussians: &[Gaussian], floor: f64) -> Vec<f32>
 /// Blocks every cell whose centre lies inside the simple polygon `points`.
 pub fn rasterize_polygon(grid: &mut Grid, points: &[[f64; 2]]) {
     use parry2d::math::Point;
-    let poly: Vec<Point<f32>> = points.iter().map(|p| Point::new(p[0] as f32, p[1] as f32)).collect();
+    let poly: Vec<Point<f32>> = points
+        .iter()
+        .map(|p| Point::new(p[0] as f32, p[1] as f32))
+        .collect();
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in points {
         x0 = x0.min(p[0]);
@@ -246,7 +249,10 @@ pub fn random_positions(grid: &Grid, count: usize, seed: u64) -> Option<Vec<[f64
         draw += 1;
         let cell = below(r[0], grid.cells() as u32) as usize;
         if !grid.blocked[cell] && used.insert(cell) {
-            out.push([(cell % grid.width) as f64 + 0.5, (cell / grid.width) as f64 + 0.5]);
+            out.push([
+                (cell % grid.width) as f64 + 0.5,
+                (cell / grid.width) as f64 + 0.5,
+            ]);
         }
         if draw > 1000 * (count as u32 + 16) {
             // Nearly full grid: take free cells in order to finish.
@@ -265,7 +271,11 @@ pub fn random_positions(grid: &Grid, count: usize, seed: u64) -> Option<Vec<[f64
 
 fn int_field(file: &Path, field: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
     if v < lo || v > hi {
-        return Err(Error::invalid(file, field, format!("must be in {lo}..={hi}, got {v}")));
+        return Err(Error::invalid(
+            file,
+            field,
+            format!("must be in {lo}..={hi}, got {v}"),
+        ));
     }
     Ok(v)
 }
@@ -296,14 +306,19 @@ impl Scenario {
     /// Parses scenario TOML `text` as if it were the file `path` (relative paths inside it
     /// are taken from `path`'s folder; errors name `path`).
     pub fn parse(text: &str, path: &Path) -> Result<Scenario> {
-        let f: FileScenario = toml::from_str(text).map_err(|e| Error::format(path, e.to_string()))?;
+        let f: FileScenario =
+            toml::from_str(text).map_err(|e| Error::format(path, e.to_string()))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let mut ros = None;
         let mut grid = match (&f.grid.map, f.grid.width, f.grid.height) {
             (Some(m), None, None) => {
                 let mp = dir.join(m);
                 if !mp.exists() {
-                    return Err(Error::invalid(path, "grid.map", format!("file `{}` not found", mp.display())));
+                    return Err(Error::invalid(
+                        path,
+                        "grid.map",
+                        format!("file `{}` not found", mp.display()),
+                    ));
                 }
                 match mp.extension().and_then(|e| e.to_str()) {
                     Some("map") => maps::read_movingai(&mp)?,
@@ -349,7 +364,11 @@ impl Scenario {
             (Some(file), None) => {
                 let pp = dir.join(file);
                 if !pp.exists() {
-                    return Err(Error::invalid(path, "pod.file", format!("file `{}` not found", pp.display())));
+                    return Err(Error::invalid(
+                        path,
+                        "pod.file",
+                        format!("file `{}` not found", pp.display()),
+                    ));
                 }
                 let (shape, vals) = npy::read_f64_2d(&pp)?;
                 if shape != [h, w] {
@@ -359,11 +378,19 @@ impl Scenario {
                         format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
                     ));
                 }
-                if let Some((i, v)) = vals.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+                if let Some((i, v)) = vals
+                    .iter()
+                    .enumerate()
+                    .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+                {
                     return Err(Error::invalid(
                         &pp,
                         "pod.file",
-                        format!("value {v} at [{}, {}] is negative or not finite", i / w, i % w),
+                        format!(
+                            "value {v} at [{}, {}] is negative or not finite",
+                            i / w,
+                            i % w
+                        ),
                     ));
                 }
                 vals.iter().map(|&v| (v + f.pod.floor) as f32).collect()
@@ -371,13 +398,21 @@ impl Scenario {
             (None, Some(gs)) => {
                 for (k, g) in gs.iter().enumerate() {
                     let bad = |field: &str, v: f64| {
-                        Error::invalid(path, format!("pod.gaussians[{k}].{field}"), format!("must be finite and > 0, got {v}"))
+                        Error::invalid(
+                            path,
+                            format!("pod.gaussians[{k}].{field}"),
+                            format!("must be finite and > 0, got {v}"),
+                        )
                     };
                     if !(g.sigma > 0.0 && g.sigma.is_finite()) {
                         return Err(bad("sigma", g.sigma));
                     }
                     if !(g.weight >= 0.0 && g.weight.is_finite()) {
-                        return Err(Error::invalid(path, format!("pod.gaussians[{k}].weight"), format!("must be finite and >= 0, got {}", g.weight)));
+                        return Err(Error::invalid(
+                            path,
+                            format!("pod.gaussians[{k}].weight"),
+                            format!("must be finite and >= 0, got {}", g.weight),
+                        ));
                     }
                     if !(g.x.is_finite() && g.y.is_finite()) {
                         return Err(bad("x/y", if g.x.is_finite() { g.y } else { g.x }));
@@ -385,23 +420,47 @@ impl Scenario {
                 }
                 gaussian_pod(&grid, gs, f.pod.floor)
             }
-            _ => return Err(Error::invalid(path, "pod", "give either `file` or `gaussians`")),
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "pod",
+                    "give either `file` or `gaussians`",
+                ))
+            }
         };
         if !(f.pod.floor >= 0.0 && f.pod.floor.is_finite()) {
-            return Err(Error::invalid(path, "pod.floor", format!("must be finite and >= 0, got {}", f.pod.floor)));
+            return Err(Error::invalid(
+                path,
+                "pod.floor",
+                format!("must be finite and >= 0, got {}", f.pod.floor),
+            ));
         }
         let s = &f.search;
         let samples = match (s.samples, s.alpha, s.confidence) {
             (Some(n), None, None) => int_field(path, "search.samples", n, 1, 1 << 20)? as usize,
             (None, Some(a), Some(c)) => {
                 if !(a > 0.0 && a < 1.0) {
-                    return Err(Error::invalid(path, "search.alpha", format!("must be in (0, 1), got {a}")));
+                    return Err(Error::invalid(
+                        path,
+                        "search.alpha",
+                        format!("must be in (0, 1), got {a}"),
+                    ));
                 }
                 if !(c > 0.0 && c < 1.0) {
-                    return Err(Error::invalid(path, "search.confidence", format!("must be in (0, 1), got {c}")));
+                    return Err(Error::invalid(
+                        path,
+                        "search.confidence",
+                        format!("must be in (0, 1), got {c}"),
+                    ));
                 }
                 let n = crate::sampling::sample_count(a, c);
-                int_field(path, "search.samples (from alpha, confidence)", n as i64, 1, 1 << 20)? as usize
+                int_field(
+                    path,
+                    "search.samples (from alpha, confidence)",
+                    n as i64,
+                    1,
+                    1 << 20,
+                )? as usize
             }
             _ => {
                 return Err(Error::invalid(
@@ -439,14 +498,26 @@ impl Scenario {
             (None, Some(n)) => {
                 let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
                 random_positions(&grid, n, params.seed).ok_or_else(|| {
-                    Error::invalid(path, "robots.random", format!("{n} robots but only {} free cells", grid.free_cells()))
+                    Error::invalid(
+                        path,
+                        "robots.random",
+                        format!("{n} robots but only {} free cells", grid.free_cells()),
+                    )
                 })?
             }
-            _ => return Err(Error::invalid(path, "robots", "give either `positions` or `random`")),
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "robots",
+                    "give either `positions` or `random`",
+                ))
+            }
         };
         let mut sc = Scenario::new(grid, pod, robots, params);
         sc.name = f.name.unwrap_or_else(|| {
-            path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
         });
         sc.source = Some(path.to_path_buf());
         sc.ros = ros;
@@ -456,42 +527,96 @@ impl Scenario {
 
     /// Checks every value; errors name the file, the field and the value.
     pub fn validate(&self) -> Result<()> {
-        let file = self.source.clone().unwrap_or_else(|| PathBuf::from("<scenario>"));
+        let file = self
+            .source
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("<scenario>"));
         let p = &self.params;
         let g = &self.grid;
         let inv = |field: &str, msg: String| Err(Error::invalid(&file, field, msg));
-        if g.width == 0 || g.height == 0 || g.width > crate::grid::MAX_SIDE || g.height > crate::grid::MAX_SIDE {
-            return inv("grid", format!("size {} x {} outside 1..={}", g.width, g.height, crate::grid::MAX_SIDE));
+        if g.width == 0
+            || g.height == 0
+            || g.width > crate::grid::MAX_SIDE
+            || g.height > crate::grid::MAX_SIDE
+        {
+            return inv(
+                "grid",
+                format!(
+                    "size {} x {} outside 1..={}",
+                    g.width,
+                    g.height,
+                    crate::grid::MAX_SIDE
+                ),
+            );
         }
         if g.blocked.len() != g.cells() {
-            return inv("grid", "obstacle mask size does not match width x height".into());
+            return inv(
+                "grid",
+                "obstacle mask size does not match width x height".into(),
+            );
         }
         if self.pod.len() != g.cells() {
-            return inv("pod", format!("{} values for a {} x {} grid", self.pod.len(), g.width, g.height));
+            return inv(
+                "pod",
+                format!(
+                    "{} values for a {} x {} grid",
+                    self.pod.len(),
+                    g.width,
+                    g.height
+                ),
+            );
         }
-        if let Some((i, v)) = self.pod.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
-            return inv("pod", format!("value {v} at [{}, {}] is negative or not finite", i / g.width, i % g.width));
+        if let Some((i, v)) = self
+            .pod
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+        {
+            return inv(
+                "pod",
+                format!(
+                    "value {v} at [{}, {}] is negative or not finite",
+                    i / g.width,
+                    i % g.width
+                ),
+            );
         }
         if !(p.beta > 0.0 && p.beta <= 1.0) {
             return inv("search.beta", format!("must be in (0, 1], got {}", p.beta));
         }
         if !(p.sensing_radius > 0.0 && p.sensing_radius <= crate::sensing::MAX_RADIUS) {
-            return inv("search.sensing_radius", format!("must be in (0, {}], got {}", crate::sensing::MAX_RADIUS, p.sensing_radius));
+            return inv(
+                "search.sensing_radius",
+                format!(
+                    "must be in (0, {}], got {}",
+                    crate::sensing::MAX_RADIUS,
+                    p.sensing_radius
+                ),
+            );
         }
         if !(p.u_max > 0.0 && p.u_max.is_finite()) {
-            return inv("search.u_max", format!("must be finite and > 0, got {}", p.u_max));
+            return inv(
+                "search.u_max",
+                format!("must be finite and > 0, got {}", p.u_max),
+            );
         }
         if !(p.dt > 0.0 && p.dt.is_finite()) {
             return inv("search.dt", format!("must be finite and > 0, got {}", p.dt));
         }
         if !(p.goal_tolerance >= 0.0 && p.goal_tolerance.is_finite()) {
-            return inv("search.goal_tolerance", format!("must be finite and >= 0, got {}", p.goal_tolerance));
+            return inv(
+                "search.goal_tolerance",
+                format!("must be finite and >= 0, got {}", p.goal_tolerance),
+            );
         }
         if p.samples == 0 {
             return inv("search.samples", "must be at least 1".into());
         }
         if p.sample_attempts == 0 || p.candidates == 0 || p.max_control_steps == 0 {
-            return inv("search", "sample_attempts, candidates and max_control_steps must be at least 1".into());
+            return inv(
+                "search",
+                "sample_attempts, candidates and max_control_steps must be at least 1".into(),
+            );
         }
         if self.robots.is_empty() {
             return inv("robots", "at least one robot is needed".into());
@@ -499,11 +624,26 @@ impl Scenario {
         let mut cells = std::collections::HashMap::new();
         for (i, r) in self.robots.iter().enumerate() {
             let field = format!("robots.positions[{i}]");
-            let Some((row, col)) = g.cell_of(r[0], r[1]).filter(|_| r[0].is_finite() && r[1].is_finite()) else {
-                return inv(&field, format!("({}, {}) is outside the {} x {} grid", r[0], r[1], g.width, g.height));
+            let Some((row, col)) = g
+                .cell_of(r[0], r[1])
+                .filter(|_| r[0].is_finite() && r[1].is_finite())
+            else {
+                return inv(
+                    &field,
+                    format!(
+                        "({}, {}) is outside the {} x {} grid",
+                        r[0], r[1], g.width, g.height
+                    ),
+                );
             };
             if !g.is_free(row, col) {
-                return inv(&field, format!("({}, {}) is inside an obstacle (cell row {row}, col {col})", r[0], r[1]));
+                return inv(
+                    &field,
+                    format!(
+                        "({}, {}) is inside an obstacle (cell row {row}, col {col})",
+                        r[0], r[1]
+                    ),
+                );
             }
             if let Some(j) = cells.insert((row, col), i) {
                 return inv(&field, format!("({}, {}) shares cell (row {row}, col {col}) with robot {j}; robots need distinct cells", r[0], r[1]));
@@ -540,18 +680,43 @@ pub fn synthetic_toml(size: usize, robots: usize, seed: u64, iterations: usize) 
     let s = size as f64;
     let mut t = String::new();
     let _ = writeln!(t, "# Generated by `podsearch generate --size {size} --robots {robots} --seed {seed} --iterations {iterations}`.");
-    let _ = writeln!(t, "name = \"synthetic-{size}-{robots}\"\n\n[grid]\nwidth = {size}\nheight = {size}\n");
+    let _ = writeln!(
+        t,
+        "name = \"synthetic-{size}-{robots}\"\n\n[grid]\nwidth = {size}\nheight = {size}\n"
+    );
     for _ in 0..(size / 40).max(1) {
         let (x, y) = (unit() * s * 0.9, unit() * s * 0.9);
-        let (a, b) = ((0.02 + unit() * 0.05) * s, (0.005 + unit() * 0.01) * s + 1.0);
+        let (a, b) = (
+            (0.02 + unit() * 0.05) * s,
+            (0.005 + unit() * 0.01) * s + 1.0,
+        );
         let pts = if unit() < 0.5 {
             // L shape
-            vec![[x, y], [x + a, y], [x + a, y + b], [x + b, y + b], [x + b, y + a], [x, y + a]]
+            vec![
+                [x, y],
+                [x + a, y],
+                [x + a, y + b],
+                [x + b, y + b],
+                [x + b, y + a],
+                [x, y + a],
+            ]
         } else {
             // arch
-            vec![[x, y], [x + a, y], [x + a, y + a], [x + a - b, y + a], [x + a - b, y + b], [x + b, y + b], [x + b, y + a], [x, y + a]]
+            vec![
+                [x, y],
+                [x + a, y],
+                [x + a, y + a],
+                [x + a - b, y + a],
+                [x + a - b, y + b],
+                [x + b, y + b],
+                [x + b, y + a],
+                [x, y + a],
+            ]
         };
-        let list: Vec<String> = pts.iter().map(|p| format!("[{:.2}, {:.2}]", p[0].min(s), p[1].min(s))).collect();
+        let list: Vec<String> = pts
+            .iter()
+            .map(|p| format!("[{:.2}, {:.2}]", p[0].min(s), p[1].min(s)))
+            .collect();
         let _ = writeln!(t, "[[obstacles]]\npoints = [{}]\n", list.join(", "));
     }
     let _ = writeln!(t, "[pod]\nfloor = 0.01\ngaussians = [");

@@ -10,15 +10,27 @@ pub fn read_f64_2d(path: &Path) -> Result<([usize; 2], Vec<f64>)> {
     let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| Error::format(path, e.to_string()))?;
     let shape = npy.shape().to_vec();
     if shape.len() != 2 {
-        return Err(Error::format(path, format!("expected a 2-D array, got shape {shape:?}")));
+        return Err(Error::format(
+            path,
+            format!("expected a 2-D array, got shape {shape:?}"),
+        ));
     }
     if npy.order() != npyz::Order::C {
-        return Err(Error::format(path, "Fortran-order arrays are not supported; save in C order"));
+        return Err(Error::format(
+            path,
+            "Fortran-order arrays are not supported; save in C order",
+        ));
     }
-    let descr = npy.dtype().descr().trim_matches(|c| c == '\'' || c == '"').to_string();
+    let descr = npy
+        .dtype()
+        .descr()
+        .trim_matches(|c| c == '\'' || c == '"')
+        .to_string();
     let values: Vec<f64> = match descr.as_str() {
         "<f8" => npy.into_vec::<f64>(),
-        "<f4" => npy.into_vec::<f32>().map(|v| v.into_iter().map(|x| x as f64).collect()),
+        "<f4" => npy
+            .into_vec::<f32>()
+            .map(|v| v.into_iter().map(|x| x as f64).collect()),
         other => {
             return Err(Error::format(
                 path,
@@ -49,6 +61,7 @@ fn write<T: npyz::AutoSerialize + Copy>(path: &Path, shape: &[usize], data: &[T]
         .writer(std::io::BufWriter::new(f))
         .begin_nd()
         .map_err(|e| Error::io(path, e))?;
-    w.extend(data.iter().copied()).map_err(|e| Error::io(path, e))?;
+    w.extend(data.iter().copied())
+        .map_err(|e| Error::io(path, e))?;
     w.finish().map_err(|e| Error::io(path, e))
 }

@@ -22,10 +22,20 @@ pub fn random_scenario(seed: u64, w: usize, h: usize, n: usize, density: f64) ->
     }
     if w >= 12 && h >= 12 {
         // one non-convex polygon
-        let (x, y) = (rng.random_range(1.0..w as f64 - 10.0), rng.random_range(1.0..h as f64 - 10.0));
+        let (x, y) = (
+            rng.random_range(1.0..w as f64 - 10.0),
+            rng.random_range(1.0..h as f64 - 10.0),
+        );
         podsearch::scenario::rasterize_polygon(
             &mut grid,
-            &[[x, y], [x + 8.0, y], [x + 8.0, y + 2.0], [x + 2.5, y + 2.0], [x + 2.5, y + 8.0], [x, y + 8.0]],
+            &[
+                [x, y],
+                [x + 8.0, y],
+                [x + 8.0, y + 2.0],
+                [x + 2.5, y + 2.0],
+                [x + 2.5, y + 8.0],
+                [x, y + 8.0],
+            ],
         );
     }
     let gs: Vec<Gaussian> = (0..4)
@@ -42,10 +52,17 @@ pub fn random_scenario(seed: u64, w: usize, h: usize, n: usize, density: f64) ->
     while robots.len() < n {
         let (c, r) = (rng.random_range(0..w), rng.random_range(0..h));
         if grid.is_free(r, c) && used.insert((r, c)) {
-            robots.push([c as f64 + rng.random_range(0.0..1.0), r as f64 + rng.random_range(0.0..1.0)]);
+            robots.push([
+                c as f64 + rng.random_range(0.0..1.0),
+                r as f64 + rng.random_range(0.0..1.0),
+            ]);
         }
     }
-    let params = SearchParams { iterations: 10, seed, ..SearchParams::default() };
+    let params = SearchParams {
+        iterations: 10,
+        seed,
+        ..SearchParams::default()
+    };
     Scenario::new(grid, pod, robots, params)
 }
 
@@ -81,8 +98,20 @@ pub fn brute_force_labels(grid: &Grid, positions: &[[f64; 2]]) -> Vec<i32> {
 
 /// Plain BFS on the corner graph of the cells labelled `robot`, over the whole grid:
 /// `(H+1) x (W+1)` values, `+inf` where not reached.
-pub fn brute_force_bfs(labels: &[i32], w: usize, h: usize, robot: i32, goal: (usize, usize)) -> Vec<f32> {
-    let own = |r: isize, c: isize| r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels[r as usize * w + c as usize] == robot;
+pub fn brute_force_bfs(
+    labels: &[i32],
+    w: usize,
+    h: usize,
+    robot: i32,
+    goal: (usize, usize),
+) -> Vec<f32> {
+    let own = |r: isize, c: isize| {
+        r >= 0
+            && c >= 0
+            && (r as usize) < h
+            && (c as usize) < w
+            && labels[r as usize * w + c as usize] == robot
+    };
     let vw = w + 1;
     let mut dist = vec![f32::INFINITY; (w + 1) * (h + 1)];
     let mut q = std::collections::VecDeque::new();
@@ -92,10 +121,18 @@ pub fn brute_force_bfs(labels: &[i32], w: usize, h: usize, robot: i32, goal: (us
         let d = dist[r * vw + c];
         let (ci, ri) = (c as isize, r as isize);
         let mut nbs = Vec::new();
-        if c > 0 && (own(ri - 1, ci - 1) || own(ri, ci - 1)) { nbs.push((c - 1, r)); }
-        if c < w && (own(ri - 1, ci) || own(ri, ci)) { nbs.push((c + 1, r)); }
-        if r > 0 && (own(ri - 1, ci - 1) || own(ri - 1, ci)) { nbs.push((c, r - 1)); }
-        if r < h && (own(ri, ci - 1) || own(ri, ci)) { nbs.push((c, r + 1)); }
+        if c > 0 && (own(ri - 1, ci - 1) || own(ri, ci - 1)) {
+            nbs.push((c - 1, r));
+        }
+        if c < w && (own(ri - 1, ci) || own(ri, ci)) {
+            nbs.push((c + 1, r));
+        }
+        if r > 0 && (own(ri - 1, ci - 1) || own(ri - 1, ci)) {
+            nbs.push((c, r - 1));
+        }
+        if r < h && (own(ri, ci - 1) || own(ri, ci)) {
+            nbs.push((c, r + 1));
+        }
         for (nc, nr) in nbs {
             if dist[nr * vw + nc].is_infinite() {
                 dist[nr * vw + nc] = d + 1.0;
@@ -113,7 +150,12 @@ pub fn in_closed_region(labels: &[i32], w: usize, h: usize, robot: i32, p: [f64;
     let ys = [(p[1] - eps).floor(), (p[1] + eps).floor()];
     for y in ys {
         for x in xs {
-            if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h && labels[y as usize * w + x as usize] == robot {
+            if x >= 0.0
+                && y >= 0.0
+                && (x as usize) < w
+                && (y as usize) < h
+                && labels[y as usize * w + x as usize] == robot
+            {
                 return true;
             }
         }
