@@ -61,6 +61,9 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
     flat = pod.ravel()
     for i in range(len(robots)):
         own = order[starts[i]:ends[i]]
+        if len(own) == 0:  # the loose control below can stack robots; such a robot stays
+            goals.append(int(np.ravel_multi_index((int(robots[i][1]) % h, int(robots[i][0]) % w), (h, w))))
+            continue
         pick = own[rng.integers(0, len(own), n_samples)]
         goals.append(pick[np.argmax(flat[pick])])
     t2 = time.perf_counter()
@@ -68,17 +71,24 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
     lab2 = labels.reshape(h, w)
     fields = []
     for i in range(len(robots)):
-        rows, cols = np.nonzero(lab2 == i) if len(robots) <= 64 else np.unravel_index(order[starts[i]:ends[i]], (h, w))
+        own = order[starts[i]:ends[i]]
+        if len(own) == 0:
+            fields.append(None)
+            continue
+        rows, cols = np.unravel_index(own, (h, w))
         r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
         cost = np.where(lab2[r0:r1, c0:c1] == i, 1.0, np.inf)
-        g = (goals[i] // w - r0, goals[i] % w - c0)
+        g = (min(max(goals[i] // w - r0, 0), r1 - r0 - 1), min(max(goals[i] % w - c0, 0), c1 - c0 - 1))
         m = MCP(cost, fully_connected=False)
         f, _ = m.find_costs([g])
         fields.append((r0, c0, f))
     t3 = time.perf_counter()
     # 5. control: gradient descent on the field with the saturated law
     path = []
-    for i, (r0, c0, f) in enumerate(fields):
+    for i, fld in enumerate(fields):
+        if fld is None:
+            continue
+        r0, c0, f = fld
         fz = np.where(np.isfinite(f), f, np.nanmax(np.where(np.isfinite(f), f, np.nan)) + 1)
         gy, gx = np.gradient(fz)
         p = robots[i].copy()

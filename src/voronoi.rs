@@ -31,7 +31,7 @@ pub const OBSTACLE: i32 = -1;
 /// Tile side (cells) of the exact tiled search; also the GPU workgroup is TILE x TILE.
 pub const TILE: usize = 16;
 /// Super-tile side of the CPU's first pruning pass.
-pub const SUPER: usize = 128;
+pub const SUPER: usize = 64;
 
 /// Inclusive bounding box of cells, `r0..=r1` x `c0..=c1`; empty when `r0 > r1`.
 #[repr(C)]
@@ -227,13 +227,27 @@ pub fn label_tile(
         }
         let row = &mut out[(r - row0) * w + tc0..][..tw];
         let blocked = &grid.blocked[r * w + tc0..][..tw];
+        // One box update per run of equal winners among free cells.
+        let mut run: Option<(u32, usize, usize)> = None;
         for k in 0..tw {
             if blocked[k] {
                 row[k] = OBSTACLE;
-            } else {
-                row[k] = who[k] as i32;
-                boxes[who[k] as usize].add(r as u32, (tc0 + k) as u32);
+                continue;
             }
+            row[k] = who[k] as i32;
+            run = match run {
+                Some((s, a, _)) if s == who[k] => Some((s, a, k)),
+                Some((s, a, b)) => {
+                    boxes[s as usize].add(r as u32, (tc0 + a) as u32);
+                    boxes[s as usize].add(r as u32, (tc0 + b) as u32);
+                    Some((who[k], k, k))
+                }
+                None => Some((who[k], k, k)),
+            };
+        }
+        if let Some((s, a, b)) = run {
+            boxes[s as usize].add(r as u32, (tc0 + a) as u32);
+            boxes[s as usize].add(r as u32, (tc0 + b) as u32);
         }
     }
 }
