@@ -57,7 +57,8 @@ fn main() {
     let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
     std::fs::create_dir_all(&docs).expect("docs/");
     let suffix = if small { "-small" } else { "" };
-    let linear: Vec<(f64, f64)> = by_cells
+    let anchor = by_cells[by_cells.len() / 2];
+    let linear: Vec<(f64, f64)> = by_cells.iter().map(|&(c, _)| (c, anchor.1 * c / anchor.0)).collect();
         .iter()
         .map(|&(c, _)| (c, by_cells[0].1 * c / by_cells[0].0))
         .collect();

@@ -90,6 +90,8 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
             continue
         r0, c0, f = fld
         fz = np.where(np.isfinite(f), f, np.nanmax(np.where(np.isfinite(f), f, np.nan)) + 1)
+        if min(fz.shape) < 2:
+            fz = np.pad(fz, ((0, 1), (0, 1)), mode="edge")
         gy, gx = np.gradient(fz)
         p = robots[i].copy()
         goal = np.array([goals[i] % w + 0.5, goals[i] // w + 0.5])
@@ -138,7 +140,7 @@ def main():
     print("scipy  median ms:", "  ".join(f"{k} {v * 1e3:.1f}" for k, v in med.items()))
     with tempfile.TemporaryDirectory() as d:
         subprocess.run([a.podsearch, "run", a.scenario, "--out", d, "--backend", "cpu", "--no-figures",
-                        "--iterations", str(max(a.iterations, 10))], check=True, stdout=subprocess.DEVNULL)
+                        "--iterations", str(max(a.iterations, 30))], check=True, stdout=subprocess.DEVNULL)
         m = json.load(open(os.path.join(d, "metrics.json")))["stage_median_seconds"]
     print("podsearch median ms:", "  ".join(f"{k} {v * 1e3:.2f}" for k, v in m.items()))
     print(f"ratio (scipy / podsearch, whole iteration): {med['total'] / m['total']:.0f}x")
