@@ -58,9 +58,9 @@ fn main() {
     std::fs::create_dir_all(&docs).expect("docs/");
     let suffix = if small { "-small" } else { "" };
     let anchor = by_cells[by_cells.len() / 2];
-    let linear: Vec<(f64, f64)> = by_cells.iter().map(|&(c, _)| (c, anchor.1 * c / anchor.0)).collect();
+    let linear: Vec<(f64, f64)> = by_cells
         .iter()
-        .map(|&(c, _)| (c, by_cells[0].1 * c / by_cells[0].0))
+        .map(|&(c, _)| (c, anchor.1 * c / anchor.0))
         .collect();
     podsearch::output::figures::loglog(
         &docs.join(format!("scaling-robots{suffix}.png")),
