@@ -359,3 +359,69 @@ fn a_grid_beyond_the_device_limits_is_a_clear_error() {
     let small = random_scenario(1, 100, 100, 3, 0.1);
     b.prepare(&small.grid, &small.pod, 3, 16, 16).unwrap();
 }
+
+#[test]
+fn unreachable_best_candidates_fall_back_to_the_full_list() {
+    // One robot; a wall cuts the grid in two. The right half holds all the high POD but cannot
+    // be reached, so the best `k` candidates are all unreachable and the robot must find its
+    // goal further down the full candidate list, on every backend alike.
+    let (w, h) = (40, 20);
+    let mut grid = podsearch::grid::Grid::new(w, h);
+    for r in 0..h {
+        grid.blocked[r * w + 12] = true;
+        grid.blocked[r * w + 13] = true;
+    }
+    let pod: Vec<f32> = (0..w * h)
+        .map(|i| {
+            if i % w > 13 {
+                1.0 + (i % 7) as f32
+            } else {
+                0.01 * (i % 5) as f32
+            }
+        })
+        .collect();
+    let params = podsearch::SearchParams {
+        candidates: 4,
+        samples: 200,
+        iterations: 3,
+        ..Default::default()
+    };
+    let sc = Scenario::new(grid, pod, vec![[3.5, 10.5]], params);
+    let mut goals = Vec::new();
+    for (name, make) in backends() {
+        let mut sim = Simulation::with_backend(&sc, make()).unwrap();
+        sim.step().unwrap();
+        let g = sim.goals()[0].unwrap_or_else(|| panic!("{name}: no goal"));
+        assert!(g.0 <= 12, "{name}: goal {g:?} is beyond the wall");
+        // the chosen cell is the best reachable sample: no reachable sample has a larger value
+        let mut all = Vec::new();
+        let p = sim.sample_params();
+        let p = podsearch::sampling::SampleParams { iteration: 0, ..p };
+        let mut cpu = CpuBackend::new();
+        cpu.prepare(&sc.grid, &sc.pod, 1, 8, 200).unwrap();
+        cpu.all_samples(sim.labels(), 0, 0, &p, &mut all).unwrap();
+        // candidates in order: value descending, then sample index; the first on the left wins
+        let mut order: Vec<(u64, u32)> = all
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.is_void() && (s.cell as usize % w) < 12)
+            .map(|(i, s)| (podsearch::sampling::order_key(s.key, i as u32), s.cell))
+            .collect();
+        order.sort();
+        let expect = podsearch::navfn::nearest_corner(order[0].1 as usize, w, [3.5, 10.5]);
+        assert_eq!(g, expect, "{name}");
+        // and more than `k` better samples lay beyond the wall, so the fallback was needed
+        let better = all
+            .iter()
+            .filter(|s| {
+                !s.is_void() && s.key > all.iter().find(|t| t.cell == order[0].1).unwrap().key
+            })
+            .count();
+        assert!(
+            better > 4,
+            "{name}: only {better} better samples; the test must exhaust k = 4"
+        );
+        goals.push(g);
+    }
+    assert!(goals.windows(2).all(|p| p[0] == p[1]), "{goals:?}");
+}
