@@ -270,6 +270,9 @@ fn run(
         .expect("valid template"),
     );
     let mut rows = Vec::new();
+    // the paper's Fig. 1 shows the map part-way through the search as well
+    let mid_at = iterations.div_ceil(2);
+    let mut mid: Option<Vec<f32>> = None;
     let mut first: Option<(
         Vec<i32>,
         Vec<Vec<[f64; 2]>>,
@@ -285,6 +288,9 @@ fn run(
             for (s, p) in path.iter().enumerate() {
                 rows.push((it, s, robot.id, *p));
             }
+        }
+        if draw && iterations >= 4 && sim.iteration() as usize == mid_at {
+            mid = Some(sim.pod()?);
         }
         if first.is_none() && draw {
             let fields = (0..sim.robots().len().min(navfn_figures))
@@ -326,13 +332,12 @@ fn run(
     output::write_json(&out.join("metrics.json"), &metrics)?;
     if draw {
         let grid = &sc.grid;
-        figures::pod_before_after(
-            &out.join("fig1_pod.png"),
-            grid,
-            &initial,
-            &final_pod,
-            &format!("after {iterations} iterations"),
-        )?;
+        let mut panels: Vec<(&[f32], String)> = vec![(&initial, "POD map M(q), initial".into())];
+        if let Some(m) = &mid {
+            panels.push((m, format!("after {mid_at} iterations")));
+        }
+        panels.push((&final_pod, format!("after {iterations} iterations")));
+        figures::pod_panels(&out.join("fig1_pod.png"), grid, &panels)?;
         if let Some((labels, paths, goals, fields)) = &first {
             let ids: Vec<u32> = sc
                 .robots

@@ -130,32 +130,21 @@ fn cell_at(grid: &Grid, x: f64, y: f64) -> usize {
     r * grid.width + c
 }
 
-/// Paper Fig. 1: the POD map before (left) and after (right), on one colour scale.
-pub fn pod_before_after(
-    path: &Path,
-    grid: &Grid,
-    before: &[f32],
-    after: &[f32],
-    after_title: &str,
-) -> Result<()> {
+/// Paper Fig. 1: the POD map at several moments (initial first), side by side on one colour
+/// scale (the initial map's maximum).
+pub fn pod_panels(path: &Path, grid: &Grid, panels: &[(&[f32], String)]) -> Result<()> {
     font();
     let (pw, ph) = size_for(grid.width, grid.height, 520);
-    let root = BitMapBackend::new(path, (pw * 2, ph)).into_drawing_area();
+    let n = panels.len().max(1);
+    let root = BitMapBackend::new(path, (pw * n as u32, ph)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let max = before
-        .iter()
-        .cloned()
-        .fold(0f32, f32::max)
+    let max = panels
+        .first()
+        .map(|p| p.0.iter().cloned().fold(0f32, f32::max))
+        .unwrap_or(0.0)
         .max(f32::MIN_POSITIVE) as f64;
-    let halves = root.split_evenly((1, 2));
-    for (k, (area, data, title)) in [
-        (&halves[0], before, "POD map M(q), initial"),
-        (&halves[1], after, after_title),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        let _ = k;
+    let areas = root.split_evenly((1, n));
+    for (area, (data, title)) in areas.iter().zip(panels) {
         let px = |x: f64, y: f64| {
             let i = cell_at(grid, x, y);
             if grid.blocked[i] {
