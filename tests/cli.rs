@@ -161,39 +161,27 @@ fn run_writes_every_output() {
 fn backend_selection_without_an_adapter() {
     // no adapter matches this name: `gpu` is an error, `auto` falls back and says why
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
-        .env("WGPU_ADAPTER_NAME", "no-such-adapter-xyz")
-        .args([
-            "run",
-            paper().to_str().unwrap(),
-            "--out",
-            dir.path().to_str().unwrap(),
-            "--iterations",
-            "1",
-            "--backend",
-            "gpu",
-            "--no-figures",
-        ])
-        .output()
-        .unwrap();
+    let run = |backend: &str| {
+        bin()
+            .env("WGPU_ADAPTER_NAME", "no-such-adapter-xyz")
+            .args([
+                "run",
+                paper().to_str().unwrap(),
+                "--out",
+                dir.path().to_str().unwrap(),
+                "--iterations",
+                "1",
+                "--no-figures",
+            ])
+            .args(["--backend", backend])
+            .output()
+            .unwrap()
+    };
+    let o = run("gpu");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(err.contains("GPU") && !err.contains("panicked"), "{err}");
-    let o = bin()
-        .env("WGPU_ADAPTER_NAME", "no-such-adapter-xyz")
-        .args([
-            "run",
-            paper().to_str().unwrap(),
-            "--out",
-            dir.path().to_str().unwrap(),
-            "--iterations",
-            "1",
-            "--backend",
-            "auto",
-            "--no-figures",
-        ])
-        .output()
-        .unwrap();
+    let o = run("auto");
     assert!(o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(

@@ -133,6 +133,18 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+/// A uniform at binding 0, then one storage buffer per entry of `read_only`.
+fn layout(read_only: &[bool]) -> Vec<wgpu::BindGroupLayoutEntry> {
+    std::iter::once(uniform_entry(0))
+        .chain(
+            read_only
+                .iter()
+                .enumerate()
+                .map(|(i, &ro)| storage_entry(i as u32 + 1, ro)),
+        )
+        .collect()
+}
+
 /// A compiled module with its layout and one pipeline per entry point.
 struct Program {
     layout: wgpu::BindGroupLayout,
@@ -250,14 +262,8 @@ pub struct VoronoiKernel {
 impl VoronoiKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
         let src = crate::shaders::modules().remove(0).1;
-        let layout = [
-            uniform_entry(0),
-            storage_entry(1, true),
-            storage_entry(2, true),
-            storage_entry(3, false),
-            storage_entry(4, false),
-            storage_entry(5, true),
-        ];
+        // params, sites, blocked, labels, boxes, homes
+        let layout = layout(&[true, true, false, false, true]);
         Ok(VoronoiKernel {
             program: Program::new(
                 device,
@@ -293,15 +299,8 @@ pub struct SamplingKernel {
 impl SamplingKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
         let src = crate::shaders::modules().remove(1).1;
-        let layout = [
-            uniform_entry(0),
-            storage_entry(1, true),
-            storage_entry(2, true),
-            storage_entry(3, true),
-            storage_entry(4, true),
-            storage_entry(5, false),
-            storage_entry(6, false),
-        ];
+        // params, labels, boxes, ids, pod, samples, top
+        let layout = layout(&[true, true, true, true, false, false]);
         Ok(SamplingKernel {
             program: Program::new(
                 device,
@@ -336,13 +335,8 @@ pub struct SensingKernel {
 
 impl SensingKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
-        let layout = [
-            uniform_entry(0),
-            storage_entry(1, true),
-            storage_entry(2, false),
-            storage_entry(3, false),
-            storage_entry(4, false),
-        ];
+        // params, positions, counts, pod, blocks
+        let layout = layout(&[true, false, false, false]);
         Ok(SensingKernel {
             program: Program::new(
                 device,
