@@ -37,6 +37,73 @@ pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     c
 }
 
+/// [`philox4x32_10`] for eight counters at once: `ctr[w][lane]` is word `w` of lane `lane`, and
+/// is replaced by the output word. With AVX2 the eight lanes run in parallel (32x32 -> 64-bit
+/// products four at a time); without it, lane by lane. Same bits either way.
+#[inline]
+pub fn philox4x32_10_x8(ctr: &mut [[u32; 8]; 4], key: [u32; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is available (checked above).
+        unsafe { avx2::philox_x8(ctr, key) };
+        return;
+    }
+    for l in 0..8 {
+        let r = philox4x32_10([ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]], key);
+        for w in 0..4 {
+            ctr[w][l] = r[w];
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// (hi, lo) of the eight products `a[l] * m`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn mulhilo8(a: __m256i, m: __m256i) -> (__m256i, __m256i) {
+        let even = _mm256_mul_epu32(a, m);
+        let odd = _mm256_mul_epu32(_mm256_srli_epi64(a, 32), m);
+        let lo = _mm256_blend_epi32(even, _mm256_slli_epi64(odd, 32), 0b1010_1010);
+        let hi = _mm256_blend_epi32(_mm256_srli_epi64(even, 32), odd, 0b1010_1010);
+        (hi, lo)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn philox_x8(ctr: &mut [[u32; 8]; 4], key: [u32; 2]) {
+        let ld = |w: &[u32; 8]| _mm256_loadu_si256(w.as_ptr() as *const __m256i);
+        let (mut c0, mut c1, mut c2, mut c3) = (ld(&ctr[0]), ld(&ctr[1]), ld(&ctr[2]), ld(&ctr[3]));
+        let m0 = _mm256_set1_epi32(super::M0 as i32);
+        let m1 = _mm256_set1_epi32(super::M1 as i32);
+        let mut k = key;
+        for round in 0..10 {
+            if round > 0 {
+                k[0] = k[0].wrapping_add(super::W0);
+                k[1] = k[1].wrapping_add(super::W1);
+            }
+            let (hi0, lo0) = mulhilo8(c0, m0);
+            let (hi1, lo1) = mulhilo8(c2, m1);
+            let k0 = _mm256_set1_epi32(k[0] as i32);
+            let k1 = _mm256_set1_epi32(k[1] as i32);
+            let n0 = _mm256_xor_si256(_mm256_xor_si256(hi1, c1), k0);
+            let n2 = _mm256_xor_si256(_mm256_xor_si256(hi0, c3), k1);
+            c0 = n0;
+            c1 = lo1;
+            c2 = n2;
+            c3 = lo0;
+        }
+        let st =
+            |w: &mut [u32; 8], v: __m256i| _mm256_storeu_si256(w.as_mut_ptr() as *mut __m256i, v);
+        let [w0, w1, w2, w3] = ctr;
+        st(w0, c0);
+        st(w1, c1);
+        st(w2, c2);
+        st(w3, c3);
+    }
+}
+
 /// The key for a 64-bit seed.
 #[inline]
 pub fn seed_key(seed: u64) -> [u32; 2] {

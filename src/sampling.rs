@@ -162,10 +162,19 @@ pub fn draw_samples(
         let mut attempt = 0;
         while np > 0 && attempt < p.attempts {
             let o = (attempt % 2 * 2) as usize;
-            for j in 0..np {
-                if attempt % 2 == 0 {
-                    words[j] = philox4x32_10([p.iteration, id, pending[j], attempt / 2], key);
+            if attempt % 2 == 0 {
+                // eight counters per Philox call (AVX2 where the processor has it)
+                for g in (0..np).step_by(8) {
+                    let mut ctr = [[p.iteration; 8], [id; 8], [0; 8], [attempt / 2; 8]];
+                    let m = 8.min(np - g);
+                    ctr[2][..m].copy_from_slice(&pending[g..g + m]);
+                    crate::rng::philox4x32_10_x8(&mut ctr, key);
+                    for l in 0..m {
+                        words[g + l] = [ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]];
+                    }
                 }
+            }
+            for j in 0..np {
                 let r = &words[j];
                 let col = bx.c0 + below(r[o], w);
                 let row = bx.r0 + below(r[o + 1], h);

@@ -502,3 +502,28 @@ fn top_k_is_the_sorted_prefix() {
         }
     }
 }
+
+#[test]
+fn philox_eight_lanes_equal_single_calls() {
+    use podsearch::rng::{philox4x32_10_x8, seed_key};
+    for seed in [0u64, 1, 0xdead_beef_0123_4567, u64::MAX] {
+        let key = seed_key(seed);
+        let mut ctr = [[0u32; 8]; 4];
+        for l in 0..8 {
+            ctr[0][l] = (l as u32).wrapping_mul(0x9E37_79B9);
+            ctr[1][l] = u32::MAX - l as u32;
+            ctr[2][l] = 0x8000_0000 ^ (l as u32 * 31);
+            ctr[3][l] = seed as u32 ^ l as u32;
+        }
+        let input = ctr;
+        philox4x32_10_x8(&mut ctr, key);
+        for l in 0..8 {
+            let one = philox4x32_10([input[0][l], input[1][l], input[2][l], input[3][l]], key);
+            assert_eq!(
+                [ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]],
+                one,
+                "seed {seed} lane {l}"
+            );
+        }
+    }
+}
