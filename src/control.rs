@@ -18,6 +18,7 @@
 //! Every move is thus inside a closed triangle of a cell of `D_i`: a robot never enters an
 //! obstacle nor another robot's cell.
 
+use crate::grid::floor;
 use crate::navfn::{cells_at, triangles, NavField, Triangle};
 
 /// Control and integration parameters.
@@ -49,7 +50,7 @@ pub fn control_law(k: f64, grad: [f64; 2], u_max: f64) -> [f64; 2] {
 }
 
 fn snap(x: f64) -> f64 {
-    let r = x.round();
+    let r = crate::grid::round(x);
     if (x - r).abs() < EPS {
         r
     } else {
@@ -122,9 +123,13 @@ fn segment(
     k: f64,
     u_max: f64,
 ) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
-    // 0. Fast path: strictly inside one triangle of one cell (the common case).
-    if let Some(seg) = interior_segment(field, p, k, u_max) {
-        return Some(seg);
+    // 0. Fast path: in one cell, not at a corner (the common case).
+    for i in cells_at(p[1], field.rows) {
+        for j in cells_at(p[0], field.cols) {
+            if let Some(seg) = cell_segment(field, i, j, p, k, u_max) {
+                return Some(seg);
+            }
+        }
     }
     // 1. A triangle the control law points into.
     for i in cells_at(p[1], field.rows) {
@@ -158,8 +163,8 @@ fn segment(
             }
         }
     };
-    let on_row = p[1] == p[1].floor();
-    let on_col = p[0] == p[0].floor();
+    let on_row = p[1] == floor(p[1]);
+    let on_col = p[0] == floor(p[0]);
     if on_row {
         let a = p[1] as usize;
         if a <= field.rows {
@@ -167,9 +172,9 @@ fn segment(
             let bl = if on_col {
                 p[0] as isize - 1
             } else {
-                p[0].floor() as isize
+                floor(p[0]) as isize
             };
-            let br = p[0].floor() as isize;
+            let br = floor(p[0]) as isize;
             for (b, left) in [(bl, true), (br, false)] {
                 if b < 0 || b >= field.cols as isize {
                     continue;
@@ -187,9 +192,9 @@ fn segment(
             let au = if on_row {
                 p[1] as isize - 1
             } else {
-                p[1].floor() as isize
+                floor(p[1]) as isize
             };
-            let ad = p[1].floor() as isize;
+            let ad = floor(p[1]) as isize;
             for (a, up) in [(au, true), (ad, false)] {
                 if a < 0 || a >= field.rows as isize {
                     continue;
@@ -207,46 +212,61 @@ fn segment(
     })
 }
 
-/// The segment from a point strictly inside one triangle: the gradient in closed form (see
-/// [`crate::navfn::triangles`] for the split) and the time to the triangle's boundary.
-fn interior_segment(
+/// The segment from `p` in the closed square of local cell `(i, j)` (not at one of its
+/// corners), if the control law of the triangle holding `p` moves into that triangle: the
+/// gradient in closed form (see [`crate::navfn::triangles`] for the split) and the time to the
+/// triangle's boundary. On the diagonal the triangle the velocity points into is taken. This is
+/// the common case (a point inside a cell, or just across an edge into the next cell).
+fn cell_segment(
     field: &NavField,
+    i: isize,
+    j: isize,
     p: [f64; 2],
     k: f64,
     u_max: f64,
 ) -> Option<([f64; 2], f64, Option<[f64; 2]>)> {
-    let (fx, fy) = (p[0].floor(), p[1].floor());
-    let (u, v) = (p[0] - fx, p[1] - fy);
-    if u < EPS || v < EPS || u > 1.0 - EPS || v > 1.0 - EPS {
+    let f = field.corners(i, j)?;
+    let (u, v) = (p[0] - j as f64, p[1] - i as f64);
+    let on_u = u <= EPS || u >= 1.0 - EPS;
+    let on_v = v <= EPS || v >= 1.0 - EPS;
+    if on_u && on_v {
+        return None; // a corner: the general path decides
+    }
+    let main = crate::navfn::split_main_diagonal(&f);
+    // the triangles of the split: (gradient, "upper" = u >= v resp. u + v <= 1)
+    let (g_upper, g_lower) = if main {
+        ([f[1] - f[0], f[3] - f[1]], [f[3] - f[2], f[2] - f[0]])
+    } else {
+        ([f[1] - f[0], f[2] - f[0]], [f[3] - f[2], f[3] - f[1]])
+    };
+    let d = if main { u - v } else { 1.0 - u - v }; // > 0 inside the upper triangle
+    let mut choice = None;
+    for (upper, grad) in [(true, g_upper), (false, g_lower)] {
+        if (upper && d < -EPS) || (!upper && d > EPS) {
+            continue; // p is not in this triangle
+        }
+        let vel = control_law(k, grad, u_max);
+        let rate = if main {
+            vel[0] - vel[1]
+        } else {
+            -vel[0] - vel[1]
+        }; // d(d)/dt
+        if d.abs() <= EPS && ((upper && rate < 0.0) || (!upper && rate > 0.0)) {
+            continue; // on the diagonal, heading into the other triangle
+        }
+        choice = Some((upper, vel, rate));
+        break;
+    }
+    let (upper, vel, rate) = choice?;
+    let (vx, vy) = (vel[0], vel[1]);
+    // the cell edge p lies on must not be crossed outwards
+    if (u <= EPS && vx < 0.0)
+        || (u >= 1.0 - EPS && vx > 0.0)
+        || (v <= EPS && vy < 0.0)
+        || (v >= 1.0 - EPS && vy > 0.0)
+    {
         return None;
     }
-    let f = field.corners(fy as isize, fx as isize)?;
-    let main = crate::navfn::split_main_diagonal(&f);
-    // (gradient, distance to the diagonal in the "inside" sense)
-    let (grad, upper) = if main {
-        let d = u - v;
-        if d.abs() < EPS {
-            return None;
-        }
-        if d > 0.0 {
-            ([f[1] - f[0], f[3] - f[1]], true)
-        } else {
-            ([f[3] - f[2], f[2] - f[0]], false)
-        }
-    } else {
-        let d = u + v - 1.0;
-        if d.abs() < EPS {
-            return None;
-        }
-        if d < 0.0 {
-            ([f[1] - f[0], f[2] - f[0]], true)
-        } else {
-            ([f[3] - f[2], f[3] - f[1]], false)
-        }
-    };
-    let vel = control_law(k, grad, u_max);
-    let (vx, vy) = (vel[0], vel[1]);
-    let mut t = f64::INFINITY;
     // the two cell sides of the triangle
     let (side_x, side_y) = match (main, upper) {
         (true, true) => (1.0, 0.0),   // u >= v: right side u = 1, top side v = 0
@@ -254,6 +274,7 @@ fn interior_segment(
         (false, true) => (0.0, 0.0),  // u + v <= 1: left and top
         (false, false) => (1.0, 1.0), // u + v >= 1: right and bottom
     };
+    let mut t = f64::INFINITY;
     if side_x == 1.0 && vx > 0.0 {
         t = t.min((1.0 - u) / vx);
     }
@@ -267,22 +288,11 @@ fn interior_segment(
         t = t.min(v / -vy);
     }
     // the diagonal
-    if main {
-        let rate = vx - vy; // d(u - v)/dt
-        if upper && rate < 0.0 {
-            t = t.min((u - v) / -rate);
-        }
-        if !upper && rate > 0.0 {
-            t = t.min((v - u) / rate);
-        }
-    } else {
-        let rate = vx + vy; // d(u + v)/dt
-        if upper && rate > 0.0 {
-            t = t.min((1.0 - u - v) / rate);
-        }
-        if !upper && rate < 0.0 {
-            t = t.min((u + v - 1.0) / -rate);
-        }
+    if upper && rate < 0.0 {
+        t = t.min(d / -rate);
+    }
+    if !upper && rate > 0.0 {
+        t = t.min(-d / rate);
     }
     (t > 1e-12 && (vx != 0.0 || vy != 0.0)).then_some((vel, t, None))
 }

@@ -76,12 +76,39 @@ impl Grid {
     }
 }
 
+/// `x.floor()` without a library call for the non-negative coordinates used here (baseline
+/// x86-64 has no rounding instruction, so `f64::floor` is a function call; truncation is one
+/// instruction and equals the floor for `x >= 0`).
+#[inline(always)]
+pub fn floor(x: f64) -> f64 {
+    if x >= 0.0 && x < 9.0e15 {
+        (x as i64) as f64
+    } else {
+        x.floor()
+    }
+}
+
+/// `x.round()` (halves away from zero) by [`floor`].
+#[inline(always)]
+pub fn round(x: f64) -> f64 {
+    if x >= 0.0 {
+        let f = floor(x);
+        if x - f >= 0.5 {
+            f + 1.0
+        } else {
+            f
+        }
+    } else {
+        x.round()
+    }
+}
+
 /// Rounds a position (in cells) to the fixed-point site used by labels and sensing.
 #[inline]
 pub fn to_fixed(p: [f64; 2]) -> [i32; 2] {
     [
-        (p[0] * FIXED_SCALE).round() as i32,
-        (p[1] * FIXED_SCALE).round() as i32,
+        round(p[0] * FIXED_SCALE) as i32,
+        round(p[1] * FIXED_SCALE) as i32,
     ]
 }
 

@@ -298,8 +298,9 @@ impl NavField {
 /// The cells (indices along one axis, `0..n`) whose closed interval `[i, i + 1]` holds `x`:
 /// one, or two when `x` is an integer between two cells.
 pub fn cells_at(x: f64, n: usize) -> impl Iterator<Item = isize> {
-    let f = x.floor() as isize;
-    let lo = if x == x.floor() { f - 1 } else { f };
+    let fl = crate::grid::floor(x);
+    let f = fl as isize;
+    let lo = if x == fl { f - 1 } else { f };
     (lo.max(0)..=f.min(n as isize - 1)).filter(move |_| n > 0)
 }
 
