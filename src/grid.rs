@@ -81,7 +81,7 @@ impl Grid {
 /// instruction and equals the floor for `x >= 0`).
 #[inline(always)]
 pub fn floor(x: f64) -> f64 {
-    if x >= 0.0 && x < 9.0e15 {
+    if (0.0..9.0e15).contains(&x) {
         (x as i64) as f64
     } else {
         x.floor()

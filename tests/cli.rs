@@ -142,8 +142,8 @@ fn run_writes_every_output() {
         let id = r["id"].as_f64().unwrap();
         let end = rows
             .iter()
-            .filter(|row| row[0] == 5.0 && row[2] == id)
-            .last()
+            .rev()
+            .find(|row| row[0] == 5.0 && row[2] == id)
             .unwrap();
         assert_eq!(
             [end[3], end[4]],

@@ -444,9 +444,7 @@ impl GpuBackend {
     fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
         let l = self.ctx.device.limits();
         let size = size.max(16).next_multiple_of(4);
-        if usage.contains(wgpu::BufferUsages::STORAGE)
-            && size > l.max_storage_buffer_binding_size as u64
-        {
+        if usage.contains(wgpu::BufferUsages::STORAGE) && size > l.max_storage_buffer_binding_size {
             return Err(Error::Gpu(format!(
                 "the `{label}` buffer needs {size} bytes but the adapter's max_storage_buffer_binding_size is {} bytes; use a smaller grid (or fewer robots/samples) or the CPU backend",
                 l.max_storage_buffer_binding_size

@@ -116,7 +116,7 @@ pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
         .as_str()
         .ok_or_else(|| Error::invalid(path, "image", "missing or not a string"))?;
     let resolution = need("resolution")?;
-    if !(resolution > 0.0) {
+    if resolution.is_nan() || resolution <= 0.0 {
         return Err(Error::invalid(
             path,
             "resolution",
