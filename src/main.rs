@@ -233,14 +233,7 @@ fn initial_labels(
         .iter()
         .map(|&p| podsearch::grid::to_fixed(p))
         .collect();
-    let homes: Vec<u32> = sc
-        .robots
-        .iter()
-        .map(|p| {
-            let (r, c) = sc.grid.cell_of(p[0], p[1]).expect("validated");
-            sc.grid.index(r, c) as u32
-        })
-        .collect();
+    let homes = sc.home_cells();
     let mut labels = podsearch::voronoi::LabelField::default();
     b.labels(&sites, &homes, &mut labels)?;
     Ok((labels, b.info().kind))

@@ -153,14 +153,12 @@ impl Simulation {
         let robots: Vec<Robot> = scenario
             .robots
             .iter()
+            .zip(scenario.home_cells())
             .enumerate()
-            .map(|(i, &pos)| {
-                let (r, c) = grid.cell_of(pos[0], pos[1]).expect("validated");
-                Robot {
-                    id: i as u32,
-                    position: pos,
-                    home: grid.index(r, c) as u32,
-                }
+            .map(|(i, (&position, home))| Robot {
+                id: i as u32,
+                position,
+                home,
             })
             .collect();
         let mut blocks = Vec::new();

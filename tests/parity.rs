@@ -49,16 +49,6 @@ fn backends() -> Vec<(&'static str, Factory)> {
     v
 }
 
-fn homes(sc: &Scenario) -> Vec<u32> {
-    sc.robots
-        .iter()
-        .map(|p| {
-            let (r, c) = sc.grid.cell_of(p[0], p[1]).unwrap();
-            sc.grid.index(r, c) as u32
-        })
-        .collect()
-}
-
 fn scenarios() -> Vec<Scenario> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
     let mut v = vec![
@@ -106,9 +96,9 @@ fn labels_match_the_reference_and_brute_force() {
                 .unwrap();
             let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
             let mut got = LabelField::default();
-            b.labels(&sites, &homes(&sc), &mut got).unwrap();
+            b.labels(&sites, &sc.home_cells(), &mut got).unwrap();
             let mut expect = brute_force_labels(&sc.grid, &sc.robots);
-            for (i, hc) in homes(&sc).into_iter().enumerate() {
+            for (i, hc) in sc.home_cells().into_iter().enumerate() {
                 expect[hc as usize] = i as i32;
             }
             assert_eq!(got.label, expect, "{name}: labels of {}", sc.name);
@@ -131,7 +121,7 @@ fn dense_robots_overflow_the_tile_candidate_list() {
         b.prepare(&sc.grid, &sc.pod, 400, 16, 8).unwrap();
         let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
         let mut got = LabelField::default();
-        b.labels(&sites, &homes(&sc), &mut got).unwrap();
+        b.labels(&sites, &sc.home_cells(), &mut got).unwrap();
         let expect = brute_force_labels(&sc.grid, &sc.robots);
         assert_eq!(got.label, expect, "{name}");
     }
@@ -144,7 +134,7 @@ impl TapLabels for CpuBackend {
     fn tap_labels(&mut self, sc: &Scenario, sites: &[[i32; 2]], out: &mut LabelField) {
         self.prepare(&sc.grid, &sc.pod, sites.len(), 16, sc.params.samples)
             .unwrap();
-        self.labels(sites, &homes(sc), out).unwrap();
+        self.labels(sites, &sc.home_cells(), out).unwrap();
     }
 }
 
@@ -163,8 +153,8 @@ fn samples_and_candidates_are_identical() {
                 b.prepare(&sc.grid, &sc.pod, n, 16, sc.params.samples)
                     .unwrap();
             }
-            cpu.labels(&sites, &homes(&sc), &mut lc).unwrap();
-            gpu.labels(&sites, &homes(&sc), &mut lg).unwrap();
+            cpu.labels(&sites, &sc.home_cells(), &mut lc).unwrap();
+            gpu.labels(&sites, &sc.home_cells(), &mut lg).unwrap();
             for (iteration, k, attempts) in [(0u32, 16usize, 64u32), (7, 5, 3), (1234, 40, 64)] {
                 let p = SampleParams {
                     seed: 0xDEAD_BEEF_1234,

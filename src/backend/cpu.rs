@@ -26,10 +26,22 @@ impl CpuBackend {
         Self::default()
     }
 
-    fn refresh_block(&mut self, b: usize) {
-        let lo = b * MASS_BLOCK;
-        let hi = (lo + MASS_BLOCK).min(self.pod.len());
-        self.blocks[b] = sensing::block_sum(&self.pod[lo..hi]);
+    /// Re-sums the blocks listed in `dirty`, in parallel (each writes its own entry), and
+    /// clears their dirty flags.
+    fn resum_dirty(&mut self) {
+        let pod = &self.pod;
+        let sums: Vec<f32> = self
+            .dirty
+            .par_iter()
+            .map(|&b| {
+                let lo = b as usize * MASS_BLOCK;
+                sensing::block_sum(&pod[lo..(lo + MASS_BLOCK).min(pod.len())])
+            })
+            .collect();
+        for (&b, v) in self.dirty.iter().zip(sums) {
+            self.blocks[b as usize] = v;
+            self.block_dirty[b as usize] = false;
+        }
     }
 }
 
@@ -55,9 +67,8 @@ impl Backend for CpuBackend {
         let nb = grid.cells().div_ceil(MASS_BLOCK);
         self.blocks = vec![0.0; nb];
         self.block_dirty = vec![false; nb];
-        for b in 0..nb {
-            self.refresh_block(b);
-        }
+        self.dirty = (0..nb as u32).collect();
+        self.resum_dirty();
         Ok(())
     }
 
@@ -160,20 +171,7 @@ impl Backend for CpuBackend {
                 }
             }
         }
-        // Re-sum the blocks that changed, in parallel (each writes its own entry).
-        let pod = &self.pod;
-        let sums: Vec<f32> = self
-            .dirty
-            .par_iter()
-            .map(|&b| {
-                let lo = b as usize * MASS_BLOCK;
-                sensing::block_sum(&pod[lo..(lo + MASS_BLOCK).min(pod.len())])
-            })
-            .collect();
-        for (&b, v) in self.dirty.iter().zip(sums) {
-            self.blocks[b as usize] = v;
-            self.block_dirty[b as usize] = false;
-        }
+        self.resum_dirty();
         Ok(())
     }
 

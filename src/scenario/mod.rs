@@ -525,6 +525,21 @@ impl Scenario {
         Ok(sc)
     }
 
+    /// The cell (row-major index) each robot starts in: its first home cell
+    /// ([`crate::voronoi`]). Call on a validated scenario (robots on the grid).
+    pub fn home_cells(&self) -> Vec<u32> {
+        self.robots
+            .iter()
+            .map(|p| {
+                let (r, c) = self
+                    .grid
+                    .cell_of(p[0], p[1])
+                    .expect("robot on the grid (validated)");
+                self.grid.index(r, c) as u32
+            })
+            .collect()
+    }
+
     /// Checks every value; errors name the file, the field and the value.
     pub fn validate(&self) -> Result<()> {
         let file = self
