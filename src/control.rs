@@ -83,8 +83,15 @@ fn exit_time(t: &Triangle, p: [f64; 2], v: [f64; 2]) -> Option<f64> {
 }
 
 /// The position after one control step from `p` (local field coordinates) towards `goal`.
-/// Returns the new position.
-pub fn step(field: &NavField, mut p: [f64; 2], goal: [f64; 2], params: &ControlParams) -> [f64; 2] {
+/// Returns the new position; the end of every straight segment of the step is appended to
+/// `track` (local coordinates), so `track` holds the exact trajectory.
+pub fn step(
+    field: &NavField,
+    mut p: [f64; 2],
+    goal: [f64; 2],
+    params: &ControlParams,
+    track: &mut Vec<[f64; 2]>,
+) -> [f64; 2] {
     let mut tau = params.dt;
     for _ in 0..MAX_SEGMENTS {
         if tau <= 1e-12 {
@@ -107,6 +114,7 @@ pub fn step(field: &NavField, mut p: [f64; 2], goal: [f64; 2], params: &ControlP
                     p = [p[0] + v[0] * t, p[1] + v[1] * t];
                 }
                 p = [snap(p[0]), snap(p[1])];
+                track.push(p);
                 tau -= t;
             }
             None => break,
@@ -309,18 +317,120 @@ pub fn cell_holding(field: &NavField, p: [f64; 2]) -> Option<(usize, usize)> {
     None
 }
 
+/// Most control steps of an iteration when `max_control_steps = 0` ("until every robot
+/// reaches its goal"), whatever [`until_goal_steps`] says.
+pub const UNTIL_GOAL_STEP_CAP: u32 = 1 << 20;
+
+/// The safety bound on the steps of an iteration in "until the goal" mode, for a robot whose
+/// navigation function is `f0` at its start. Along the control law `f` falls at least at rate
+/// `min(k, u_max)` (`-k grad f` with `|grad f| = sqrt 2` inside a triangle, or a slide with
+/// slope one along an edge) and `k = |p - g| > goal_tolerance` until arrival, so arrival takes
+/// at most `f0 / min(goal_tolerance, u_max)` time; then the final leg (at most
+/// `goal_tolerance + sqrt(2)/2` long) at `u_max`. Two steps of slack, capped at
+/// [`UNTIL_GOAL_STEP_CAP`].
+pub fn until_goal_steps(f0: f64, params: &ControlParams) -> u32 {
+    let rate = params.goal_tolerance.max(1e-6).min(params.u_max);
+    let approach = (f0.max(0.0) + 1.0) / (rate * params.dt);
+    let leg = (params.goal_tolerance + 1.0) / (params.u_max * params.dt);
+    let n = approach.ceil() + leg.ceil() + 2.0;
+    if n.is_finite() && n < UNTIL_GOAL_STEP_CAP as f64 {
+        n as u32
+    } else {
+        UNTIL_GOAL_STEP_CAP
+    }
+}
+
+/// What one iteration of control did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveOutcome {
+    /// Control steps taken.
+    pub steps: u32,
+    /// True when the robot reached the target (the sampled cell's centre) at the end of its
+    /// final leg.
+    pub reached: bool,
+}
+
 /// Runs the control steps of one iteration from `start` (grid coordinates) to the goal
-/// vertex of `field`, appending the position after each step to `out` (at least one).
-pub fn drive(field: &NavField, start: [f64; 2], params: &ControlParams, out: &mut Vec<[f64; 2]>) {
+/// vertex of `field`, then along the **final leg**: straight to the goal vertex and on to
+/// `target` (the centre of the sampled cell, which has the goal vertex as a corner) at speed
+/// `u_max`, so that a sensor of any radius sees the sampled cell. The leg stays inside the cell
+/// holding the robot and then inside the sampled cell (both in `D_i`; the arrival tolerance is
+/// below one cell), which keeps Proposition 1.
+///
+/// Appends the position after each step to `steps` (at least one) and every vertex of the exact
+/// trajectory after `start` to `track`. At most `params.max_steps` steps, or with `max_steps =
+/// 0` until the target is reached within [`until_goal_steps`].
+pub fn drive(
+    field: &NavField,
+    start: [f64; 2],
+    target: [f64; 2],
+    params: &ControlParams,
+    steps: &mut Vec<[f64; 2]>,
+    track: &mut Vec<[f64; 2]>,
+) -> DriveOutcome {
     let (ox, oy) = (field.c0 as f64, field.r0 as f64);
     let goal = [field.goal.0 as f64 - ox, field.goal.1 as f64 - oy];
+    let target = [target[0] - ox, target[1] - oy];
     let mut p = [start[0] - ox, start[1] - oy];
-    for _ in 0..params.max_steps.max(1) {
-        p = step(field, p, goal, params);
-        out.push([p[0] + ox, p[1] + oy]);
-        let d = ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt();
-        if d <= params.goal_tolerance {
-            break;
+    let max = if params.max_steps == 0 {
+        let f0 = field.interpolate(start[0], start[1]).unwrap_or(0.0);
+        until_goal_steps(f0, params)
+    } else {
+        params.max_steps
+    };
+    let t0 = track.len();
+    let dist = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    // the final leg's remaining way points, last first
+    let mut leg: Vec<[f64; 2]> = Vec::new();
+    let mut on_leg = false;
+    let mut reached = false;
+    let mut taken = 0;
+    while taken < max {
+        if !on_leg && dist(p, goal) <= params.goal_tolerance {
+            on_leg = true;
+            leg.push(target);
+            let (tc, tr) = (target[0].floor(), target[1].floor());
+            let in_target_cell = p[0] >= tc && p[0] <= tc + 1.0 && p[1] >= tr && p[1] <= tr + 1.0;
+            if !in_target_cell {
+                leg.push(goal);
+            }
         }
+        taken += 1;
+        if on_leg {
+            let mut budget = params.u_max * params.dt;
+            while let Some(&q) = leg.last() {
+                let d = dist(p, q);
+                if d <= budget {
+                    p = q;
+                    budget -= d;
+                    leg.pop();
+                } else {
+                    let f = budget / d;
+                    p = [p[0] + (q[0] - p[0]) * f, p[1] + (q[1] - p[1]) * f];
+                    budget = 0.0;
+                }
+                if track.last() != Some(&p) {
+                    track.push(p);
+                }
+                if budget <= 0.0 {
+                    break;
+                }
+            }
+            steps.push([p[0] + ox, p[1] + oy]);
+            if leg.is_empty() {
+                reached = true;
+                break;
+            }
+        } else {
+            p = step(field, p, goal, params, track);
+            steps.push([p[0] + ox, p[1] + oy]);
+        }
+    }
+    for v in &mut track[t0..] {
+        *v = [v[0] + ox, v[1] + oy];
+    }
+    DriveOutcome {
+        steps: taken,
+        reached,
     }
 }

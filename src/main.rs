@@ -44,6 +44,10 @@ enum Cmd {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
+        /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
+        /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
+        #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
+        fail: Vec<String>,
     },
     /// Write a synthetic scenario (square grid, random polygon obstacles, Gaussian POD, random
     /// robots), all drawn from `--seed`.
@@ -137,6 +141,7 @@ fn real_main(cli: Cli) -> Result<()> {
             backend,
             navfn_figures,
             no_figures,
+            fail,
         } => {
             let mut sc = Scenario::load(&scenario)?;
             if let Some(s) = seed {
@@ -145,6 +150,10 @@ fn real_main(cli: Cli) -> Result<()> {
             if let Some(n) = iterations {
                 sc.params.iterations = n;
             }
+            for f in &fail {
+                sc.failures.push(parse_failure(f)?);
+            }
+            sc.validate()?;
             run(&sc, &out, backend, navfn_figures, !no_figures)
         }
         Cmd::Voronoi {
@@ -215,6 +224,19 @@ fn real_main(cli: Cli) -> Result<()> {
     }
 }
 
+/// Parses `--fail ROBOT@ITERATION`.
+fn parse_failure(text: &str) -> Result<podsearch::scenario::Failure> {
+    let parsed = text
+        .split_once('@')
+        .and_then(|(r, i)| Some((r.trim().parse().ok()?, i.trim().parse().ok()?)));
+    match parsed {
+        Some((robot, iteration)) => Ok(podsearch::scenario::Failure { robot, iteration }),
+        None => Err(Error::Usage(format!(
+            "--fail `{text}`: expected ROBOT@ITERATION (two non-negative integers, e.g. 2@30)"
+        ))),
+    }
+}
+
 fn initial_labels(
     sc: &Scenario,
     choice: BackendChoice,
@@ -273,13 +295,14 @@ fn run(
         Vec<(u32, NavField)>,
     )> = None;
     for _ in 0..iterations {
-        let rec = sim.step()?;
+        let rec = sim.step()?.clone();
         bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
         bar.inc(1);
         let it = sim.iteration() - 1;
+        let t0 = rec.cumulative_time - rec.time;
         for (robot, path) in sim.robots().iter().zip(sim.paths()) {
             for (s, p) in path.iter().enumerate() {
-                rows.push((it, s, robot.id, *p));
+                rows.push((it, s, robot.id, *p, t0 + s as f64 * sc.params.dt));
             }
         }
         if draw && iterations >= 4 && sim.iteration() as usize == mid_at {
@@ -317,7 +340,10 @@ fn run(
         robots: sc.robots.len(),
         backend: sim.backend_info(),
         params: &sc.params,
+        team: &sc.team,
+        failures: &sc.failures,
         initial_mass: sim.initial_mass(),
+        search_time: sim.time(),
         stage_median_seconds: medians,
         total_seconds: start.elapsed().as_secs_f64(),
         iterations: sim.history(),
@@ -366,11 +392,33 @@ fn run(
                 )?;
             }
         }
-        let fr: Vec<f64> = sim.history().iter().map(|r| r.detected_fraction).collect();
+        let fr: Vec<figures::FractionPoint> = sim
+            .history()
+            .iter()
+            .map(|r| figures::FractionPoint {
+                time: r.cumulative_time,
+                fraction: r.detected_fraction,
+            })
+            .collect();
+        let failed: Vec<(f64, u32)> = sim
+            .history()
+            .iter()
+            .flat_map(|r| {
+                r.failed
+                    .iter()
+                    .map(move |&id| (r.cumulative_time - r.time, id))
+            })
+            .collect();
         figures::detected_fraction(
             &out.join("detected_fraction.png"),
             &fr,
-            &format!("{}: detected fraction", sc.name),
+            &failed,
+            &format!(
+                "{}: detected fraction ({} sensing, {} iterations)",
+                sc.name,
+                sc.params.sensing.name(),
+                iterations
+            ),
         )?;
     }
     let last = sim
@@ -379,9 +427,10 @@ fn run(
         .map(|r| r.detected_fraction)
         .unwrap_or(0.0);
     println!(
-        "{}: {} iterations, {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
+        "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
         sc.name,
         iterations,
+        sim.time(),
         sc.robots.len(),
         w,
         h,

@@ -27,7 +27,7 @@ pub fn modules() -> Vec<(&'static str, String, &'static [&'static str])> {
         ),
         (
             "sensing",
-            SENSING.to_string(),
+            format!("{RNG}\n{SENSING}"),
             &["scatter", "apply", "block_sums"],
         ),
     ]

@@ -8,8 +8,8 @@ use crate::error::{Error, Result};
 use crate::grid::{to_fixed, Grid};
 use crate::navfn::{nearest_corner, NavField, Stop};
 use crate::sampling::{self, Candidates, SampleParams};
-use crate::scenario::{Scenario, SearchParams};
-use crate::sensing;
+use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
+use crate::sensing::{self, SensingMode, SweepList};
 use crate::voronoi::{self, LabelField};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -52,10 +52,16 @@ pub struct RobotRecord {
     pub start: [f64; 2],
     /// Goal vertex `(x, y)`, or `None` when no candidate was reachable (the robot stays).
     pub goal: Option<[f64; 2]>,
+    /// The sampled cell's centre `(x, y)`, where the final leg from the goal vertex ends.
+    pub target: Option<[f64; 2]>,
+    /// True when the robot reached the target within the iteration.
+    pub reached: bool,
     /// Position at the end.
     pub end: [f64; 2],
     /// Control steps taken.
     pub steps: usize,
+    /// Length of the path driven, in cells.
+    pub distance: f64,
 }
 
 /// The metrics of one iteration.
@@ -63,6 +69,12 @@ pub struct RobotRecord {
 pub struct IterationRecord {
     /// Iteration number (0-based).
     pub iteration: u32,
+    /// Duration of the iteration: the most control steps any robot took, times `dt`.
+    pub time: f64,
+    /// Time since the start of the search, this iteration included.
+    pub cumulative_time: f64,
+    /// Robots (ids) that failed before this iteration.
+    pub failed: Vec<u32>,
     /// POD mass left after the iteration's sensing.
     pub mass: f64,
     /// `1 - mass / initial mass`.
@@ -77,7 +89,15 @@ pub struct IterationRecord {
 pub struct Simulation {
     grid: Grid,
     params: SearchParams,
-    control: ControlParams,
+    /// Per robot id: its parameters, control parameters and fixed-point squared radius.
+    team: Vec<RobotParams>,
+    controls: Vec<ControlParams>,
+    radius2: Vec<u32>,
+    /// Per robot id: its group of equal `beta`; the groups' `beta`, ascending.
+    beta_group: Vec<usize>,
+    group_beta: Vec<f32>,
+    failures: Vec<Failure>,
+    time: f64,
     robots: Vec<Robot>,
     backend: Box<dyn Backend>,
     iteration: u32,
@@ -85,12 +105,15 @@ pub struct Simulation {
     cands: Candidates,
     fields: Vec<NavField>,
     goals: Vec<Option<(usize, usize)>>,
+    targets: Vec<Option<u32>>,
     paths: Vec<Vec<[f64; 2]>>,
+    tracks: Vec<Vec<[f64; 2]>>,
+    outcomes: Vec<control::DriveOutcome>,
+    sweeps: SweepList,
     history: Vec<IterationRecord>,
     initial_mass: f64,
     mass: f64,
     blocks: Vec<f32>,
-    positions: Vec<[i32; 2]>,
     sites: Vec<[i32; 2]>,
     homes: Vec<u32>,
     ids: Vec<u32>,
@@ -99,7 +122,8 @@ pub struct Simulation {
 
 /// Outcome of walking a candidate list.
 enum Plan {
-    Goal((usize, usize)),
+    /// The goal vertex and the sampled cell it is a corner of.
+    Goal((usize, usize), u32),
     NoGoal,
     /// All `k` candidates given were valid and unreachable: the full list is needed.
     Exhausted,
@@ -125,7 +149,7 @@ fn try_candidates(
             .search(g, Stop::Robot(home_rc.0, home_rc.1))
             .reached_robot
         {
-            return Plan::Goal(g);
+            return Plan::Goal(g, cell);
         }
         field.mark_dead();
     }
@@ -148,8 +172,34 @@ impl Simulation {
         let p = scenario.params.clone();
         let grid = scenario.grid.clone();
         let n = scenario.robots.len();
-        let max_positions = n * (p.max_control_steps as usize).max(1);
-        backend.prepare(&grid, &scenario.pod, n, max_positions, p.samples)?;
+        let max_points = n * 4 * (p.max_control_steps as usize).max(16);
+        backend.prepare(&grid, &scenario.pod, n, max_points, p.samples)?;
+        let team: Vec<RobotParams> = (0..n).map(|i| scenario.robot_params(i)).collect();
+        let controls = team
+            .iter()
+            .map(|t| ControlParams {
+                u_max: t.u_max,
+                dt: p.dt,
+                max_steps: p.max_control_steps,
+                goal_tolerance: p.goal_tolerance,
+            })
+            .collect();
+        let radius2 = team
+            .iter()
+            .map(|t| sensing::radius2_fixed(t.sensing_radius))
+            .collect();
+        let mut group_beta: Vec<f32> = team.iter().map(|t| t.beta as f32).collect();
+        group_beta.sort_by(f32::total_cmp);
+        group_beta.dedup();
+        let beta_group = team
+            .iter()
+            .map(|t| {
+                group_beta
+                    .iter()
+                    .position(|&b| b == t.beta as f32)
+                    .expect("listed")
+            })
+            .collect();
         let robots: Vec<Robot> = scenario
             .robots
             .iter()
@@ -165,12 +215,13 @@ impl Simulation {
         backend.mass_blocks(&mut blocks)?;
         let mass = sensing::total_mass(&blocks);
         Ok(Simulation {
-            control: ControlParams {
-                u_max: p.u_max,
-                dt: p.dt,
-                max_steps: p.max_control_steps,
-                goal_tolerance: p.goal_tolerance,
-            },
+            team,
+            controls,
+            radius2,
+            beta_group,
+            group_beta,
+            failures: scenario.failures.clone(),
+            time: 0.0,
             grid,
             params: p,
             robots,
@@ -180,12 +231,15 @@ impl Simulation {
             cands: Candidates::default(),
             fields: Vec::new(),
             goals: Vec::new(),
+            targets: Vec::new(),
             paths: Vec::new(),
+            tracks: Vec::new(),
+            outcomes: Vec::new(),
+            sweeps: SweepList::default(),
             history: Vec::new(),
             initial_mass: mass,
             mass,
             blocks,
-            positions: Vec::new(),
             sites: Vec::new(),
             homes: Vec::new(),
             ids: Vec::new(),
@@ -238,6 +292,28 @@ impl Simulation {
     /// each control step.
     pub fn paths(&self) -> &[Vec<[f64; 2]>] {
         &self.paths
+    }
+
+    /// The exact trajectory of each active robot in the last iteration: its start, then the end
+    /// of every straight segment the control law drove (what [`SensingMode::Swept`] senses).
+    pub fn tracks(&self) -> &[Vec<[f64; 2]>] {
+        &self.tracks
+    }
+
+    /// The sampled cell (row-major index) behind each active robot's goal in the last
+    /// iteration.
+    pub fn targets(&self) -> &[Option<u32>] {
+        &self.targets
+    }
+
+    /// The parameters of robot `id` (scenario index).
+    pub fn robot_params(&self, id: u32) -> Option<RobotParams> {
+        self.team.get(id as usize).copied()
+    }
+
+    /// Time since the start of the search (the sum of the iterations' durations).
+    pub fn time(&self) -> f64 {
+        self.time
     }
 
     /// Metrics of every iteration so far.
@@ -336,11 +412,12 @@ impl Simulation {
             })
             .collect();
         self.goals.clear();
+        self.targets.clear();
         let sp = self.sample_params();
         let mut all = Vec::new();
         for (i, plan) in plans.into_iter().enumerate() {
             let goal = match plan {
-                Plan::Goal(g) => Some(g),
+                Plan::Goal(g, cell) => Some((g, cell)),
                 Plan::NoGoal => None,
                 Plan::Exhausted => {
                     let id = self.robots[i].id;
@@ -358,63 +435,100 @@ impl Simulation {
                         rest,
                         usize::MAX,
                     ) {
-                        Plan::Goal(g) => Some(g),
+                        Plan::Goal(g, cell) => Some((g, cell)),
                         _ => None,
                     }
                 }
             };
-            self.goals.push(goal);
+            self.goals.push(goal.map(|g| g.0));
+            self.targets.push(goal.map(|g| g.1));
         }
         Ok(())
     }
 
-    /// Stage 5: each robot's path for this iteration (start, then one point per control step)
-    /// into [`Simulation::paths`]; the robots move when [`Simulation::stage_sensing`] commits.
+    /// Stage 5: each robot's path for this iteration into [`Simulation::paths`] (start, then one
+    /// point per control step) and [`Simulation::tracks`] (the exact trajectory), ending with
+    /// the final leg to the sampled cell's centre ([`control::drive`]); the robots move when
+    /// [`Simulation::stage_sensing`] commits.
     pub fn stage_control(&mut self) {
         let n = self.robots.len();
         let w = self.grid.width;
         self.paths.resize_with(n, Vec::new);
+        self.tracks.resize_with(n, Vec::new);
+        self.outcomes.resize(
+            n,
+            control::DriveOutcome {
+                steps: 0,
+                reached: false,
+            },
+        );
         self.next_homes.resize(n, 0);
-        let (fields, goals, control) = (&self.fields, &self.goals, &self.control);
+        let (fields, targets, controls) = (&self.fields, &self.targets, &self.controls);
         self.robots
             .par_iter()
             .zip(self.paths.par_iter_mut())
+            .zip(self.tracks.par_iter_mut())
+            .zip(self.outcomes.par_iter_mut())
             .zip(self.next_homes.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((robot, path), home))| {
+            .for_each(|(i, ((((robot, path), track), outcome), home))| {
                 path.clear();
                 path.push(robot.position);
+                track.clear();
+                track.push(robot.position);
                 *home = robot.home;
                 let field = &fields[i];
-                match goals[i] {
-                    Some(_) => {
-                        control::drive(field, robot.position, control, path);
+                match targets[i] {
+                    Some(cell) => {
+                        let c = cell as usize;
+                        let centre = [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5];
+                        let ctl = &controls[robot.id as usize];
+                        *outcome = control::drive(field, robot.position, centre, ctl, path, track);
                         let end = *path.last().expect("one step at least");
                         let local = [end[0] - field.c0 as f64, end[1] - field.r0 as f64];
                         if let Some((li, lj)) = control::cell_holding(field, local) {
                             *home = ((li + field.r0) * w + lj + field.c0) as u32;
                         }
                     }
-                    None => path.push(robot.position),
+                    None => {
+                        path.push(robot.position);
+                        *outcome = control::DriveOutcome {
+                            steps: 1,
+                            reached: false,
+                        };
+                    }
                 }
             });
     }
 
-    /// Stages 6-7: every robot senses at every point of its path, all into the one global map;
-    /// then the robots move to the ends of their paths and the remaining mass is summed.
+    /// Stages 6-7: every robot senses ([`crate::sensing`]): along its whole trajectory
+    /// ([`SensingMode::Swept`]) or where it stopped ([`SensingMode::AtGoal`]), once, into the
+    /// one global map, one backend call per group of equal `beta`; then the robots move to the
+    /// ends of their paths and the remaining mass is summed.
     pub fn stage_sensing(&mut self) -> Result<()> {
-        self.positions.clear();
-        for path in &self.paths {
-            self.positions
-                .extend(path[1..].iter().map(|&p| to_fixed(p)));
+        let (w, h) = (self.grid.width, self.grid.height);
+        for (g, &beta) in self.group_beta.iter().enumerate() {
+            self.sweeps.clear();
+            for (i, robot) in self.robots.iter().enumerate() {
+                let id = robot.id as usize;
+                if self.beta_group[id] != g {
+                    continue;
+                }
+                let r2 = self.radius2[id];
+                match self.params.sensing {
+                    SensingMode::Swept => {
+                        self.sweeps.push(self.tracks[i].iter().copied(), r2, w, h)
+                    }
+                    SensingMode::AtGoal => {
+                        let end = *self.paths[i].last().expect("start at least");
+                        self.sweeps.push([end], r2, w, h)
+                    }
+                }
+            }
+            if !self.sweeps.is_empty() {
+                self.backend.sense(&self.sweeps, beta)?;
+            }
         }
-        let r = self.params.sensing_radius;
-        self.backend.sense(
-            &self.positions,
-            sensing::radius2_fixed(r),
-            sensing::reach_cells(r),
-            self.params.beta as f32,
-        )?;
         for ((robot, path), &home) in self
             .robots
             .iter_mut()
@@ -429,9 +543,28 @@ impl Simulation {
         Ok(())
     }
 
+    /// Removes the robots whose [`Failure`] is due at the current iteration; returns their ids.
+    fn apply_failures(&mut self) -> Result<Vec<u32>> {
+        let due: Vec<u32> = self
+            .failures
+            .iter()
+            .filter(|f| f.iteration == self.iteration)
+            .map(|f| f.robot)
+            .collect();
+        let mut failed = Vec::new();
+        for id in due {
+            if self.robots.iter().any(|r| r.id == id) {
+                self.remove_robot(id)?;
+                failed.push(id);
+            }
+        }
+        Ok(failed)
+    }
+
     /// Runs one iteration: labels, samples, feasibility and navigation functions, control,
     /// sensing, mass.
     pub fn step(&mut self) -> Result<&IterationRecord> {
+        let failed = self.apply_failures()?;
         let t0 = Instant::now();
         self.stage_labels()?;
         let t1 = Instant::now();
@@ -445,8 +578,15 @@ impl Simulation {
         let t5 = Instant::now();
         let n = self.robots.len();
         let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+        let most_steps = self.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
+        let elapsed = most_steps as f64 * self.params.dt;
+        self.time += elapsed;
+        let w = self.grid.width;
         let record = IterationRecord {
             iteration: self.iteration,
+            time: elapsed,
+            cumulative_time: self.time,
+            failed,
             mass: self.mass,
             detected_fraction: if self.initial_mass > 0.0 {
                 1.0 - self.mass / self.initial_mass
@@ -458,8 +598,14 @@ impl Simulation {
                     id: self.robots[i].id,
                     start: self.paths[i][0],
                     goal: self.goals[i].map(|g| [g.0 as f64, g.1 as f64]),
+                    target: self.targets[i].map(|c| {
+                        let c = c as usize;
+                        [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5]
+                    }),
+                    reached: self.outcomes[i].reached,
                     end: self.robots[i].position,
                     steps: self.paths[i].len() - 1,
+                    distance: path_length(&self.tracks[i]),
                 })
                 .collect(),
             seconds: StageSeconds {
@@ -490,6 +636,14 @@ impl Simulation {
     }
 }
 
+/// The length of a polyline.
+pub fn path_length(points: &[[f64; 2]]) -> f64 {
+    points
+        .windows(2)
+        .map(|p| ((p[1][0] - p[0][0]).powi(2) + (p[1][1] - p[0][1]).powi(2)).sqrt())
+        .sum()
+}
+
 /// A robot as another robot knows it: its id, position and home cell.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RobotView {
@@ -508,6 +662,9 @@ pub struct RobotPlan {
     pub own_cells: Vec<bool>,
     /// The goal vertex `(col, row)`, or `None` when nothing reachable was sampled.
     pub goal: Option<(usize, usize)>,
+    /// The sampled cell (row-major index) the goal vertex is a corner of; the robot ends its
+    /// iteration at its centre.
+    pub target: Option<u32>,
     /// Its whole navigation function (over its box), when it has a goal.
     pub field: Option<NavField>,
 }
@@ -558,7 +715,7 @@ pub fn plan_robot(
     let mut field = NavField::default();
     field.prepare(&labels, i, labels.boxes[i]);
     let cells = order.iter().map(|&s| samples[s as usize].cell);
-    let goal = match try_candidates(
+    let (goal, target) = match try_candidates(
         &mut field,
         grid.width,
         me.position,
@@ -566,8 +723,8 @@ pub fn plan_robot(
         cells,
         usize::MAX,
     ) {
-        Plan::Goal(g) => Some(g),
-        _ => None,
+        Plan::Goal(g, cell) => (Some(g), Some(cell)),
+        _ => (None, None),
     };
     let field = goal.map(|g| {
         field.search(g, Stop::Never);
@@ -576,6 +733,7 @@ pub fn plan_robot(
     Ok(RobotPlan {
         own_cells: labels.label.iter().map(|&l| l == i as i32).collect(),
         goal,
+        target,
         field,
     })
 }

@@ -159,8 +159,14 @@ proptest! {
                 let mut p = [p0[0] - ox, p0[1] - oy];
                 let d0 = f.interpolate(p0[0], p0[1]).unwrap();
                 let mut last = d0;
+                let mut track = Vec::new();
                 for _ in 0..20_000 {
-                    p = control::step(&f, p, goal, &params);
+                    track.clear();
+                    p = control::step(&f, p, goal, &params, &mut track);
+                    for v in &track {
+                        let g = [v[0] + ox, v[1] + oy];
+                        prop_assert!(in_closed_region(&lf.label, w, h, i as i32, g), "segment end left D_{} at {:?}", i, g);
+                    }
                     let g = [p[0] + ox, p[1] + oy];
                     prop_assert!(in_closed_region(&lf.label, w, h, i as i32, g), "left D_{} at {:?}", i, g);
                     let fv = f.interpolate(g[0], g[1]).unwrap();
@@ -183,8 +189,8 @@ fn robots_never_enter_obstacles_nor_leave_their_cells() {
         for _ in 0..15 {
             sim.step().unwrap();
             let labels = sim.labels().label.clone();
-            for (i, path) in sim.paths().iter().enumerate() {
-                for p in path {
+            for (i, (path, track)) in sim.paths().iter().zip(sim.tracks()).enumerate() {
+                for p in path.iter().chain(track) {
                     assert!(
                         in_closed_region(&labels, w, h, i as i32, *p),
                         "robot {i} at {p:?} outside D_{i}"
@@ -320,48 +326,6 @@ fn onboard_planner_agrees_with_the_simulation() {
         assert_eq!(p.goal, sim.goals()[i], "robot {i}");
         let own: Vec<bool> = sim.labels().label.iter().map(|&l| l == i as i32).collect();
         assert_eq!(p.own_cells, own);
-    }
-}
-
-#[test]
-fn sensing_decays_exactly_the_cells_within_r() {
-    use podsearch::sensing;
-    let (w, h) = (40, 30);
-    let positions: Vec<[f64; 2]> = (0..25)
-        .map(|k| [1.3 + k as f64 * 1.57 % 38.0, 0.7 + k as f64 * 2.31 % 28.0])
-        .collect();
-    for r in [0.5, 1.0, 2.5, 7.0] {
-        let fixed: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
-        let mut counts = vec![0u32; w * h];
-        let mut touched = Vec::new();
-        sensing::scatter(
-            w,
-            h,
-            &fixed,
-            sensing::radius2_fixed(r),
-            sensing::reach_cells(r),
-            &mut counts,
-            &mut touched,
-        );
-        for row in 0..h {
-            for col in 0..w {
-                let expect = fixed
-                    .iter()
-                    .filter(|q| {
-                        let (x, y) = (q[0] as f64 / 256.0, q[1] as f64 / 256.0);
-                        (col as f64 + 0.5 - x).powi(2) + (row as f64 + 0.5 - y).powi(2) <= r * r
-                    })
-                    .count() as u32;
-                assert_eq!(counts[row * w + col], expect, "r {r} cell ({row}, {col})");
-            }
-        }
-        let mut pod = vec![1.0f32; w * h];
-        let before = counts.clone();
-        sensing::apply(&mut pod, &mut counts, &mut touched, 0.5);
-        for k in 0..w * h {
-            assert_eq!(pod[k], 0.5f32.powi(before[k] as i32));
-            assert_eq!(counts[k], 0);
-        }
     }
 }
 

@@ -190,59 +190,101 @@ fn samples_and_candidates_are_identical() {
 }
 
 #[test]
-fn sensing_and_mass_are_bit_identical() {
-    for (name, make) in backends().into_iter().skip(1) {
-        for sc in scenarios() {
-            let (w, h) = (sc.grid.width, sc.grid.height);
-            let mut cpu = CpuBackend::new();
-            let mut gpu = make();
-            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
-                b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap();
+fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
+    use rand::SeedableRng;
+    let all = backends();
+    for sc in scenarios().into_iter().take(5) {
+        let (w, h) = (sc.grid.width, sc.grid.height);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(w as u64 * 31 + h as u64);
+        let robots = 12;
+        let mut maps = Vec::new();
+        let mut bs: Vec<Box<dyn Backend>> = all.iter().map(|(_, make)| make()).collect();
+        for b in bs.iter_mut() {
+            b.prepare(&sc.grid, &sc.pod, robots, 8, 8).unwrap();
+        }
+        let mut expect = sc.pod.clone();
+        for round in 0..6usize {
+            // one call per beta: robots with random paths (points, short and long segments) and
+            // random radii
+            let beta = [0.2f32, 0.5, 0.01, 0.9, 1.0, 0.2][round];
+            let mut list = podsearch::sensing::SweepList::default();
+            let mut reference = Vec::new();
+            for k in 0..robots {
+                let r = [0.3, 0.5, 1.0, 2.0, 3.7, 9.0][(k + round) % 6];
+                let r2 = podsearch::sensing::radius2_fixed(r);
+                let n = 1 + (k * 7 + round) % 30;
+                let path = random_polyline(&mut rng, w, h, n, [0.3, 1.5, 25.0][k % 3]);
+                list.push(path.iter().copied(), r2, w, h);
+                let s = list.sweeps.last().unwrap();
+                let pts = list.points[s.first as usize..(s.first + s.count) as usize].to_vec();
+                reference.push((pts, r2, beta));
             }
-            for round in 0..6u64 {
-                let positions: Vec<[i32; 2]> = (0..(50 + round as usize * 200))
-                    .map(|k| {
-                        let x = ((k as u64 * 2654435761 + round * 97) % (w as u64 * 256)) as i32;
-                        let y = ((k as u64 * 40503 + round * 13) % (h as u64 * 256)) as i32;
-                        [x, y]
-                    })
-                    .collect();
-                let r = [0.5, 1.0, 2.0, 3.7, 1.0, 9.0][round as usize];
-                let beta = [0.2f32, 0.5, 0.01, 0.9, 1.0, 0.2][round as usize];
-                for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
-                    b.sense(
-                        &positions,
-                        podsearch::sensing::radius2_fixed(r),
-                        podsearch::sensing::reach_cells(r),
-                        beta,
-                    )
-                    .unwrap();
-                }
-                let (mut a, mut b) = (Vec::new(), Vec::new());
-                cpu.read_pod(&mut a).unwrap();
-                gpu.read_pod(&mut b).unwrap();
+            expect = brute_force_sensing(w, h, &expect, &reference);
+            for b in bs.iter_mut() {
+                b.sense(&list, beta).unwrap();
+            }
+            maps.clear();
+            for ((name, _), b) in all.iter().zip(bs.iter_mut()) {
+                let (mut a, mut m) = (Vec::new(), Vec::new());
+                b.read_pod(&mut a).unwrap();
+                b.mass_blocks(&mut m).unwrap();
                 assert_eq!(
                     a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    "{name}: map after round {round}"
+                    expect.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{name}: map of {} after round {round} vs brute force",
+                    sc.name
                 );
-                let (mut ma, mut mb) = (Vec::new(), Vec::new());
-                cpu.mass_blocks(&mut ma).unwrap();
-                gpu.mass_blocks(&mut mb).unwrap();
-                assert_eq!(
-                    ma.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    mb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    "{name}: block sums"
-                );
+                maps.push(m.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            }
+            for (k, m) in maps.iter().enumerate().skip(1) {
+                assert_eq!(&maps[0], m, "{}: block sums", all[k].0);
             }
         }
     }
 }
 
+/// Variants of the shipped and random scenarios that exercise every modelling option: the
+/// at-goal mode, small radii, "until the goal", a heterogeneous team with failures.
+fn variants() -> Vec<Scenario> {
+    use podsearch::scenario::{Failure, SensingMode, TeamParams};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    let paper = Scenario::load(root.join("paper-30x30.toml")).unwrap();
+    let mut v = Vec::new();
+    let mut a = paper.clone();
+    a.name = "paper, swept, R 0.3".into();
+    a.params.sensing = SensingMode::Swept;
+    a.params.sensing_radius = 0.3;
+    v.push(a);
+    let mut b = paper.clone();
+    b.name = "paper, at_goal, until the goal".into();
+    b.params.sensing = SensingMode::AtGoal;
+    b.params.max_control_steps = 0;
+    v.push(b);
+    let mut c = random_scenario(12, 80, 60, 9, 0.25);
+    c.name = "heterogeneous team with failures".into();
+    c.team = TeamParams {
+        sensing_radius: Some(vec![0.4, 1.0, 2.5, 1.0, 0.7, 3.0, 1.0, 1.5, 0.5]),
+        u_max: Some(vec![1.0, 0.5, 2.0, 1.0, 0.3, 1.0, 1.2, 0.8, 1.0]),
+        beta: Some(vec![0.2, 0.5, 0.2, 0.9, 0.5, 0.2, 0.7, 0.2, 0.3]),
+    };
+    c.failures = vec![
+        Failure {
+            robot: 3,
+            iteration: 4,
+        },
+        Failure {
+            robot: 7,
+            iteration: 11,
+        },
+    ];
+    v.push(c);
+    v
+}
+
 #[test]
 fn whole_runs_are_identical_on_every_backend() {
     let all = backends();
-    for sc in scenarios() {
+    for sc in scenarios().into_iter().chain(variants()) {
         let iterations = if sc.grid.cells() > 20_000 { 12 } else { 40 };
         let mut results = Vec::new();
         for (name, make) in &all {
@@ -257,7 +299,7 @@ fn whole_runs_are_identical_on_every_backend() {
                 .iter()
                 .map(|h| (h.robots.clone(), h.mass.to_bits()))
                 .collect();
-            let paths = sim.paths().to_vec();
+            let paths = (sim.paths().to_vec(), sim.tracks().to_vec());
             let pod: Vec<u32> = sim.pod().unwrap().iter().map(|v| v.to_bits()).collect();
             results.push((*name, labels, robots, paths, pod));
         }

@@ -4,7 +4,7 @@ use super::{Backend, BackendInfo};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::sampling::{self, Candidates, Sample, SampleParams};
-use crate::sensing::{self, MASS_BLOCK};
+use crate::sensing::{self, SweepList, MASS_BLOCK};
 use crate::voronoi::{self, LabelField};
 use rayon::prelude::*;
 
@@ -17,7 +17,8 @@ pub struct CpuBackend {
     blocks: Vec<f32>,
     dirty: Vec<u32>,
     block_dirty: Vec<bool>,
-    band_touched: Vec<Vec<u32>>,
+    lists: Vec<Vec<u32>>,
+    touched: Vec<u32>,
 }
 
 impl CpuBackend {
@@ -58,7 +59,7 @@ impl Backend for CpuBackend {
         grid: &Grid,
         pod: &[f32],
         _max_robots: usize,
-        _max_positions: usize,
+        _max_points: usize,
         _samples: usize,
     ) -> Result<()> {
         self.grid = grid.clone();
@@ -141,34 +142,33 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32) -> Result<()> {
-        let (w, h) = (self.grid.width, self.grid.height);
-        // Row bands in parallel: each band counts and decays its own rows (disjoint slices).
-        let band_rows = h.div_ceil(rayon::current_num_threads() * 4).max(1);
-        let nbands = h.div_ceil(band_rows);
-        self.band_touched.resize_with(nbands, Vec::new);
-        self.counts
-            .par_chunks_mut(band_rows * w)
-            .zip(self.pod.par_chunks_mut(band_rows * w))
-            .zip(self.band_touched.par_iter_mut())
-            .enumerate()
-            .for_each(|(bi, ((counts, pod), touched))| {
-                let r0 = bi * band_rows;
-                let r1 = (r0 + band_rows).min(h);
-                touched.clear();
-                sensing::scatter_rows(w, r0, r1, positions, radius2, reach, counts, touched);
-                // the band-relative indices stay in `touched` for the dirty blocks below
-                sensing::apply(pod, counts, touched, beta);
+    fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {
+        let w = self.grid.width;
+        // each sweep's cells in parallel (each writes its own list), then the counts in order
+        self.lists.resize_with(list.sweeps.len(), Vec::new);
+        list.sweeps
+            .par_iter()
+            .zip(self.lists.par_iter_mut())
+            .for_each_init(Vec::new, |seen, (s, out)| {
+                sensing::sweep_cells(w, s, &list.points, seen, out)
             });
-        self.dirty.clear();
-        for (bi, touched) in self.band_touched.iter().enumerate() {
-            let off = bi * band_rows * w;
-            for &i in touched {
-                let b = (off + i as usize) / MASS_BLOCK;
-                if !self.block_dirty[b] {
-                    self.block_dirty[b] = true;
-                    self.dirty.push(b as u32);
+        self.touched.clear();
+        for cells in &self.lists[..list.sweeps.len()] {
+            for &i in cells {
+                let c = &mut self.counts[i as usize];
+                if *c == 0 {
+                    self.touched.push(i);
                 }
+                *c += 1;
+            }
+        }
+        sensing::apply(&mut self.pod, &mut self.counts, &mut self.touched, beta);
+        self.dirty.clear();
+        for &i in &self.touched {
+            let b = i as usize / MASS_BLOCK;
+            if !self.block_dirty[b] {
+                self.block_dirty[b] = true;
+                self.dirty.push(b as u32);
             }
         }
         self.resum_dirty();

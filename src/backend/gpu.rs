@@ -13,7 +13,7 @@ use super::{Backend, BackendInfo};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::sampling::{Candidates, Sample, SampleParams};
-use crate::sensing::MASS_BLOCK;
+use crate::sensing::{SweepList, MASS_BLOCK};
 use crate::voronoi::{CellBox, LabelField, TILE};
 use bytemuck::{Pod, Zeroable};
 use std::sync::mpsc;
@@ -245,12 +245,12 @@ struct SamplingParams {
 struct SensingParams {
     width: u32,
     height: u32,
-    n_positions: u32,
-    radius2: u32,
-    reach: i32,
+    n_sweeps: u32,
     beta: f32,
     groups_x: u32,
-    _pad: u32,
+    tiles_x: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 /// Stage 1 on the GPU (`shaders/voronoi.wgsl`).
@@ -335,13 +335,14 @@ pub struct SensingKernel {
 
 impl SensingKernel {
     fn new(device: &wgpu::Device) -> Result<Self> {
-        // params, positions, counts, pod, blocks
-        let layout = layout(&[true, false, false, false]);
+        let src = crate::shaders::modules().remove(2).1;
+        // params, sweeps, points, counts, pod, blocks
+        let layout = layout(&[true, true, false, false, false]);
         Ok(SensingKernel {
             program: Program::new(
                 device,
                 "sensing",
-                crate::shaders::SENSING,
+                &src,
                 &["scatter", "apply", "block_sums"],
                 &layout,
             )?,
@@ -349,11 +350,12 @@ impl SensingKernel {
         })
     }
 
-    /// Records scatter and apply: `pos_groups` and `cell_groups` are the 2-D dispatches.
+    /// Records scatter and apply: `sweep_groups` is `(tiles per sweep, sweeps)`, `cell_groups`
+    /// the 2-D dispatch over the cells.
     pub fn dispatch_sense(
         &self,
         enc: &mut wgpu::CommandEncoder,
-        pos_groups: (u32, u32),
+        sweep_groups: (u32, u32),
         cell_groups: (u32, u32),
     ) {
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -362,7 +364,7 @@ impl SensingKernel {
         });
         pass.set_bind_group(0, self.bind.as_ref().expect("prepared"), &[]);
         pass.set_pipeline(&self.program.pipelines[0]);
-        pass.dispatch_workgroups(pos_groups.0, pos_groups.1, 1);
+        pass.dispatch_workgroups(sweep_groups.0, sweep_groups.1, 1);
         pass.set_pipeline(&self.program.pipelines[1]);
         pass.dispatch_workgroups(cell_groups.0, cell_groups.1, 1);
     }
@@ -395,8 +397,9 @@ struct Buffers {
     samples_buf: wgpu::Buffer,
     top: wgpu::Buffer,
     top_k: usize,
-    positions: wgpu::Buffer,
-    positions_cap: usize,
+    sweeps: wgpu::Buffer,
+    points: wgpu::Buffer,
+    points_cap: usize,
     counts: wgpu::Buffer,
     blocks: wgpu::Buffer,
     voronoi_params: wgpu::Buffer,
@@ -498,7 +501,8 @@ impl GpuBackend {
             d,
             &[
                 &b.sensing_params,
-                &b.positions,
+                &b.sweeps,
+                &b.points,
                 &b.counts,
                 &b.pod,
                 &b.blocks,
@@ -592,7 +596,7 @@ impl Backend for GpuBackend {
         grid: &Grid,
         pod: &[f32],
         max_robots: usize,
-        max_positions: usize,
+        max_points: usize,
         samples: usize,
     ) -> Result<()> {
         let lim = self.ctx.device.limits();
@@ -632,8 +636,9 @@ impl Backend for GpuBackend {
             samples_buf: self.buffer("samples", (n * samples * 8) as u64, STORAGE)?,
             top: self.buffer("top", (n * k0 * 8) as u64, STORAGE)?,
             top_k: k0,
-            positions: self.buffer("positions", (max_positions.max(1) * 8) as u64, STORAGE)?,
-            positions_cap: max_positions.max(1),
+            sweeps: self.buffer("sweeps", (n * 32) as u64, STORAGE)?,
+            points: self.buffer("points", (max_points.max(1) * 8) as u64, STORAGE)?,
+            points_cap: max_points.max(1),
             counts: self.buffer("counts", (cells * 4) as u64, STORAGE)?,
             blocks: self.buffer("blocks", (cells.div_ceil(MASS_BLOCK) * 4) as u64, STORAGE)?,
             voronoi_params: self.buffer("voronoi params", 16, u)?,
@@ -762,14 +767,19 @@ impl Backend for GpuBackend {
         Ok(())
     }
 
-    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32) -> Result<()> {
-        if positions.len() > self.bufs().positions_cap {
-            let cap = positions.len().next_power_of_two();
-            let pb = self.buffer("positions", (cap * 8) as u64, STORAGE)?;
+    fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {
+        let (sweeps, points) = (&list.sweeps, &list.points);
+        self.check_robots(sweeps.len())?;
+        if points.len() > self.bufs().points_cap {
+            let cap = points.len().next_power_of_two();
+            let pb = self.buffer("points", (cap * 8) as u64, STORAGE)?;
             let b = self.bufs.as_mut().expect("prepared");
-            b.positions = pb;
-            b.positions_cap = cap;
+            b.points = pb;
+            b.points_cap = cap;
             self.rebind();
+        }
+        if sweeps.is_empty() {
+            return Ok(());
         }
         // 2-D dispatches: workgroup (x, y) is number y * groups_x + x, groups_x = the limit.
         let gx = self
@@ -779,25 +789,30 @@ impl Backend for GpuBackend {
             .max_compute_workgroups_per_dimension;
         let b = self.bufs();
         let cells = (b.width * b.height) as u32;
-        let pg = grid2d(positions.len() as u32, gx);
+        let largest = sweeps
+            .iter()
+            .map(|s| (s.c1 - s.c0 + 1).max(0) as u64 * (s.r1 - s.r0 + 1).max(0) as u64)
+            .max()
+            .unwrap_or(0);
+        let tiles_x = (largest.div_ceil(64) as u32).clamp(1, 1024);
         let cg = grid2d(cells.div_ceil(256), gx);
         let q = &self.ctx.queue;
-        q.write_buffer(&b.positions, 0, bytemuck::cast_slice(positions));
-        let mut enc = self.encoder();
+        q.write_buffer(&b.sweeps, 0, bytemuck::cast_slice(sweeps));
+        q.write_buffer(&b.points, 0, bytemuck::cast_slice(points));
         let sp = SensingParams {
             width: b.width as u32,
             height: b.height as u32,
-            n_positions: positions.len() as u32,
-            radius2,
-            reach,
+            n_sweeps: sweeps.len() as u32,
             beta,
             groups_x: gx,
-            _pad: 0,
+            tiles_x,
+            _pad0: 0,
+            _pad1: 0,
         };
         q.write_buffer(&b.sensing_params, 0, bytemuck::bytes_of(&sp));
-        if !positions.is_empty() {
-            self.sensing.dispatch_sense(&mut enc, pg, cg);
-        }
+        let mut enc = self.encoder();
+        self.sensing
+            .dispatch_sense(&mut enc, (tiles_x, sweeps.len() as u32), cg);
         q.submit(Some(enc.finish()));
         Ok(())
     }
@@ -815,12 +830,12 @@ impl Backend for GpuBackend {
         let sp = SensingParams {
             width: b.width as u32,
             height: b.height as u32,
-            n_positions: 0,
-            radius2: 0,
-            reach: 0,
+            n_sweeps: 0,
             beta: 1.0,
             groups_x: gx,
-            _pad: 0,
+            tiles_x: 1,
+            _pad0: 0,
+            _pad1: 0,
         };
         self.ctx
             .queue

@@ -17,6 +17,7 @@ pub use gpu::{GpuBackend, GpuContext};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::sampling::{Candidates, Sample, SampleParams};
+use crate::sensing::SweepList;
 use crate::voronoi::LabelField;
 
 /// What a backend is, for logs and `metrics.json`.
@@ -33,15 +34,15 @@ pub trait Backend: Send {
     /// Describes the backend.
     fn info(&self) -> BackendInfo;
 
-    /// Allocates everything for `grid` and at most `max_robots` robots and `max_positions`
-    /// sensing positions per iteration, and takes the initial POD map (row-major, zero on
-    /// obstacles). Buffers are reused by every later call.
+    /// Allocates everything for `grid` and at most `max_robots` robots, room for about
+    /// `max_points` sensing-path vertices per call (more grow the buffer), and takes the
+    /// initial POD map (row-major, zero on obstacles). Buffers are reused by every later call.
     fn prepare(
         &mut self,
         grid: &Grid,
         pod: &[f32],
         max_robots: usize,
-        max_positions: usize,
+        max_points: usize,
         samples: usize,
     ) -> Result<()>;
 
@@ -72,9 +73,10 @@ pub trait Backend: Send {
         out: &mut Vec<Sample>,
     ) -> Result<()>;
 
-    /// Stage 6: decays the map around every fixed-point position in `positions` (all robots,
-    /// all control steps of the iteration) ([`crate::sensing`]).
-    fn sense(&mut self, positions: &[[i32; 2]], radius2: u32, reach: i32, beta: f32) -> Result<()>;
+    /// Stage 6: multiplies every cell by `beta^k`, `k` = the number of sweeps in `list` (one
+    /// per robot, at most `max_robots`) that came within their radius of the cell's centre
+    /// ([`crate::sensing`]).
+    fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()>;
 
     /// Per-block sums of the map ([`crate::sensing::block_sum`]).
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()>;

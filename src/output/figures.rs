@@ -310,36 +310,89 @@ pub fn navigation_function(
     root.present().map_err(|e| err(path, e))
 }
 
-/// The detected fraction `1 - mass / initial mass` after each iteration.
-pub fn detected_fraction(path: &Path, fractions: &[f64], title: &str) -> Result<()> {
+/// One point of the detected-fraction curve: the time at the end of an iteration and the
+/// fraction detected by then.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FractionPoint {
+    /// Cumulative search time at the end of the iteration.
+    pub time: f64,
+    /// `1 - mass / initial mass` after the iteration.
+    pub fraction: f64,
+}
+
+/// The detected fraction `1 - mass / initial mass` against physical time (the sum of the
+/// iterations' durations), a dot at the end of each iteration (every iteration up to 100,
+/// else about 100 of them), and a dashed vertical line, labelled, where a robot failed.
+pub fn detected_fraction(
+    path: &Path,
+    points: &[FractionPoint],
+    failures: &[(f64, u32)],
+    title: &str,
+) -> Result<()> {
     font();
-    let root = BitMapBackend::new(path, (720, 440)).into_drawing_area();
+    let root = BitMapBackend::new(path, (760, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let n = fractions.len().max(1) as f64;
+    let t_end = points.last().map(|p| p.time).unwrap_or(0.0).max(1e-9);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(36)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0f64..n, 0f64..1f64)
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0f64..t_end * 1.02, 0f64..1.02f64)
         .map_err(|e| err(path, e))?;
     chart
         .configure_mesh()
-        .x_desc("iteration")
+        .x_desc("time (control-law time units: cells / u_max); dots = iterations")
         .y_desc("detected fraction of POD mass")
+        .y_label_formatter(&|v| format!("{:.0}%", v * 100.0))
         .label_style(("sans-serif", 12))
         .draw()
         .map_err(|e| err(path, e))?;
+    let curve = std::iter::once((0.0, 0.0)).chain(points.iter().map(|p| (p.time, p.fraction)));
     chart
         .draw_series(LineSeries::new(
-            std::iter::once((0.0, 0.0)).chain(
-                fractions
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &f)| ((i + 1) as f64, f)),
-            ),
+            curve,
             ShapeStyle::from(&BLUE).stroke_width(2),
         ))
+        .map_err(|e| err(path, e))?
+        .label("detected fraction")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+    let every = points.len().div_ceil(100).max(1);
+    chart
+        .draw_series(
+            points
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| (k + 1) % every == 0)
+                .map(|(_, p)| Circle::new((p.time, p.fraction), 2, BLUE.filled())),
+        )
+        .map_err(|e| err(path, e))?;
+    let red = RGBColor(200, 30, 30);
+    for (k, &(t, robot)) in failures.iter().enumerate() {
+        let dashes = (0..20).map(|d| {
+            let y0 = d as f64 / 20.0 * 1.02;
+            PathElement::new(vec![(t, y0), (t, y0 + 0.025)], red.stroke_width(2))
+        });
+        let s = chart.draw_series(dashes).map_err(|e| err(path, e))?;
+        if k == 0 {
+            s.label("robot failure")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], red));
+        }
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("robot {robot} fails"),
+                (t, 0.06 + 0.05 * (k % 4) as f64),
+                ("sans-serif", 12).into_font().color(&red),
+            )))
+            .map_err(|e| err(path, e))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()
         .map_err(|e| err(path, e))?;
     root.present().map_err(|e| err(path, e))
 }

@@ -5,7 +5,7 @@ pub mod figures;
 
 use crate::backend::BackendInfo;
 use crate::error::{Error, Result};
-use crate::scenario::SearchParams;
+use crate::scenario::{Failure, SearchParams, TeamParams};
 use crate::sim::{IterationRecord, StageSeconds};
 use std::io::Write;
 use std::path::Path;
@@ -52,8 +52,14 @@ pub struct Metrics<'a> {
     pub backend: BackendInfo,
     /// The parameters used.
     pub params: &'a SearchParams,
+    /// Per-robot overrides of the parameters.
+    pub team: &'a TeamParams,
+    /// Robot failures.
+    pub failures: &'a [Failure],
     /// POD mass at the start.
     pub initial_mass: f64,
+    /// Search time at the end (the sum of the iterations' `time`).
+    pub search_time: f64,
     /// Per-stage medians over the iterations (seconds).
     pub stage_median_seconds: StageSeconds,
     /// Wall seconds of the whole run.
@@ -69,14 +75,18 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
         .map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Writes `iteration,step,robot,x,y` rows (step 0 is the start of the iteration).
-pub fn write_trajectories(path: &Path, rows: &[(u32, usize, u32, [f64; 2])]) -> Result<()> {
+/// One row of `trajectories.csv`: iteration, step, robot id, position, time.
+pub type TrajectoryRow = (u32, usize, u32, [f64; 2], f64);
+
+/// Writes `iteration,step,robot,x,y,time` rows (step 0 is the start of the iteration; `time`
+/// is the search time at that step, `dt` per step).
+pub fn write_trajectories(path: &Path, rows: &[TrajectoryRow]) -> Result<()> {
     let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = std::io::BufWriter::new(f);
     let io = |e| Error::io(path, e);
-    writeln!(w, "iteration,step,robot,x,y").map_err(io)?;
-    for (it, step, robot, p) in rows {
-        writeln!(w, "{it},{step},{robot},{},{}", p[0], p[1]).map_err(io)?;
+    writeln!(w, "iteration,step,robot,x,y,time").map_err(io)?;
+    for (it, step, robot, p, t) in rows {
+        writeln!(w, "{it},{step},{robot},{},{},{t}", p[0], p[1]).map_err(io)?;
     }
     w.flush().map_err(io)
 }

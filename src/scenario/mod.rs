@@ -13,6 +13,8 @@
 //! # or: gaussians = [{ x = 8.0, y = 20.0, sigma = 3.0, weight = 1.0 }]
 //! [robots]
 //! positions = [[15.2, 14.8], [15.8, 15.1]]   # or: random = 64 (distinct free cells, seeded)
+//! # optional, per robot (an array, one value per robot, or one value for all); else the
+//! # [search] value: sensing_radius = [1.0, 2.0], u_max = [1.0, 0.5], beta = [0.2, 0.5]
 //! [search]
 //! beta = 0.2
 //! sensing_radius = 1.0
@@ -20,8 +22,12 @@
 //! samples = 390             # or: alpha = 0.01 and confidence = 0.98
 //! iterations = 75
 //! seed = 1
-//! # optional: dt = 0.5, max_control_steps = 40, goal_tolerance = 0.05,
+//! # optional: sensing = "swept" (or "at_goal"), dt = 0.5, max_control_steps = 40
+//! #           (0: until every robot reaches its goal), goal_tolerance = 0.05,
 //! #           sample_attempts = 64, candidates = 16
+//! [[failures]]              # optional, any number: robot 2 stops before iteration 30
+//! robot = 2
+//! iteration = 30
 //! ```
 //! Paths are relative to the scenario file. A cell is an obstacle when the map blocks it or
 //! its centre lies inside a polygon (parry2d's point-in-polygon test). The POD map is zero on
@@ -34,6 +40,7 @@ pub mod npy;
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::rng::{below, philox4x32_10, seed_key, stream};
+pub use crate::sensing::SensingMode;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -62,6 +69,8 @@ pub struct SearchParams {
     pub sample_attempts: u32,
     /// Candidates the backend returns per robot before the full list is needed.
     pub candidates: usize,
+    /// What the robots sense from: their whole path, or the point where they stopped.
+    pub sensing: SensingMode,
 }
 
 impl Default for SearchParams {
@@ -79,8 +88,45 @@ impl Default for SearchParams {
             goal_tolerance: 0.05,
             sample_attempts: 64,
             candidates: 16,
+            sensing: SensingMode::Swept,
         }
     }
+}
+
+/// Per-robot values that override the `[search]` scalars (the optional `[robots]` arrays of a
+/// heterogeneous team): `None` means every robot uses the `[search]` value. The partition
+/// stays the Euclidean Voronoi partition of the positions, whatever the robots' sensors and
+/// speeds.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TeamParams {
+    /// Sensing radius per robot.
+    pub sensing_radius: Option<Vec<f64>>,
+    /// Speed limit per robot.
+    pub u_max: Option<Vec<f64>>,
+    /// Decay factor per robot.
+    pub beta: Option<Vec<f64>>,
+}
+
+/// The values one robot uses.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct RobotParams {
+    /// Decay factor `beta`.
+    pub beta: f64,
+    /// Sensing radius `R`.
+    pub sensing_radius: f64,
+    /// Speed limit `u_max`.
+    pub u_max: f64,
+}
+
+/// A robot failure: robot `robot` (its index in the scenario) stops before iteration
+/// `iteration` and takes no further part; the others partition its area from then on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Failure {
+    /// Robot index (0-based, scenario order).
+    pub robot: u32,
+    /// The first iteration (0-based) it misses.
+    pub iteration: u32,
 }
 
 /// A complete scenario: grid, POD map, robots and parameters.
@@ -96,6 +142,10 @@ pub struct Scenario {
     pub robots: Vec<[f64; 2]>,
     /// Search parameters.
     pub params: SearchParams,
+    /// Per-robot overrides of `beta`, `sensing_radius` and `u_max`.
+    pub team: TeamParams,
+    /// Robots that fail during the run.
+    pub failures: Vec<Failure>,
     /// The file it came from (for error messages); `None` when built in code.
     pub source: Option<PathBuf>,
     /// Where the grid lies in the world, for ROS maps.
@@ -131,6 +181,8 @@ struct FileScenario {
     pod: FilePod,
     robots: FileRobots,
     search: FileSearch,
+    #[serde(default)]
+    failures: Vec<Failure>,
 }
 
 #[derive(Deserialize)]
@@ -163,6 +215,26 @@ struct FilePod {
 struct FileRobots {
     positions: Option<Vec<[f64; 2]>>,
     random: Option<i64>,
+    sensing_radius: Option<OneOrMany>,
+    u_max: Option<OneOrMany>,
+    beta: Option<OneOrMany>,
+}
+
+/// A per-robot value in the file: one for all, or an array.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum OneOrMany {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+impl OneOrMany {
+    fn expand(self, n: usize) -> Vec<f64> {
+        match self {
+            OneOrMany::One(v) => vec![v; n],
+            OneOrMany::Many(v) => v,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -182,6 +254,7 @@ struct FileSearch {
     goal_tolerance: Option<f64>,
     sample_attempts: Option<i64>,
     candidates: Option<i64>,
+    sensing: Option<String>,
 }
 
 /// Evaluates a Gaussian mixture (plus `floor`) at every cell centre.
@@ -291,8 +364,22 @@ impl Scenario {
             pod,
             robots,
             params,
+            team: TeamParams::default(),
+            failures: Vec::new(),
             source: None,
             ros: None,
+        }
+    }
+
+    /// The values robot `i` (scenario index) uses: its `[robots]` entry where the team is
+    /// heterogeneous, else the `[search]` value.
+    pub fn robot_params(&self, i: usize) -> RobotParams {
+        let pick =
+            |v: &Option<Vec<f64>>, d: f64| v.as_ref().and_then(|v| v.get(i).copied()).unwrap_or(d);
+        RobotParams {
+            beta: pick(&self.team.beta, self.params.beta),
+            sensing_radius: pick(&self.team.sensing_radius, self.params.sensing_radius),
+            u_max: pick(&self.team.u_max, self.params.u_max),
         }
     }
 
@@ -480,7 +567,7 @@ impl Scenario {
             seed: s.seed,
             dt: s.dt.unwrap_or(d.dt),
             max_control_steps: match s.max_control_steps {
-                Some(v) => int_field(path, "search.max_control_steps", v, 1, 1 << 16)? as u32,
+                Some(v) => int_field(path, "search.max_control_steps", v, 0, 1 << 16)? as u32,
                 None => d.max_control_steps,
             },
             goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
@@ -491,6 +578,18 @@ impl Scenario {
             candidates: match s.candidates {
                 Some(v) => int_field(path, "search.candidates", v, 1, 1024)? as usize,
                 None => d.candidates,
+            },
+            sensing: match s.sensing.as_deref() {
+                None => d.sensing,
+                Some("swept") => SensingMode::Swept,
+                Some("at_goal") => SensingMode::AtGoal,
+                Some(other) => {
+                    return Err(Error::invalid(
+                        path,
+                        "search.sensing",
+                        format!("`{}`: expected \"swept\" or \"at_goal\"", clip(other)),
+                    ))
+                }
             },
         };
         let robots = match (&f.robots.positions, f.robots.random) {
@@ -513,7 +612,15 @@ impl Scenario {
                 ))
             }
         };
+        let n = robots.len();
+        let team = TeamParams {
+            sensing_radius: f.robots.sensing_radius.map(|v| v.expand(n)),
+            u_max: f.robots.u_max.map(|v| v.expand(n)),
+            beta: f.robots.beta.map(|v| v.expand(n)),
+        };
         let mut sc = Scenario::new(grid, pod, robots, params);
+        sc.team = team;
+        sc.failures = f.failures;
         sc.name = f.name.unwrap_or_else(|| {
             path.file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
@@ -596,41 +703,77 @@ impl Scenario {
                 ),
             );
         }
-        if !(p.beta > 0.0 && p.beta <= 1.0) {
-            return inv("search.beta", format!("must be in (0, 1], got {}", p.beta));
+        check_beta(&file, "search.beta", p.beta)?;
+        check_radius(&file, "search.sensing_radius", p.sensing_radius)?;
+        check_speed(&file, "search.u_max", p.u_max)?;
+        let n = self.robots.len();
+        for (name, values, check) in [
+            (
+                "beta",
+                &self.team.beta,
+                check_beta as fn(&Path, &str, f64) -> Result<()>,
+            ),
+            ("sensing_radius", &self.team.sensing_radius, check_radius),
+            ("u_max", &self.team.u_max, check_speed),
+        ] {
+            let Some(v) = values else { continue };
+            if v.len() != n {
+                return inv(
+                    &format!("robots.{name}"),
+                    format!(
+                        "{} values for {n} robots: give one per robot, or one for all",
+                        v.len()
+                    ),
+                );
+            }
+            for (i, &x) in v.iter().enumerate() {
+                check(&file, &format!("robots.{name}[{i}]"), x)?;
+            }
         }
-        if !(p.sensing_radius > 0.0 && p.sensing_radius <= crate::sensing::MAX_RADIUS) {
-            return inv(
-                "search.sensing_radius",
-                format!(
-                    "must be in (0, {}], got {}",
-                    crate::sensing::MAX_RADIUS,
-                    p.sensing_radius
-                ),
-            );
+        let mut failed = std::collections::HashSet::new();
+        for (k, fl) in self.failures.iter().enumerate() {
+            if fl.robot as usize >= n {
+                return inv(
+                    &format!("failures[{k}].robot"),
+                    format!(
+                        "robot {} does not exist: the scenario has {n} robots (0..={})",
+                        fl.robot,
+                        n.saturating_sub(1)
+                    ),
+                );
+            }
+            if !failed.insert(fl.robot) {
+                return inv(
+                    &format!("failures[{k}].robot"),
+                    format!("robot {} fails twice", fl.robot),
+                );
+            }
         }
-        if !(p.u_max > 0.0 && p.u_max.is_finite()) {
+        if n > 0 && failed.len() == n {
             return inv(
-                "search.u_max",
-                format!("must be finite and > 0, got {}", p.u_max),
+                "failures",
+                format!("all {n} robots fail; at least one must keep searching"),
             );
         }
         if !(p.dt > 0.0 && p.dt.is_finite()) {
             return inv("search.dt", format!("must be finite and > 0, got {}", p.dt));
         }
-        if !(p.goal_tolerance >= 0.0 && p.goal_tolerance.is_finite()) {
+        if !(p.goal_tolerance >= 0.0 && p.goal_tolerance < 1.0) {
             return inv(
                 "search.goal_tolerance",
-                format!("must be finite and >= 0, got {}", p.goal_tolerance),
+                format!(
+                    "must be in [0, 1) (the final leg to the sampled cell starts within one cell of its corner), got {}",
+                    p.goal_tolerance
+                ),
             );
         }
         if p.samples == 0 {
             return inv("search.samples", "must be at least 1".into());
         }
-        if p.sample_attempts == 0 || p.candidates == 0 || p.max_control_steps == 0 {
+        if p.sample_attempts == 0 || p.candidates == 0 {
             return inv(
                 "search",
-                "sample_attempts, candidates and max_control_steps must be at least 1".into(),
+                "sample_attempts and candidates must be at least 1".into(),
             );
         }
         if self.robots.is_empty() {
@@ -665,6 +808,48 @@ impl Scenario {
             }
         }
         Ok(())
+    }
+}
+
+fn check_beta(file: &Path, field: &str, v: f64) -> Result<()> {
+    if !(v > 0.0 && v <= 1.0) {
+        return Err(Error::invalid(
+            file,
+            field,
+            format!("must be in (0, 1], got {v}"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_radius(file: &Path, field: &str, v: f64) -> Result<()> {
+    if !(v > 0.0 && v <= crate::sensing::MAX_RADIUS) {
+        return Err(Error::invalid(
+            file,
+            field,
+            format!("must be in (0, {}], got {v}", crate::sensing::MAX_RADIUS),
+        ));
+    }
+    Ok(())
+}
+
+fn check_speed(file: &Path, field: &str, v: f64) -> Result<()> {
+    if !(v > 0.0 && v.is_finite()) {
+        return Err(Error::invalid(
+            file,
+            field,
+            format!("must be finite and > 0, got {v}"),
+        ));
+    }
+    Ok(())
+}
+
+/// At most 60 characters of `s` (with `…` when cut), for messages that quote input.
+fn clip(s: &str) -> String {
+    if s.chars().count() <= 60 {
+        s.to_string()
+    } else {
+        format!("{}…", s.chars().take(60).collect::<String>())
     }
 }
 

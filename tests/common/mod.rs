@@ -162,3 +162,110 @@ pub fn in_closed_region(labels: &[i32], w: usize, h: usize, robot: i32, p: [f64;
     }
     false
 }
+
+/// Exact reference for "is `c` within `sqrt(r2)` of segment `a b`" (fixed-point integers): the
+/// squared distance to the closest point `a + t (b - a)`, `t = clamp(w.d / |d|^2, 0, 1)`, as a
+/// fraction in `i128` (`|w|^2 |d|^2 - (w.d)^2` over `|d|^2` in the interior).
+pub fn segment_within(a: [i32; 2], b: [i32; 2], c: [i32; 2], r2: u32) -> bool {
+    let d = [(b[0] - a[0]) as i128, (b[1] - a[1]) as i128];
+    let w = [(c[0] - a[0]) as i128, (c[1] - a[1]) as i128];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let dot = w[0] * d[0] + w[1] * d[1];
+    let r2 = r2 as i128;
+    if len2 == 0 || dot <= 0 {
+        return w[0] * w[0] + w[1] * w[1] <= r2;
+    }
+    if dot >= len2 {
+        let u = [(c[0] - b[0]) as i128, (c[1] - b[1]) as i128];
+        return u[0] * u[0] + u[1] * u[1] <= r2;
+    }
+    let ww = w[0] * w[0] + w[1] * w[1];
+    ww * len2 - dot * dot <= r2 * len2
+}
+
+/// Brute force over every cell centre of a `w x h` grid and every segment of the fixed-point
+/// polyline `pts` (one point: a disc): `true` where some segment is within the radius.
+pub fn brute_force_swept(w: usize, h: usize, pts: &[[i32; 2]], r2: u32) -> Vec<bool> {
+    let mut out = vec![false; w * h];
+    for r in 0..h {
+        for c in 0..w {
+            let q = [c as i32 * 256 + 128, r as i32 * 256 + 128];
+            out[r * w + c] = if pts.len() == 1 {
+                segment_within(pts[0], pts[0], q, r2)
+            } else {
+                pts.windows(2).any(|s| segment_within(s[0], s[1], q, r2))
+            };
+        }
+    }
+    out
+}
+
+/// The map after one sensing pass, by brute force: robots `(fixed-point polyline, radius2,
+/// beta)` grouped by `beta` in increasing order; in each group a cell is multiplied by `beta`
+/// once per robot whose polyline came within its radius (flushing below the smallest normal).
+pub fn brute_force_sensing(
+    w: usize,
+    h: usize,
+    pod: &[f32],
+    robots: &[(Vec<[i32; 2]>, u32, f32)],
+) -> Vec<f32> {
+    let mut betas: Vec<f32> = robots.iter().map(|r| r.2).collect();
+    betas.sort_by(f32::total_cmp);
+    betas.dedup();
+    let mut out = pod.to_vec();
+    for beta in betas {
+        let mut k = vec![0u32; w * h];
+        for (pts, r2, _) in robots.iter().filter(|r| r.2 == beta) {
+            for (i, hit) in brute_force_swept(w, h, pts, *r2).into_iter().enumerate() {
+                k[i] += hit as u32;
+            }
+        }
+        for (v, &k) in out.iter_mut().zip(&k) {
+            for _ in 0..k {
+                *v *= beta;
+                if *v < f32::MIN_POSITIVE {
+                    *v = 0.0;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A random polyline on a `w x h` grid: `n` vertices, steps of up to `max_step` cells, every
+/// third step repeated (exactly collinear, to exercise the merging), some axis-aligned and
+/// diagonal, all inside the grid.
+pub fn random_polyline(
+    rng: &mut impl Rng,
+    w: usize,
+    h: usize,
+    n: usize,
+    max_step: f64,
+) -> Vec<[f64; 2]> {
+    let clampx = |v: f64| v.clamp(0.0, w as f64);
+    let clampy = |v: f64| v.clamp(0.0, h as f64);
+    let mut p = [
+        rng.random_range(0.0..w as f64),
+        rng.random_range(0.0..h as f64),
+    ];
+    let mut out = vec![p];
+    let mut last = [0.0, 0.0];
+    for k in 1..n {
+        let step = match k % 5 {
+            0 => last,
+            1 => [rng.random_range(-max_step..max_step), 0.0],
+            2 => {
+                let s = rng.random_range(-max_step..max_step);
+                [s, s]
+            }
+            _ => [
+                rng.random_range(-max_step..max_step),
+                rng.random_range(-max_step..max_step),
+            ],
+        };
+        last = step;
+        p = [clampx(p[0] + step[0]), clampy(p[1] + step[1])];
+        out.push(p);
+    }
+    out
+}
