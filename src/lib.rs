@@ -19,8 +19,14 @@
 //!    `D_i`, triangles split through the highest corner, linear interpolation. (CPU, shared)
 //! 5. [`control`] — `u = -k grad f`, `k = |p - g|`, saturated at `u_max`, integrated exactly per
 //!    triangle, never leaving `D_i`. (CPU, shared)
-//! 6. [`sensing`] — `M = beta * M` within `R` of the robot at every control step; all robots
-//!    decay the one global map (step 7 of the paper). (`shaders/sensing.wgsl`)
+//! 6. [`sensing`] — `M = beta^k M`, `k` = the robots whose exact path in the iteration
+//!    ([`sensing::SensingMode::Swept`]) or final position ([`sensing::SensingMode::AtGoal`])
+//!    came within `R` of the cell centre; all robots decay the one global map (step 7 of the
+//!    paper). (`shaders/sensing.wgsl`)
+//!
+//! Time is physical: an iteration lasts `max_i steps_i * dt`
+//! ([`sim::IterationRecord::time`]). Robots may fail mid-run ([`scenario::Failure`]) and a
+//! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
 //! The stages that touch every cell sit behind [`backend::Backend`]: [`backend::CpuBackend`]
 //! and, with the default `gpu` feature, `backend::GpuBackend` (device and queue made by it or

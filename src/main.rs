@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
 use podsearch::output::{self, figures};
-use podsearch::scenario::npy;
+use podsearch::scenario::{npy, SensingMode};
 use podsearch::{Error, Result, Scenario, Simulation};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -44,6 +44,9 @@ enum Cmd {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
+        /// Sensing mode (default: the scenario's `search.sensing`).
+        #[arg(long, value_enum)]
+        sensing: Option<SensingArg>,
         /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
         /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
         #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
@@ -101,6 +104,16 @@ enum Cmd {
     },
 }
 
+/// `--sensing` values (the scenario spelling).
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SensingArg {
+    /// Along the whole trajectory, once per robot and iteration.
+    Swept,
+    /// Where the robot's actuation ended.
+    #[value(name = "at_goal")]
+    AtGoal,
+}
+
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = real_main(cli) {
@@ -141,9 +154,16 @@ fn real_main(cli: Cli) -> Result<()> {
             backend,
             navfn_figures,
             no_figures,
+            sensing,
             fail,
         } => {
             let mut sc = Scenario::load(&scenario)?;
+            if let Some(m) = sensing {
+                sc.params.sensing = match m {
+                    SensingArg::Swept => SensingMode::Swept,
+                    SensingArg::AtGoal => SensingMode::AtGoal,
+                };
+            }
             if let Some(s) = seed {
                 sc.params.seed = s;
             }

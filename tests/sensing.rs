@@ -481,7 +481,8 @@ fn the_scenario_file_reads_modes_teams_and_failures() {
     let base = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml"),
     )
-    .unwrap();
+    .unwrap()
+    .replace("sensing = \"at_goal\"\n", "");
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/x.toml");
     let with = |robots_extra: &str, search_extra: &str| {
         base.replace(
