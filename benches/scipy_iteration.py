@@ -2,7 +2,7 @@
 """The same iteration in the SciPy stack, for the ratio in BENCHMARKS.md.
 
 What a researcher would write: cKDTree for the Voronoi labels, numpy for the Monte Carlo
-samples and the sensing decay, scikit-image's MCP (Dijkstra) for the navigation function on
+samples and the swept sensing decay (distance of the cells to each path segment), scikit-image's MCP (Dijkstra) for the navigation function on
 each robot's cells, np.gradient for the control. It is a benchmark, not a dependency.
 
     python3 benches/scipy_iteration.py large-scenarios/synthetic-1000-64.toml [--iterations 5]
@@ -84,7 +84,7 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
         fields.append((r0, c0, f))
     t3 = time.perf_counter()
     # 5. control: gradient descent on the field with the saturated law
-    path = []
+    paths = []
     for i, fld in enumerate(fields):
         if fld is None:
             continue
@@ -94,6 +94,7 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
             fz = np.pad(fz, ((0, 1), (0, 1)), mode="edge")
         gy, gx = np.gradient(fz)
         p = robots[i].copy()
+        path = [p.copy()]
         goal = np.array([goals[i] % w + 0.5, goals[i] // w + 0.5])
         for _ in range(steps):
             r, c = int(p[1]) - r0, int(p[0]) - c0
@@ -108,20 +109,23 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
             if np.linalg.norm(p - goal) < 0.05:
                 break
         robots[i] = p
+        paths.append(np.array(path))
     t4 = time.perf_counter()
-    # 6. sensing decay at every step: count hits per cell, M *= beta ** count
-    pts = np.array(path)
-    reach = int(math.ceil(R)) + 1
-    off = np.arange(-reach, reach + 1)
+    # 6. swept sensing: each robot decays, once, every cell whose centre is within R of its
+    #    polyline (distance from every cell centre of the path's box to every segment)
     counts = np.zeros(h * w, np.int32)
-    base_r, base_c = np.floor(pts[:, 1]).astype(int), np.floor(pts[:, 0]).astype(int)
-    for dr in off:
-        for dc in off:
-            rr, cc = base_r + dr, base_c + dc
-            ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-            d2 = (cc + 0.5 - pts[:, 0]) ** 2 + (rr + 0.5 - pts[:, 1]) ** 2
-            ok &= d2 <= R * R
-            np.add.at(counts, rr[ok] * w + cc[ok], 1)
+    for pts in paths:
+        lo = np.maximum(np.floor(pts.min(0) - R).astype(int), 0)
+        hi = np.minimum(np.ceil(pts.max(0) + R).astype(int), [w, h])
+        yy, xx = np.mgrid[lo[1]:hi[1], lo[0]:hi[0]]
+        q = np.stack([xx.ravel() + 0.5, yy.ravel() + 0.5], 1)
+        a, b = pts[:-1], pts[1:]
+        d = b - a
+        l2 = np.maximum((d * d).sum(1), 1e-18)
+        t = np.clip(((q[:, None, :] - a[None]) * d[None]).sum(2) / l2, 0, 1)
+        near = a[None] + t[..., None] * d[None]
+        hit = (((q[:, None, :] - near) ** 2).sum(2) <= R * R).any(1)
+        counts[(yy.ravel() * w + xx.ravel())[hit]] += 1
     flat *= np.power(np.float32(beta), counts)
     t5 = time.perf_counter()
     return dict(labels=t1 - t0, sampling=t2 - t1, navfn=t3 - t2, control=t4 - t3, sensing=t5 - t4, total=t5 - t0)

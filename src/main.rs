@@ -3,11 +3,10 @@
 use clap::{Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
-use podsearch::output::{self, figures};
+use podsearch::output;
 use podsearch::scenario::{npy, SensingMode};
-use podsearch::{Error, Result, Scenario, Simulation};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use podsearch::{Error, Result, Scenario};
+use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(
@@ -37,7 +36,7 @@ enum Cmd {
         seed: Option<u64>,
         /// Backend.
         #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendChoice,
+        backend: BackendArg,
         /// At most this many navigation-function figures (one per robot, lowest ids first).
         #[arg(long, default_value_t = 16)]
         navfn_figures: usize,
@@ -82,7 +81,7 @@ enum Cmd {
         out: PathBuf,
         /// Backend.
         #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendChoice,
+        backend: BackendArg,
     },
     /// Write robot I's navigation function for a goal vertex, float32 (H+1, W+1), +inf where
     /// a vertex is not in its graph or not reachable.
@@ -100,7 +99,7 @@ enum Cmd {
         out: PathBuf,
         /// Backend.
         #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendChoice,
+        backend: BackendArg,
     },
 }
 
@@ -112,6 +111,27 @@ enum SensingArg {
     /// Where the robot's actuation ended.
     #[value(name = "at_goal")]
     AtGoal,
+}
+
+/// `--backend` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BackendArg {
+    /// A GPU when an adapter exists, else the CPU (says which on stderr).
+    Auto,
+    /// The CPU.
+    Cpu,
+    /// The GPU; an error when there is no adapter.
+    Gpu,
+}
+
+impl From<BackendArg> for BackendChoice {
+    fn from(a: BackendArg) -> Self {
+        match a {
+            BackendArg::Auto => BackendChoice::Auto,
+            BackendArg::Cpu => BackendChoice::Cpu,
+            BackendArg::Gpu => BackendChoice::Gpu,
+        }
+    }
 }
 
 fn main() {
@@ -174,7 +194,37 @@ fn real_main(cli: Cli) -> Result<()> {
                 sc.failures.push(parse_failure(f)?);
             }
             sc.validate()?;
-            run(&sc, &out, backend, navfn_figures, !no_figures)
+            let opts = output::run::RunOptions {
+                out,
+                figures: !no_figures,
+                navfn_figures,
+                progress: true,
+            };
+            let sum = output::run::run(&sc, make_backend(backend.into())?, &opts)?;
+            let m = &sum.medians;
+            println!(
+                "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
+                sc.name,
+                sum.iterations,
+                sum.search_time,
+                sc.robots.len(),
+                sc.grid.width,
+                sc.grid.height,
+                sum.backend.kind,
+                sum.backend.device,
+                sum.detected_fraction * 100.0
+            );
+            println!(
+                "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
+                m.labels * 1e3,
+                m.sampling * 1e3,
+                m.navfn * 1e3,
+                m.control * 1e3,
+                m.sensing * 1e3,
+                m.total * 1e3
+            );
+            println!("wrote {}", opts.out.display());
+            Ok(())
         }
         Cmd::Voronoi {
             scenario,
@@ -182,7 +232,7 @@ fn real_main(cli: Cli) -> Result<()> {
             backend,
         } => {
             let sc = Scenario::load(&scenario)?;
-            let (labels, _) = initial_labels(&sc, backend)?;
+            let (labels, _) = initial_labels(&sc, backend.into())?;
             npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());
             Ok(())
@@ -216,20 +266,8 @@ fn real_main(cli: Cli) -> Result<()> {
                     "--goal {gc},{gr}: vertices run 0..={w}, 0..={h}"
                 )));
             }
-            let (labels, _) = initial_labels(&sc, backend)?;
-            let own = |r: isize, c: isize| {
-                r >= 0
-                    && c >= 0
-                    && (r as usize) < h
-                    && (c as usize) < w
-                    && labels.label[r as usize * w + c as usize] == robot as i32
-            };
-            let (gr_i, gc_i) = (gr as isize, gc as isize);
-            if !(own(gr_i - 1, gc_i - 1)
-                || own(gr_i - 1, gc_i)
-                || own(gr_i, gc_i - 1)
-                || own(gr_i, gc_i))
-            {
+            let (labels, _) = initial_labels(&sc, backend.into())?;
+            if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
                 return Err(Error::Usage(format!(
                     "--goal {gc},{gr}: not a corner of any cell of robot {robot}'s region D_{robot}"
                 )));
@@ -279,194 +317,4 @@ fn initial_labels(
     let mut labels = podsearch::voronoi::LabelField::default();
     b.labels(&sites, &homes, &mut labels)?;
     Ok((labels, b.info().kind))
-}
-
-fn run(
-    sc: &Scenario,
-    out: &Path,
-    choice: BackendChoice,
-    navfn_figures: usize,
-    draw: bool,
-) -> Result<()> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let start = Instant::now();
-    let backend = make_backend(choice)?;
-    let mut sim = Simulation::with_backend(sc, backend)?;
-    let initial = sim.pod()?;
-    let iterations = sc.params.iterations;
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(iterations as u64),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} iterations  {msg}  [{elapsed} < {eta}]",
-        )
-        .expect("valid template"),
-    );
-    let mut rows = Vec::new();
-    // the paper's Fig. 1 shows the map part-way through the search as well
-    let mid_at = iterations.div_ceil(2);
-    let mut mid: Option<Vec<f32>> = None;
-    let mut first: Option<(
-        Vec<i32>,
-        Vec<Vec<[f64; 2]>>,
-        Vec<Option<[f64; 2]>>,
-        Vec<(u32, NavField)>,
-    )> = None;
-    for _ in 0..iterations {
-        let rec = sim.step()?.clone();
-        bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
-        bar.inc(1);
-        let it = sim.iteration() - 1;
-        let t0 = rec.cumulative_time - rec.time;
-        for (robot, path) in sim.robots().iter().zip(sim.paths()) {
-            for (s, p) in path.iter().enumerate() {
-                rows.push((it, s, robot.id, *p, t0 + s as f64 * sc.params.dt));
-            }
-        }
-        if draw && iterations >= 4 && sim.iteration() as usize == mid_at {
-            mid = Some(sim.pod()?);
-        }
-        if first.is_none() && draw {
-            let fields = (0..sim.robots().len().min(navfn_figures))
-                .filter_map(|i| {
-                    sim.full_navigation_field(i)
-                        .map(|f| (sim.robots()[i].id, f))
-                })
-                .collect();
-            first = Some((
-                sim.labels().label.clone(),
-                sim.paths().to_vec(),
-                sim.goals()
-                    .iter()
-                    .map(|g| g.map(|g| [g.0 as f64, g.1 as f64]))
-                    .collect(),
-                fields,
-            ));
-        }
-    }
-    bar.finish_and_clear();
-    let final_pod = sim.pod()?;
-    let (w, h) = (sc.grid.width, sc.grid.height);
-    npy::write_f32(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
-    output::write_trajectories(&out.join("trajectories.csv"), &rows)?;
-    let medians = output::stage_medians(sim.history());
-    let metrics = output::Metrics {
-        scenario: &sc.name,
-        width: w,
-        height: h,
-        free_cells: sc.grid.free_cells(),
-        robots: sc.robots.len(),
-        backend: sim.backend_info(),
-        params: &sc.params,
-        team: &sc.team,
-        failures: &sc.failures,
-        initial_mass: sim.initial_mass(),
-        search_time: sim.time(),
-        stage_median_seconds: medians,
-        total_seconds: start.elapsed().as_secs_f64(),
-        iterations: sim.history(),
-    };
-    output::write_json(&out.join("metrics.json"), &metrics)?;
-    if draw {
-        let grid = &sc.grid;
-        let mut panels: Vec<(&[f32], String)> = vec![(&initial, "POD map M(q), initial".into())];
-        if let Some(m) = &mid {
-            panels.push((m, format!("after {mid_at} iterations")));
-        }
-        panels.push((&final_pod, format!("after {iterations} iterations")));
-        figures::pod_panels(&out.join("fig1_pod.png"), grid, &panels)?;
-        if let Some((labels, paths, goals, fields)) = &first {
-            let ids: Vec<u32> = sc
-                .robots
-                .iter()
-                .enumerate()
-                .map(|(i, _)| i as u32)
-                .collect();
-            let marks: Vec<figures::PathMark> = paths
-                .iter()
-                .zip(goals)
-                .zip(&ids)
-                .map(|((p, g), &id)| figures::PathMark {
-                    id,
-                    points: p,
-                    goal: *g,
-                })
-                .collect();
-            figures::partition(
-                &out.join("fig2_partition.png"),
-                grid,
-                labels,
-                &marks,
-                "Voronoi partition and iteration-0 trajectories",
-            )?;
-            for (id, f) in fields {
-                let mark = &marks[*id as usize];
-                figures::navigation_function(
-                    &out.join(format!("fig3_navfn_robot{id}.png")),
-                    grid,
-                    f,
-                    mark,
-                    &format!("navigation function of robot {id}, iteration 0"),
-                )?;
-            }
-        }
-        let fr: Vec<figures::FractionPoint> = sim
-            .history()
-            .iter()
-            .map(|r| figures::FractionPoint {
-                time: r.cumulative_time,
-                fraction: r.detected_fraction,
-            })
-            .collect();
-        let failed: Vec<(f64, u32)> = sim
-            .history()
-            .iter()
-            .flat_map(|r| {
-                r.failed
-                    .iter()
-                    .map(move |&id| (r.cumulative_time - r.time, id))
-            })
-            .collect();
-        figures::detected_fraction(
-            &out.join("detected_fraction.png"),
-            &fr,
-            &failed,
-            &format!(
-                "{}: detected fraction ({} sensing, {} iterations)",
-                sc.name,
-                sc.params.sensing.name(),
-                iterations
-            ),
-        )?;
-    }
-    let last = sim
-        .history()
-        .last()
-        .map(|r| r.detected_fraction)
-        .unwrap_or(0.0);
-    println!(
-        "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
-        sc.name,
-        iterations,
-        sim.time(),
-        sc.robots.len(),
-        w,
-        h,
-        metrics.backend.kind,
-        metrics.backend.device,
-        last * 100.0
-    );
-    println!(
-        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
-        medians.labels * 1e3,
-        medians.sampling * 1e3,
-        medians.navfn * 1e3,
-        medians.control * 1e3,
-        medians.sensing * 1e3,
-        medians.total * 1e3
-    );
-    println!("wrote {}", out.display());
-    Ok(())
 }

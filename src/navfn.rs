@@ -27,6 +27,22 @@
 
 use crate::voronoi::{CellBox, LabelField};
 
+/// True when vertex `(col, row)` is a corner of a cell of robot `robot`'s region `D_robot` in
+/// `labels` (a valid goal vertex for it).
+pub fn is_region_corner(labels: &LabelField, robot: usize, vertex: (usize, usize)) -> bool {
+    let (w, h) = (labels.width as isize, labels.height as isize);
+    let (c, r) = (vertex.0 as isize, vertex.1 as isize);
+    [(r - 1, c - 1), (r - 1, c), (r, c - 1), (r, c)]
+        .iter()
+        .any(|&(rr, cc)| {
+            rr >= 0
+                && cc >= 0
+                && rr < h
+                && cc < w
+                && labels.label[(rr * w + cc) as usize] == robot as i32
+        })
+}
+
 /// Value of a vertex the search did not reach.
 pub const UNREACHED: u32 = u32::MAX;
 

@@ -2,6 +2,7 @@
 //! Kept out of the core: the simulation never calls into this module.
 
 pub mod figures;
+pub mod run;
 
 use crate::backend::BackendInfo;
 use crate::error::{Error, Result};
