@@ -1,6 +1,7 @@
 // Stage 2: Monte Carlo samples of D_i and the best K of them. CPU twin: src/sampling.rs
-// (`draw_sample`, `top_k`). Needs rng.wgsl.
+// (`draw_samples`, `select_top`). Needs rng.wgsl and the shared constants (ROBOT_GROUP).
 
+// Layout: `SamplingParams` in src/backend/gpu/sampling.rs.
 struct Params {
     width: u32,
     n_robots: u32,
@@ -22,7 +23,7 @@ struct Params {
 
 // One thread per (sample = x, robot = y). A sample is (key, cell): key 0 is void, else the
 // POD value's bits + 1.
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROBOT_GROUP)
 fn draw_samples(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = gid.x;
     let robot = gid.y;
@@ -57,11 +58,11 @@ fn draw_samples(@builtin(global_invocation_id) gid: vec3<u32>) {
     samples[robot * params.samples + s] = out;
 }
 
-var<workgroup> red: array<vec2<u32>, 64>;
+var<workgroup> red: array<vec2<u32>, ROBOT_GROUP>;
 
 // One workgroup per robot (y): K rounds of "smallest order key above the last one", where the
 // order key of a valid sample s is (~key, s) as a 64-bit number (best first, ties by index).
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROBOT_GROUP)
 fn select_top(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let robot = wg.y;
     let base = robot * params.samples;
@@ -69,7 +70,7 @@ fn select_top(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
     var have_prev = false;
     for (var round = 0u; round < params.k; round++) {
         var best = vec2<u32>(0xffffffffu, 0xffffffffu);
-        for (var s = lid; s < params.samples; s += 64u) {
+        for (var s = lid; s < params.samples; s += ROBOT_GROUP) {
             let smp = samples[base + s];
             if (smp.x == 0u) {
                 continue;
@@ -81,7 +82,7 @@ fn select_top(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
         }
         red[lid] = best;
         workgroupBarrier();
-        for (var stride = 32u; stride > 0u; stride >>= 1u) {
+        for (var stride = ROBOT_GROUP / 2u; stride > 0u; stride >>= 1u) {
             if (lid < stride && less64(red[lid + stride], red[lid])) {
                 red[lid] = red[lid + stride];
             }

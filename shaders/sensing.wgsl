@@ -1,6 +1,8 @@
 // Stage 6: sensing decay, and the per-block sums of the map. CPU twin: src/sensing.rs
-// (`scatter`, `near_segment`, `apply`, `block_sum`). Needs rng.wgsl (64-bit helpers).
+// (`scatter`, `near_segment`, `apply`, `block_sums`). Needs rng.wgsl (64-bit helpers) and the
+// shared constants (SWEEP_GROUP, CELL_GROUP, MASS_BLOCK, FIXED_ONE/HALF: src/shaders.rs).
 
+// Layout: `SensingParams` in src/backend/gpu/sensing.rs.
 struct Params {
     width: u32,
     height: u32,
@@ -8,6 +10,14 @@ struct Params {
     beta: f32,
     groups_x: u32,
     tiles_x: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// The block_sums pass's own parameters. Layout: `MassParams` in src/backend/gpu/sensing.rs.
+struct MassParams {
+    cells: u32,
+    groups_x: u32,
     _pad0: u32,
     _pad1: u32,
 }
@@ -31,6 +41,7 @@ struct Sweep {
 @group(0) @binding(3) var<storage, read_write> counts: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> pod: array<f32>;
 @group(0) @binding(5) var<storage, read_write> blocks: array<f32>;
+@group(0) @binding(6) var<uniform> mass: MassParams;
 
 // Is c within sqrt(r2) of the segment a b? Exact: the callers keep |b - a| <= MAX_SEGMENT per
 // axis and c within the segment's box widened by the margin, so every product below fits.
@@ -57,7 +68,7 @@ fn in_segment_box(a: vec2<i32>, b: vec2<i32>, c: vec2<i32>, m: i32) -> bool {
 
 // Workgroup row y takes sweep y; its threads stride over the cells of the sweep's box and
 // count a hit on each cell that one of the sweep's segments is within the radius of.
-@compute @workgroup_size(64)
+@compute @workgroup_size(SWEEP_GROUP)
 fn scatter(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     if (wg.y >= params.n_sweeps) {
         return;
@@ -70,10 +81,10 @@ fn scatter(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index
     let n = bw * (s.r1 - s.r0 + 1);
     let last = s.first + s.count - 1u;
     let segs = max(s.count, 2u) - 1u;
-    for (var k = i32(wg.x * 64u + lid); k < n; k += i32(params.tiles_x * 64u)) {
+    for (var k = i32(wg.x * SWEEP_GROUP + lid); k < n; k += i32(params.tiles_x * SWEEP_GROUP)) {
         let r = s.r0 + k / bw;
         let c = s.c0 + k % bw;
-        let q = vec2<i32>(c * 256 + 128, r * 256 + 128);
+        let q = vec2<i32>(c * FIXED_ONE + FIXED_HALF, r * FIXED_ONE + FIXED_HALF);
         var hit = false;
         for (var j = 0u; j < segs; j++) {
             let a = points[s.first + j];
@@ -101,9 +112,9 @@ fn decay(v0: f32, beta: f32, k: u32) -> f32 {
     return v;
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(CELL_GROUP)
 fn apply(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let cell = (wg.y * params.groups_x + wg.x) * 256u + lid;
+    let cell = (wg.y * params.groups_x + wg.x) * CELL_GROUP + lid;
     if (cell >= params.width * params.height) {
         return;
     }
@@ -114,27 +125,27 @@ fn apply(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) 
     }
 }
 
-var<workgroup> part: array<f32, 256>;
+var<workgroup> part: array<f32, MASS_BLOCK>;
 
-// The sum of each block of 256 cells, as the same pairwise tree the CPU uses.
-@compute @workgroup_size(256)
+// The sum of each block of MASS_BLOCK cells, as the same pairwise tree the CPU uses.
+@compute @workgroup_size(MASS_BLOCK)
 fn block_sums(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let block = wg.y * params.groups_x + wg.x;
-    let cell = block * 256u + lid;
-    let total = params.width * params.height;
+    let block = wg.y * mass.groups_x + wg.x;
+    let cell = block * MASS_BLOCK + lid;
+    let total = mass.cells;
     var v = 0.0;
     if (cell < total) {
         v = pod[cell];
     }
     part[lid] = v;
     workgroupBarrier();
-    for (var stride = 128u; stride > 0u; stride >>= 1u) {
+    for (var stride = MASS_BLOCK / 2u; stride > 0u; stride >>= 1u) {
         if (lid < stride) {
             part[lid] = part[lid] + part[lid + stride];
         }
         workgroupBarrier();
     }
-    if (lid == 0u && block * 256u < total) {
+    if (lid == 0u && block * MASS_BLOCK < total) {
         blocks[block] = part[0];
     }
 }

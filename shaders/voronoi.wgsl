@@ -1,11 +1,13 @@
 // Stage 1: exact Voronoi labels, one 16 x 16 tile per workgroup. CPU twin: src/voronoi.rs
-// (`label_tile`, `rect_candidates`, `apply_homes`). Needs rng.wgsl (64-bit helpers).
+// (`label_tile`, `rect_candidates`, `apply_homes`). Needs rng.wgsl (64-bit helpers) and the
+// shared constants (TILE, CAND_MAX = TILE * TILE, ROBOT_GROUP, FIXED_ONE/HALF: src/shaders.rs).
 //
 // 1. The workgroup finds the smallest "largest squared distance" of any robot to the tile's
 //    cell centres, then keeps the robots whose smallest distance to the tile is within it.
 // 2. Each thread takes one cell: the exact argmin of (squared distance, robot index) over them.
 // 3. Per-robot bounding boxes: workgroup atomics per candidate, then one global atomic each.
 
+// Layout: `VoronoiParams` in src/backend/gpu/voronoi.rs.
 struct Params {
     width: u32,
     height: u32,
@@ -13,8 +15,6 @@ struct Params {
     _pad: u32,
 }
 
-const TILE: u32 = 16u;
-const CAND_MAX: u32 = 256u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> sites: array<vec2<i32>>;
@@ -23,17 +23,17 @@ const CAND_MAX: u32 = 256u;
 @group(0) @binding(4) var<storage, read_write> boxes: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read> homes: array<u32>;
 
-var<workgroup> red: array<vec2<u32>, 256>;
-var<workgroup> cand: array<u32, 256>;
+var<workgroup> red: array<vec2<u32>, TILE * TILE>;
+var<workgroup> cand: array<u32, CAND_MAX>;
 var<workgroup> n_cand: atomic<u32>;
 var<workgroup> overflow: atomic<u32>;
-var<workgroup> box_lo_r: array<atomic<u32>, 256>;
-var<workgroup> box_lo_c: array<atomic<u32>, 256>;
-var<workgroup> box_hi_r: array<atomic<u32>, 256>;
-var<workgroup> box_hi_c: array<atomic<u32>, 256>;
+var<workgroup> box_lo_r: array<atomic<u32>, CAND_MAX>;
+var<workgroup> box_lo_c: array<atomic<u32>, CAND_MAX>;
+var<workgroup> box_hi_r: array<atomic<u32>, CAND_MAX>;
+var<workgroup> box_hi_c: array<atomic<u32>, CAND_MAX>;
 
 fn centre(i: u32) -> i32 {
-    return i32(i) * 256 + 128;
+    return i32(i) * FIXED_ONE + FIXED_HALF;
 }
 
 // (near, far) fixed-point distance of s to the interval of centres [centre(lo), centre(hi)].
@@ -54,7 +54,7 @@ fn is_blocked(cell: u32) -> bool {
     return ((blocked[cell >> 5u] >> (cell & 31u)) & 1u) != 0u;
 }
 
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(TILE, TILE)
 fn label_tile(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32,
               @builtin(local_invocation_id) lxy: vec3<u32>) {
     let tc0 = wg.x * TILE;
@@ -72,7 +72,7 @@ fn label_tile(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
 
     // 1a. bound = min over robots of the largest squared distance to the tile
     var best = vec2<u32>(0xffffffffu, 0xffffffffu);
-    for (var s = lid; s < params.n_sites; s += 256u) {
+    for (var s = lid; s < params.n_sites; s += TILE * TILE) {
         let p = sites[s];
         let ax = axis(tc0, tc1, p.x);
         let ay = axis(tr0, tr1, p.y);
@@ -83,7 +83,7 @@ fn label_tile(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
     }
     red[lid] = best;
     workgroupBarrier();
-    for (var stride = 128u; stride > 0u; stride >>= 1u) {
+    for (var stride = TILE * TILE / 2u; stride > 0u; stride >>= 1u) {
         if (lid < stride && less64(red[lid + stride], red[lid])) {
             red[lid] = red[lid + stride];
         }
@@ -91,7 +91,7 @@ fn label_tile(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
     }
     let bound = red[0];
     // 1b. candidates: smallest distance to the tile within the bound
-    for (var s = lid; s < params.n_sites; s += 256u) {
+    for (var s = lid; s < params.n_sites; s += TILE * TILE) {
         let p = sites[s];
         let ax = axis(tc0, tc1, p.x);
         let ay = axis(tr0, tr1, p.y);
@@ -159,7 +159,7 @@ fn label_tile(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
 }
 
 // Each robot keeps its home cell (after label_tile).
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROBOT_GROUP)
 fn apply_homes(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= params.n_sites) {

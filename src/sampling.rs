@@ -53,7 +53,7 @@ pub fn sample_count(alpha: f64, confidence: f64) -> usize {
 }
 
 /// The parameters every backend's sampling kernel takes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SampleParams {
     /// The scenario seed.
     pub seed: u64,
@@ -63,6 +63,18 @@ pub struct SampleParams {
     pub samples: u32,
     /// Rejection tries per sample.
     pub attempts: u32,
+}
+
+impl SampleParams {
+    /// The parameters of iteration `iteration` of a search with `params`.
+    pub fn new(params: &crate::scenario::SearchParams, iteration: u32) -> Self {
+        SampleParams {
+            seed: params.seed,
+            iteration,
+            samples: params.samples as u32,
+            attempts: params.sample_attempts,
+        }
+    }
 }
 
 /// Sort key of sample `index` with value key `key`: ascending order is best first.
@@ -239,6 +251,10 @@ pub struct Candidates {
     pub cells: Vec<u32>,
     /// The matching values (`NaN` past the valid ones).
     pub values: Vec<f32>,
+    /// The sample parameters they were drawn with.
+    pub params: SampleParams,
+    /// The robots' ids (counter words) they were drawn for.
+    pub ids: Vec<u32>,
 }
 
 impl Candidates {

@@ -1,7 +1,8 @@
-//! The WGSL sources, one file per kernel under `shaders/`, as the GPU backend compiles them
-//! (`rng.wgsl` is prepended to the kernels that use it: WGSL has no includes). Available
-//! without the `gpu` feature so that tests can validate every shader with naga on a machine
-//! without a GPU.
+//! The WGSL sources, one file per kernel under `shaders/`, as the GPU backend compiles them.
+//! WGSL has no includes: each module is [`constants`] (the values shared with Rust, defined
+//! once on the Rust side), then `rng.wgsl` where the kernel needs it, then the kernel.
+//! Available without the `gpu` feature so that tests can validate every shader with naga on a
+//! machine without a GPU.
 
 /// `shaders/rng.wgsl`: Philox4x32-10 and the 64-bit integer helpers.
 pub const RNG: &str = include_str!("../shaders/rng.wgsl");
@@ -12,23 +13,82 @@ pub const SAMPLING: &str = include_str!("../shaders/sampling.wgsl");
 /// `shaders/sensing.wgsl`: stage 6.
 pub const SENSING: &str = include_str!("../shaders/sensing.wgsl");
 
-/// Every compiled module: `(name, full source, entry points)`.
-pub fn modules() -> Vec<(&'static str, String, &'static [&'static str])> {
-    vec![
-        (
-            "voronoi",
-            format!("{RNG}\n{VORONOI}"),
-            &["label_tile", "apply_homes"],
-        ),
-        (
-            "sampling",
-            format!("{RNG}\n{SAMPLING}"),
-            &["draw_samples", "select_top"],
-        ),
-        (
-            "sensing",
-            format!("{RNG}\n{SENSING}"),
-            &["scatter", "apply", "block_sums"],
-        ),
-    ]
+/// Threads of the one-dimensional workgroups that loop over robots or samples
+/// (`apply_homes`, `draw_samples`, `select_top`).
+pub const ROBOT_GROUP: u32 = 64;
+/// Threads of the `scatter` workgroup, which strides over one sweep's box of cells.
+pub const SWEEP_GROUP: u32 = 64;
+/// Cells per `apply` workgroup.
+pub const CELL_GROUP: u32 = 256;
+/// Most candidate robots a Voronoi tile keeps before it falls back to all robots (one slot
+/// per thread of the `TILE x TILE` workgroup).
+pub const CAND_MAX: u32 = (crate::voronoi::TILE * crate::voronoi::TILE) as u32;
+
+/// One shader module: its name (the file under `shaders/`), its full source and its entry
+/// points.
+#[derive(Clone, Debug)]
+pub struct ShaderModule {
+    /// The file stem under `shaders/`.
+    pub name: &'static str,
+    /// The source as compiled: [`constants`], `rng.wgsl` if needed, the kernel.
+    pub source: String,
+    /// The entry points the backend builds pipelines for.
+    pub entry_points: &'static [&'static str],
+}
+
+/// The constants shared by Rust and WGSL, as WGSL `const` declarations: every value is
+/// defined once, here or in the stage module it belongs to.
+pub fn constants() -> String {
+    let one = crate::grid::FIXED_SCALE as i32;
+    format!(
+        "// Shared with Rust (src/shaders.rs).\n\
+         const TILE: u32 = {tile}u;\n\
+         const CAND_MAX: u32 = {cand}u;\n\
+         const ROBOT_GROUP: u32 = {robot}u;\n\
+         const SWEEP_GROUP: u32 = {sweep}u;\n\
+         const CELL_GROUP: u32 = {cell}u;\n\
+         const MASS_BLOCK: u32 = {mass}u;\n\
+         const FIXED_ONE: i32 = {one};\n\
+         const FIXED_HALF: i32 = {half};\n",
+        tile = crate::voronoi::TILE,
+        cand = CAND_MAX,
+        robot = ROBOT_GROUP,
+        sweep = SWEEP_GROUP,
+        cell = CELL_GROUP,
+        mass = crate::sensing::MASS_BLOCK,
+        one = one,
+        half = one / 2,
+    )
+}
+
+/// Stage 1: `shaders/voronoi.wgsl`.
+pub fn voronoi() -> ShaderModule {
+    ShaderModule {
+        name: "voronoi",
+        source: format!("{}\n{RNG}\n{VORONOI}", constants()),
+        entry_points: &["label_tile", "apply_homes"],
+    }
+}
+
+/// Stage 2: `shaders/sampling.wgsl`.
+pub fn sampling() -> ShaderModule {
+    ShaderModule {
+        name: "sampling",
+        source: format!("{}\n{RNG}\n{SAMPLING}", constants()),
+        entry_points: &["draw_samples", "select_top"],
+    }
+}
+
+/// Stage 6: `shaders/sensing.wgsl`.
+pub fn sensing() -> ShaderModule {
+    ShaderModule {
+        name: "sensing",
+        source: format!("{}\n{RNG}\n{SENSING}", constants()),
+        entry_points: &["scatter", "apply", "block_sums"],
+    }
+}
+
+/// Every compiled module.
+pub fn modules() -> Vec<ShaderModule> {
+    vec![voronoi(), sampling(), sensing()]
 }

@@ -365,12 +365,7 @@ impl Simulation {
 
     /// The sample parameters of the current iteration.
     pub fn sample_params(&self) -> SampleParams {
-        SampleParams {
-            seed: self.params.seed,
-            iteration: self.iteration,
-            samples: self.params.samples as u32,
-            attempts: self.params.sample_attempts,
-        }
+        SampleParams::new(&self.params, self.iteration)
     }
 
     /// Stage 1: labels for the current positions.
@@ -413,16 +408,14 @@ impl Simulation {
             .collect();
         self.goals.clear();
         self.targets.clear();
-        let sp = self.sample_params();
         let mut all = Vec::new();
         for (i, plan) in plans.into_iter().enumerate() {
             let goal = match plan {
                 Plan::Goal(g, cell) => Some((g, cell)),
                 Plan::NoGoal => None,
                 Plan::Exhausted => {
-                    let id = self.robots[i].id;
                     self.backend
-                        .all_samples(&self.labels, i, id, &sp, &mut all)?;
+                        .all_samples(&self.labels, &self.cands, i, &mut all)?;
                     let mut order = Vec::new();
                     sampling::top_k(&all, all.len(), &mut order);
                     let r = self.robots[i];
@@ -693,12 +686,7 @@ pub fn plan_robot(
     let mut labels = LabelField::default();
     voronoi::compute_labels(grid, &sites, &homes, &mut labels);
     let i = team.iter().position(|r| r.id == me.id).expect("pushed");
-    let sp = SampleParams {
-        seed: params.seed,
-        iteration,
-        samples: params.samples as u32,
-        attempts: params.sample_attempts,
-    };
+    let sp = SampleParams::new(params, iteration);
     let mut samples = Vec::new();
     sampling::draw_samples(
         &labels.label,

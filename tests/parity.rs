@@ -173,8 +173,8 @@ fn samples_and_candidates_are_identical() {
                 );
                 for robot in [0, n / 2, n - 1] {
                     let (mut a, mut b) = (Vec::new(), Vec::new());
-                    cpu.all_samples(&lc, robot, ids[robot], &p, &mut a).unwrap();
-                    gpu.all_samples(&lg, robot, ids[robot], &p, &mut b).unwrap();
+                    cpu.all_samples(&lc, &cc, robot, &mut a).unwrap();
+                    gpu.all_samples(&lg, &cg, robot, &mut b).unwrap();
                     assert_eq!(a, b, "{name}: samples of robot {robot}");
                     // every valid sample lies in D_i and carries the map's value there
                     for s in &a {
@@ -431,7 +431,12 @@ fn unreachable_best_candidates_fall_back_to_the_full_list() {
         let p = podsearch::sampling::SampleParams { iteration: 0, ..p };
         let mut cpu = CpuBackend::new();
         cpu.prepare(&sc.grid, &sc.pod, 1, 8, 200).unwrap();
-        cpu.all_samples(sim.labels(), 0, 0, &p, &mut all).unwrap();
+        let cands = Candidates {
+            params: p,
+            ids: vec![0],
+            ..Candidates::default()
+        };
+        cpu.all_samples(sim.labels(), &cands, 0, &mut all).unwrap();
         // candidates in order: value descending, then sample index; the first on the left wins
         let mut order: Vec<(u64, u32)> = all
             .iter()

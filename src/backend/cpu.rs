@@ -88,6 +88,9 @@ impl Backend for CpuBackend {
     ) -> Result<()> {
         let n = ids.len();
         out.k = k;
+        out.params = *params;
+        out.ids.clear();
+        out.ids.extend_from_slice(ids);
         out.cells.resize(n * k, u32::MAX);
         out.values.resize(n * k, f32::NAN);
         let pod = &self.pod;
@@ -124,9 +127,8 @@ impl Backend for CpuBackend {
     fn all_samples(
         &mut self,
         labels: &LabelField,
+        cands: &Candidates,
         robot: usize,
-        id: u32,
-        params: &SampleParams,
         out: &mut Vec<Sample>,
     ) -> Result<()> {
         sampling::draw_samples(
@@ -134,8 +136,8 @@ impl Backend for CpuBackend {
             labels.width,
             labels.boxes[robot],
             robot as u32,
-            id,
-            params,
+            cands.ids[robot],
+            &cands.params,
             &self.pod,
             out,
         );

@@ -62,14 +62,14 @@ pub trait Backend: Send {
         out: &mut Candidates,
     ) -> Result<()>;
 
-    /// All `N` samples of robot `robot`, in sample order (for a robot whose best `k` were all
-    /// unreachable).
+    /// All `N` samples of robot `robot` behind `cands` (the result of the last
+    /// [`Backend::candidates`] call, with the same `labels`), in sample order: for a robot whose
+    /// best `k` were all unreachable.
     fn all_samples(
         &mut self,
         labels: &LabelField,
+        cands: &Candidates,
         robot: usize,
-        id: u32,
-        params: &SampleParams,
         out: &mut Vec<Sample>,
     ) -> Result<()>;
 

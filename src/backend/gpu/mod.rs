@@ -1,0 +1,232 @@
+//! The `wgpu` backend: WGSL compute kernels for labels, samples and sensing, in exact parity
+//! with the CPU kernels. One file per stage, beside its WGSL twin:
+//!
+//! | stage | kernel | WGSL | CPU reference |
+//! | --- | --- | --- | --- |
+//! | 1. Voronoi | [`voronoi::VoronoiKernel`] | `shaders/voronoi.wgsl` | [`crate::voronoi`] |
+//! | 2. sampling | [`sampling::SamplingKernel`] | `shaders/sampling.wgsl` | [`crate::sampling`] |
+//! | 6. sensing, mass | [`sensing::SensingKernel`] | `shaders/sensing.wgsl` | [`crate::sensing`] |
+//!
+//! Each kernel is a small struct that owns its pipelines (one named field per entry point), its
+//! own buffers and bind group, a `dispatch` that records its passes, and a `run`/`sense` that
+//! uploads, dispatches and reads back. Bind group layouts are built from each kernel's named
+//! [`Binding`] table, bind groups are bound by binding number, and `tests/shaders.rs` checks the
+//! tables and every shared struct ([`layouts`]) against the WGSL with naga. The constants the
+//! WGSL uses come from Rust ([`crate::shaders::constants`]).
+//!
+//! The obstacle mask, the labels, the boxes and the POD map ([`Resident`]) are uploaded once
+//! ([`Backend::prepare`]) and stay on the device; an iteration uploads the robot sites and the
+//! sensing sweeps and reads back the labels, the boxes and the best `k` candidates per robot.
+//! [`GpuBackend`] only delegates to the kernels, like the CPU backend to the stage functions.
+
+mod context;
+mod program;
+pub mod sampling;
+pub mod sensing;
+pub mod voronoi;
+
+pub use context::{GpuContext, STORAGE};
+pub use program::{grid2d, Binding, BindingKind, Program, Staging, StructLayout};
+pub use sampling::SamplingKernel;
+pub use sensing::SensingKernel;
+pub use voronoi::VoronoiKernel;
+
+use super::{Backend, BackendInfo};
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::sampling::{Candidates, Sample, SampleParams};
+use crate::sensing::SweepList;
+use crate::shaders::ROBOT_GROUP;
+use crate::voronoi::LabelField;
+
+/// The buffers several stages share, for one scenario size; they stay on the device.
+pub struct Resident {
+    /// Grid columns.
+    pub width: usize,
+    /// Grid rows.
+    pub height: usize,
+    /// Robots the buffers have room for.
+    pub max_robots: usize,
+    /// Obstacle bits, 32 cells per word.
+    pub blocked: wgpu::Buffer,
+    /// Labels, `i32` per cell.
+    pub labels: wgpu::Buffer,
+    /// Per-robot boxes, four `u32` each.
+    pub boxes: wgpu::Buffer,
+    /// The POD map, `f32` per cell.
+    pub pod: wgpu::Buffer,
+}
+
+/// Every struct shared between Rust and WGSL, with its layout (checked by `tests/shaders.rs`).
+pub fn layouts() -> Vec<StructLayout> {
+    let mut v = voronoi::layouts();
+    v.extend(sampling::layouts());
+    v.extend(sensing::layouts());
+    v
+}
+
+/// Every kernel's bindings: `(module, table)` (checked by `tests/shaders.rs`).
+pub fn bindings() -> Vec<(&'static str, &'static [Binding])> {
+    vec![
+        ("voronoi", voronoi::BINDINGS),
+        ("sampling", sampling::BINDINGS),
+        ("sensing", sensing::BINDINGS),
+    ]
+}
+
+/// The GPU backend.
+pub struct GpuBackend {
+    ctx: GpuContext,
+    voronoi: VoronoiKernel,
+    sampling: SamplingKernel,
+    sensing: SensingKernel,
+    staging: Staging,
+    resident: Option<Resident>,
+}
+
+impl GpuBackend {
+    /// A backend on a device of its own ([`GpuContext::new`]).
+    pub fn new() -> Result<Self> {
+        Self::with_context(GpuContext::new()?)
+    }
+
+    /// A backend on the caller's device and queue.
+    pub fn with_context(ctx: GpuContext) -> Result<Self> {
+        Ok(GpuBackend {
+            voronoi: VoronoiKernel::new(&ctx)?,
+            sampling: SamplingKernel::new(&ctx)?,
+            sensing: SensingKernel::new(&ctx)?,
+            staging: Staging::new(),
+            resident: None,
+            ctx,
+        })
+    }
+
+    /// The device and queue in use.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+}
+
+/// The resident buffers, with room for `robots` robots.
+fn resident(r: &Option<Resident>, robots: usize) -> Result<&Resident> {
+    let r = r.as_ref().expect("prepare() first");
+    if robots > r.max_robots {
+        return Err(Error::Usage(format!(
+            "{robots} robots but the GPU backend was prepared for {}",
+            r.max_robots
+        )));
+    }
+    Ok(r)
+}
+
+impl Backend for GpuBackend {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "gpu".into(),
+            device: self.ctx.describe(),
+        }
+    }
+
+    fn prepare(
+        &mut self,
+        grid: &Grid,
+        pod: &[f32],
+        max_robots: usize,
+        max_points: usize,
+        samples: usize,
+    ) -> Result<()> {
+        let max_groups = self.ctx.max_groups() as usize;
+        if max_robots > max_groups {
+            return Err(Error::Gpu(format!(
+                "{max_robots} robots exceed the adapter's max_compute_workgroups_per_dimension ({max_groups})"
+            )));
+        }
+        if samples.div_ceil(ROBOT_GROUP as usize) > max_groups {
+            return Err(Error::Gpu(format!(
+                "{samples} samples exceed {ROBOT_GROUP} x max_compute_workgroups_per_dimension ({max_groups})"
+            )));
+        }
+        let cells = grid.cells();
+        let n = max_robots.max(1);
+        let mut bits = vec![0u32; cells.div_ceil(32)];
+        for (i, &b) in grid.blocked.iter().enumerate() {
+            if b {
+                bits[i >> 5] |= 1 << (i & 31);
+            }
+        }
+        let ctx = &self.ctx;
+        let res = Resident {
+            width: grid.width,
+            height: grid.height,
+            max_robots: n,
+            blocked: ctx.storage("blocked", (bits.len() * 4) as u64)?,
+            labels: ctx.storage("labels", (cells * 4) as u64)?,
+            boxes: ctx.storage("boxes", (n * 16) as u64)?,
+            pod: ctx.storage("pod", (cells * 4) as u64)?,
+        };
+        ctx.queue
+            .write_buffer(&res.blocked, 0, bytemuck::cast_slice(&bits));
+        ctx.queue
+            .write_buffer(&res.pod, 0, bytemuck::cast_slice(pod));
+        self.voronoi.prepare(ctx, &res)?;
+        self.sampling
+            .prepare(ctx, &res, samples, samples.clamp(1, 16))?;
+        self.sensing.prepare(ctx, &res, max_points)?;
+        self.resident = Some(res);
+        Ok(())
+    }
+
+    fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()> {
+        let res = resident(&self.resident, sites.len())?;
+        self.voronoi
+            .run(&self.ctx, res, &mut self.staging, sites, homes, out)
+    }
+
+    fn candidates(
+        &mut self,
+        _labels: &LabelField,
+        ids: &[u32],
+        params: &SampleParams,
+        k: usize,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        let res = resident(&self.resident, ids.len())?;
+        self.sampling
+            .run(&self.ctx, res, &mut self.staging, ids, params, k, out)
+    }
+
+    fn all_samples(
+        &mut self,
+        _labels: &LabelField,
+        _cands: &Candidates,
+        robot: usize,
+        out: &mut Vec<Sample>,
+    ) -> Result<()> {
+        self.sampling
+            .read_samples(&self.ctx, &mut self.staging, robot, out)
+    }
+
+    fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {
+        let res = resident(&self.resident, list.sweeps.len())?;
+        self.sensing.sense(&self.ctx, res, list, beta)
+    }
+
+    fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
+        let res = resident(&self.resident, 0)?;
+        self.sensing
+            .mass_blocks(&self.ctx, res, &mut self.staging, out)
+    }
+
+    fn read_pod(&mut self, out: &mut Vec<f32>) -> Result<()> {
+        let res = resident(&self.resident, 0)?;
+        let bytes = (res.width * res.height * 4) as u64;
+        let enc = self.ctx.encoder();
+        let data = self
+            .staging
+            .submit_and_read(&self.ctx, enc, &[(&res.pod, 0, bytes)])?;
+        out.clear();
+        out.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        Ok(())
+    }
+}

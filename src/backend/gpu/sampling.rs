@@ -1,0 +1,221 @@
+//! Stage 2 on the GPU: `shaders/sampling.wgsl` (entry points `draw_samples`, `select_top`).
+//! CPU reference: [`crate::sampling`] (`draw_samples`, `top_k`).
+
+use super::program::{pass, struct_layout, Binding, Program, Staging, StructLayout};
+use super::{GpuContext, Resident};
+use crate::error::{Error, Result};
+use crate::sampling::{Candidates, Sample, SampleParams};
+use crate::shaders::ROBOT_GROUP;
+use bytemuck::{Pod, Zeroable};
+
+/// The uniform of `shaders/sampling.wgsl` (`struct Params`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct SamplingParams {
+    /// Grid columns.
+    pub width: u32,
+    /// Robots.
+    pub n_robots: u32,
+    /// Samples per robot.
+    pub samples: u32,
+    /// Rejection tries per sample.
+    pub attempts: u32,
+    /// Iteration (first counter word).
+    pub iteration: u32,
+    /// Seed, low word.
+    pub seed_lo: u32,
+    /// Seed, high word.
+    pub seed_hi: u32,
+    /// Candidates kept per robot.
+    pub k: u32,
+}
+
+/// The bindings of `shaders/sampling.wgsl`.
+pub const BINDINGS: &[Binding] = &[
+    Binding::uniform(0, "params"),
+    Binding::read(1, "labels"),
+    Binding::read(2, "boxes"),
+    Binding::read(3, "ids"),
+    Binding::read(4, "pod"),
+    Binding::write(5, "samples"),
+    Binding::write(6, "top"),
+];
+
+/// The structs shared with `shaders/sampling.wgsl`.
+pub fn layouts() -> Vec<StructLayout> {
+    vec![struct_layout!(
+        "sampling",
+        "Params",
+        SamplingParams {
+            width,
+            n_robots,
+            samples,
+            attempts,
+            iteration,
+            seed_lo,
+            seed_hi,
+            k
+        }
+    )]
+}
+
+/// Stage 2: `N` samples per robot and the best `k`.
+pub struct SamplingKernel {
+    draw_samples: wgpu::ComputePipeline,
+    select_top: wgpu::ComputePipeline,
+    program: Program,
+    params: wgpu::Buffer,
+    ids: Option<wgpu::Buffer>,
+    samples: Option<wgpu::Buffer>,
+    top: Option<wgpu::Buffer>,
+    top_k: usize,
+    samples_per_robot: usize,
+    bind: Option<wgpu::BindGroup>,
+}
+
+impl SamplingKernel {
+    /// Compiles the module.
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        let program = Program::new(&ctx.device, crate::shaders::sampling(), BINDINGS)?;
+        Ok(SamplingKernel {
+            draw_samples: program.pipeline("draw_samples"),
+            select_top: program.pipeline("select_top"),
+            program,
+            params: ctx.uniform::<SamplingParams>("sampling params")?,
+            ids: None,
+            samples: None,
+            top: None,
+            top_k: 0,
+            samples_per_robot: 0,
+            bind: None,
+        })
+    }
+
+    /// Allocates the per-robot buffers for `samples` samples and `k` candidates per robot, and
+    /// binds the resident ones.
+    pub fn prepare(
+        &mut self,
+        ctx: &GpuContext,
+        res: &Resident,
+        samples: usize,
+        k: usize,
+    ) -> Result<()> {
+        let n = res.max_robots as u64;
+        self.ids = Some(ctx.storage("ids", n * 4)?);
+        self.samples = Some(ctx.storage("samples", n * samples as u64 * 8)?);
+        self.samples_per_robot = samples;
+        self.resize_top(ctx, res, k)
+    }
+
+    fn resize_top(&mut self, ctx: &GpuContext, res: &Resident, k: usize) -> Result<()> {
+        let top = ctx.storage("top", (res.max_robots * k * 8) as u64)?;
+        self.bind = Some(self.program.bind(
+            &ctx.device,
+            &[
+                (0, &self.params),
+                (1, &res.labels),
+                (2, &res.boxes),
+                (3, self.ids.as_ref().expect("prepared")),
+                (4, &res.pod),
+                (5, self.samples.as_ref().expect("prepared")),
+                (6, &top),
+            ],
+        ));
+        self.top = Some(top);
+        self.top_k = k;
+        Ok(())
+    }
+
+    /// Records the sample and selection passes for `n` robots, `samples` each.
+    pub fn dispatch(&self, enc: &mut wgpu::CommandEncoder, n: usize, samples: usize) {
+        pass(
+            enc,
+            "sampling",
+            self.bind.as_ref().expect("prepared"),
+            &[
+                (
+                    &self.draw_samples,
+                    ((samples as u32).div_ceil(ROBOT_GROUP), n as u32),
+                ),
+                (&self.select_top, (1, n as u32)),
+            ],
+        );
+    }
+
+    /// Uploads the ids and parameters, runs both passes and reads the best `k` per robot.
+    pub fn run(
+        &mut self,
+        ctx: &GpuContext,
+        res: &Resident,
+        staging: &mut Staging,
+        ids: &[u32],
+        params: &SampleParams,
+        k: usize,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        let n = ids.len();
+        if k > self.top_k {
+            self.resize_top(ctx, res, k)?;
+        }
+        if params.samples as usize != self.samples_per_robot {
+            return Err(Error::Usage(format!(
+                "{} samples but the GPU backend was prepared for {}",
+                params.samples, self.samples_per_robot
+            )));
+        }
+        let q = &ctx.queue;
+        q.write_buffer(
+            self.ids.as_ref().expect("prepared"),
+            0,
+            bytemuck::cast_slice(ids),
+        );
+        let sp = SamplingParams {
+            width: res.width as u32,
+            n_robots: n as u32,
+            samples: params.samples,
+            attempts: params.attempts,
+            iteration: params.iteration,
+            seed_lo: params.seed as u32,
+            seed_hi: (params.seed >> 32) as u32,
+            k: k as u32,
+        };
+        q.write_buffer(&self.params, 0, bytemuck::bytes_of(&sp));
+        let mut enc = ctx.encoder();
+        self.dispatch(&mut enc, n, params.samples as usize);
+        let top = self.top.as_ref().expect("prepared");
+        let data = staging.submit_and_read(ctx, enc, &[(top, 0, (n * k * 8) as u64)])?;
+        let pairs: &[[u32; 2]] = bytemuck::cast_slice(&data[0]);
+        out.k = k;
+        out.params = *params;
+        out.ids.clear();
+        out.ids.extend_from_slice(ids);
+        out.cells.clear();
+        out.values.clear();
+        for p in pairs {
+            out.cells.push(p[0]);
+            out.values.push(if p[0] == u32::MAX {
+                f32::NAN
+            } else {
+                f32::from_bits(p[1] - 1)
+            });
+        }
+        Ok(())
+    }
+
+    /// All samples of robot `robot` from the last [`SamplingKernel::run`], in sample order.
+    pub fn read_samples(
+        &self,
+        ctx: &GpuContext,
+        staging: &mut Staging,
+        robot: usize,
+        out: &mut Vec<Sample>,
+    ) -> Result<()> {
+        let ns = self.samples_per_robot as u64;
+        let sb = self.samples.as_ref().expect("prepared");
+        let data =
+            staging.submit_and_read(ctx, ctx.encoder(), &[(sb, robot as u64 * ns * 8, ns * 8)])?;
+        out.clear();
+        out.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        Ok(())
+    }
+}
