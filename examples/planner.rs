@@ -71,15 +71,7 @@ fn main() -> podsearch::Result<()> {
     })?;
 
     // On board: robot 0 plans the next iteration from its own view and its neighbours'.
-    let views: Vec<RobotView> = sim
-        .robots()
-        .iter()
-        .map(|r| RobotView {
-            id: r.id,
-            position: r.position,
-            home: r.home,
-        })
-        .collect();
+    let views: Vec<RobotView> = sim.robots().iter().map(RobotView::from).collect();
     let pod_now = sim.pod()?;
     let plan = plan_robot(
         &grid,

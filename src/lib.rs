@@ -65,3 +65,10 @@ pub mod voronoi;
 pub use error::{Error, Result};
 pub use scenario::{Scenario, SearchParams};
 pub use sim::{plan_robot, Simulation};
+
+/// The geometry types of the API (positions and polygons that planners hand in).
+pub use nalgebra::{Point2, Vector2};
+/// The `wgpu` this crate is built against, so that a planner's device and queue are of the
+/// same version ([`backend::GpuContext::from_device`]).
+#[cfg(feature = "gpu")]
+pub use wgpu;

@@ -120,6 +120,79 @@ pub fn below(r: u32, n: u32) -> u32 {
 /// Stream tags: the fourth counter word of draws that are not Monte Carlo samples, so that
 /// they never reuse a sample's numbers.
 pub mod stream {
-    /// Random robot placement (`robots.random`).
+    /// Random robot placement (`robots.random`) and generated scenarios.
     pub const PLACEMENT: u32 = 0xFFFF_0001;
+    /// [`super::PhiloxRng`] made with `rand::SeedableRng` (planners, baselines).
+    pub const GENERIC: u32 = 0xFFFF_0002;
+}
+
+/// The counter-based stream behind the `rand` traits: the draws that are not Monte Carlo
+/// samples (random robot placement, generated scenarios, and planners or baselines that want
+/// an [`rand::RngCore`]) come from here, reproducibly from the seed and a stream tag.
+///
+/// Word `j` of the stream is word 0 of `philox4x32_10([j, lane, 0, stream], seed_key(seed))`
+/// (one word per counter, so that draw `j` is addressable without generating the ones before
+/// it). `next_u64` is two consecutive words, low first.
+///
+/// ```
+/// use rand::{Rng, RngCore, SeedableRng};
+/// let mut a = podsearch::rng::PhiloxRng::new(7, podsearch::rng::stream::PLACEMENT, 0);
+/// let w = podsearch::rng::philox4x32_10([0, 0, 0, podsearch::rng::stream::PLACEMENT], [7, 0])[0];
+/// assert_eq!(a.next_u32(), w);
+/// let x: f64 = podsearch::rng::PhiloxRng::seed_from_u64(3).random();
+/// assert!((0.0..1.0).contains(&x));
+/// ```
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PhiloxRng {
+    key: [u32; 2],
+    lane: u32,
+    stream: u32,
+    counter: u32,
+}
+
+impl PhiloxRng {
+    /// The stream `stream` (a [`stream`] tag), sub-stream `lane`, of `seed`.
+    pub fn new(seed: u64, stream: u32, lane: u32) -> Self {
+        PhiloxRng {
+            key: seed_key(seed),
+            lane,
+            stream,
+            counter: 0,
+        }
+    }
+
+    /// Words drawn so far (the next counter).
+    pub fn position(&self) -> u32 {
+        self.counter
+    }
+}
+
+impl rand::RngCore for PhiloxRng {
+    fn next_u32(&mut self) -> u32 {
+        let r = philox4x32_10([self.counter, self.lane, 0, self.stream], self.key);
+        self.counter = self.counter.wrapping_add(1);
+        r[0]
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        let lo = self.next_u32() as u64;
+        let hi = self.next_u32() as u64;
+        lo | (hi << 32)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(4) {
+            let w = self.next_u32().to_le_bytes();
+            chunk.copy_from_slice(&w[..chunk.len()]);
+        }
+    }
+}
+
+impl rand::SeedableRng for PhiloxRng {
+    type Seed = [u8; 8];
+
+    /// The [`stream::GENERIC`] stream of the little-endian seed.
+    fn from_seed(seed: [u8; 8]) -> Self {
+        PhiloxRng::new(u64::from_le_bytes(seed), stream::GENERIC, 0)
+    }
 }

@@ -11,6 +11,7 @@ use crate::sampling::{self, Candidates, SampleParams};
 use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
 use crate::sensing::{self, SensingMode, SweepList};
 use crate::voronoi::{self, LabelField};
+use nalgebra::Point2;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -62,6 +63,24 @@ pub struct RobotRecord {
     pub steps: usize,
     /// Length of the path driven, in cells.
     pub distance: f64,
+    /// True when a vertex of an observed path ([`Simulation::observe`]) lay outside the
+    /// robot's `D_i` (never with the built-in control law).
+    pub left_region: bool,
+    /// True when a vertex of an observed path lay strictly inside an obstacle cell.
+    pub in_obstacle: bool,
+}
+
+/// One robot's goal for the current iteration ([`Simulation::plan`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    /// Robot id.
+    pub id: u32,
+    /// The goal vertex `(col, row)` its navigation function leads to.
+    pub vertex: (usize, usize),
+    /// The sampled cell (row-major index), which has `vertex` as a corner.
+    pub cell: u32,
+    /// The sampled cell's centre `(x, y)`: where the final leg ends.
+    pub target: [f64; 2],
 }
 
 /// The metrics of one iteration.
@@ -116,8 +135,19 @@ pub struct Simulation {
     blocks: Vec<f32>,
     sites: Vec<[i32; 2]>,
     homes: Vec<u32>,
+    /// Set by [`Simulation::plan`], cleared when the iteration is committed.
+    planned: Option<PlanState>,
+    flags: Vec<(bool, bool)>,
     ids: Vec<u32>,
     next_homes: Vec<u32>,
+}
+
+/// What [`Simulation::plan`] leaves for the rest of the iteration.
+#[derive(Clone, Debug)]
+struct PlanState {
+    failed: Vec<u32>,
+    /// Seconds of labels, sampling, navfn.
+    seconds: [f64; 3],
 }
 
 /// Outcome of walking a candidate list.
@@ -242,6 +272,8 @@ impl Simulation {
             blocks,
             sites: Vec::new(),
             homes: Vec::new(),
+            planned: None,
+            flags: Vec::new(),
             ids: Vec::new(),
             next_homes: Vec::new(),
         })
@@ -265,6 +297,14 @@ impl Simulation {
     /// The active robots, in partition order (ascending id).
     pub fn robots(&self) -> &[Robot] {
         &self.robots
+    }
+
+    /// The active robots' positions, in partition order.
+    pub fn positions(&self) -> Vec<Point2<f64>> {
+        self.robots
+            .iter()
+            .map(|r| Point2::new(r.position[0], r.position[1]))
+            .collect()
     }
 
     /// Iterations done so far.
@@ -358,6 +398,12 @@ impl Simulation {
             .ok_or_else(|| Error::Usage(format!("no active robot with id {id}")))?;
         if self.robots.len() == 1 {
             return Err(Error::Usage("cannot remove the last robot".into()));
+        }
+        if self.planned.is_some() {
+            return Err(Error::Usage(
+                "cannot remove a robot between plan() and observe(): finish the iteration first"
+                    .into(),
+            ));
         }
         self.robots.remove(i);
         Ok(())
@@ -554,32 +600,173 @@ impl Simulation {
         Ok(failed)
     }
 
-    /// Runs one iteration: labels, samples, feasibility and navigation functions, control,
-    /// sensing, mass.
+    /// Stages 1-4 for the current positions: applies the failures due now, then partition,
+    /// samples, feasibility and navigation functions ([`Simulation::navigation_fields`]);
+    /// returns each active robot's goal (`None` when nothing reachable was sampled). Nobody
+    /// moves: finish the iteration with [`Simulation::observe`] (the robots' own paths) or
+    /// [`Simulation::drive`] (the built-in control law). Calling it again before that returns
+    /// the same plan.
+    pub fn plan(&mut self) -> Result<Vec<Option<Goal>>> {
+        if self.planned.is_none() {
+            let failed = self.apply_failures()?;
+            let t0 = Instant::now();
+            self.stage_labels()?;
+            let t1 = Instant::now();
+            self.stage_sampling()?;
+            let t2 = Instant::now();
+            self.stage_navfn()?;
+            let t3 = Instant::now();
+            let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+            self.planned = Some(PlanState {
+                failed,
+                seconds: [secs(t0, t1), secs(t1, t2), secs(t2, t3)],
+            });
+        }
+        let w = self.grid.width;
+        Ok(self
+            .robots
+            .iter()
+            .zip(self.goals.iter().zip(&self.targets))
+            .map(|(r, (g, c))| match (g, c) {
+                (Some(v), Some(c)) => Some(Goal {
+                    id: r.id,
+                    vertex: *v,
+                    cell: *c,
+                    target: [
+                        (*c as usize % w) as f64 + 0.5,
+                        (*c as usize / w) as f64 + 0.5,
+                    ],
+                }),
+                _ => None,
+            })
+            .collect())
+    }
+
+    /// The built-in control law for the planned iteration: each active robot's exact path
+    /// (its start, then every straight segment's end), as [`Simulation::observe`] takes it.
+    /// Moves nobody; [`Simulation::step`] is [`Simulation::plan`], this, and
+    /// [`Simulation::observe`] in one.
+    pub fn drive(&mut self) -> Result<Vec<Vec<[f64; 2]>>> {
+        self.plan()?;
+        self.stage_control();
+        Ok(self.tracks.clone())
+    }
+
+    /// Finishes the planned iteration with the paths the robots actually drove (one polyline
+    /// per active robot, in grid coordinates, from wherever their own controllers took them; a
+    /// path that does not start at the robot's position is taken to start there). Applies the
+    /// sensing of [`SearchParams::sensing`] along them, moves the robots to their ends and
+    /// records the iteration; its `time` is the longest `length / u_max` of the paths. A path
+    /// that leaves the robot's `D_i` or enters an obstacle is accepted and reported in the
+    /// record (`left_region`, `in_obstacle`); one that leaves the grid, holds a non-finite
+    /// point, or a wrong number of paths is an error (and nothing changes).
+    pub fn observe(&mut self, paths: &[Vec<[f64; 2]>]) -> Result<&IterationRecord> {
+        self.plan()?;
+        let n = self.robots.len();
+        if paths.len() != n {
+            return Err(Error::Usage(format!(
+                "observe: {} paths for {n} active robots",
+                paths.len()
+            )));
+        }
+        let (w, h) = (self.grid.width as f64, self.grid.height as f64);
+        for (i, path) in paths.iter().enumerate() {
+            if let Some(p) = path.iter().find(|p| {
+                !(p[0].is_finite()
+                    && p[1].is_finite()
+                    && p[0] >= 0.0
+                    && p[1] >= 0.0
+                    && p[0] <= w
+                    && p[1] <= h)
+            }) {
+                return Err(Error::Usage(format!(
+                    "observe: path of robot {} (id {}) leaves the {w} x {h} grid at ({}, {})",
+                    i, self.robots[i].id, p[0], p[1]
+                )));
+            }
+        }
+        let t3 = Instant::now();
+        let width = self.grid.width;
+        self.paths.resize_with(n, Vec::new);
+        self.tracks.resize_with(n, Vec::new);
+        self.outcomes.resize(
+            n,
+            control::DriveOutcome {
+                steps: 0,
+                reached: false,
+            },
+        );
+        self.next_homes.resize(n, 0);
+        self.flags.clear();
+        let mut elapsed: f64 = 0.0;
+        for (i, path) in paths.iter().enumerate() {
+            let r = self.robots[i];
+            let track = &mut self.tracks[i];
+            track.clear();
+            track.push(r.position);
+            track.extend(path.iter().copied().skip_while(|&p| p == r.position));
+            if track.len() == 1 {
+                track.push(r.position);
+            }
+            self.paths[i].clone_from(track);
+            let end = *track.last().expect("two points");
+            let target = self.targets[i].map(|c| {
+                [
+                    (c as usize % width) as f64 + 0.5,
+                    (c as usize / width) as f64 + 0.5,
+                ]
+            });
+            let reached = target.is_some_and(|t| {
+                ((t[0] - end[0]).powi(2) + (t[1] - end[1]).powi(2)).sqrt()
+                    <= self.params.goal_tolerance
+            });
+            self.outcomes[i] = control::DriveOutcome {
+                steps: (track.len() - 1) as u32,
+                reached,
+            };
+            let u = self.team[r.id as usize].u_max;
+            elapsed = elapsed.max(path_length(track) / u);
+            let labels = &self.labels.label;
+            let left = track
+                .iter()
+                .any(|&p| !in_closed_cells(&self.grid, p, |c| labels[c] == i as i32));
+            let blocked = track.iter().any(|&p| strictly_in_obstacle(&self.grid, p));
+            self.flags.push((left, blocked));
+            self.next_homes[i] = home_cell(&self.grid, labels, i as i32, end, r.home);
+        }
+        self.stage_sensing()?;
+        let t4 = Instant::now();
+        Ok(self.commit(elapsed, 0.0, (t4 - t3).as_secs_f64()))
+    }
+
+    /// Runs one iteration: labels, samples, feasibility and navigation functions
+    /// ([`Simulation::plan`]), control ([`Simulation::drive`]), sensing, mass.
     pub fn step(&mut self) -> Result<&IterationRecord> {
-        let failed = self.apply_failures()?;
-        let t0 = Instant::now();
-        self.stage_labels()?;
-        let t1 = Instant::now();
-        self.stage_sampling()?;
-        let t2 = Instant::now();
-        self.stage_navfn()?;
+        self.plan()?;
         let t3 = Instant::now();
         self.stage_control();
         let t4 = Instant::now();
         self.stage_sensing()?;
         let t5 = Instant::now();
-        let n = self.robots.len();
-        let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
         let most_steps = self.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
         let elapsed = most_steps as f64 * self.params.dt;
+        self.flags.clear();
+        self.flags.resize(self.robots.len(), (false, false));
+        Ok(self.commit(elapsed, (t4 - t3).as_secs_f64(), (t5 - t4).as_secs_f64()))
+    }
+
+    /// Records the iteration whose paths and sensing are done and clears the plan.
+    fn commit(&mut self, elapsed: f64, control_s: f64, sensing_s: f64) -> &IterationRecord {
+        let plan = self.planned.take().expect("planned");
+        let n = self.robots.len();
         self.time += elapsed;
         let w = self.grid.width;
+        let [labels, sampling, navfn] = plan.seconds;
         let record = IterationRecord {
             iteration: self.iteration,
             time: elapsed,
             cumulative_time: self.time,
-            failed,
+            failed: plan.failed,
             mass: self.mass,
             detected_fraction: if self.initial_mass > 0.0 {
                 1.0 - self.mass / self.initial_mass
@@ -599,20 +786,22 @@ impl Simulation {
                     end: self.robots[i].position,
                     steps: self.paths[i].len() - 1,
                     distance: path_length(&self.tracks[i]),
+                    left_region: self.flags[i].0,
+                    in_obstacle: self.flags[i].1,
                 })
                 .collect(),
             seconds: StageSeconds {
-                labels: secs(t0, t1),
-                sampling: secs(t1, t2),
-                navfn: secs(t2, t3),
-                control: secs(t3, t4),
-                sensing: secs(t4, t5),
-                total: secs(t0, t5),
+                labels,
+                sampling,
+                navfn,
+                control: control_s,
+                sensing: sensing_s,
+                total: labels + sampling + navfn + control_s + sensing_s,
             },
         };
         self.iteration += 1;
         self.history.push(record);
-        Ok(self.history.last().expect("just pushed"))
+        self.history.last().expect("just pushed")
     }
 
     /// Runs `iterations` iterations, calling `progress` after each.
@@ -629,6 +818,60 @@ impl Simulation {
     }
 }
 
+/// True when `p` lies in the closed square of a cell `c` with `own(c)`.
+fn in_closed_cells(grid: &Grid, p: [f64; 2], own: impl Fn(usize) -> bool) -> bool {
+    let eps = 1e-9;
+    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
+        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
+            if x >= 0.0
+                && y >= 0.0
+                && (x as usize) < grid.width
+                && (y as usize) < grid.height
+                && own(y as usize * grid.width + x as usize)
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// True when `p` is strictly inside a blocked cell.
+fn strictly_in_obstacle(grid: &Grid, p: [f64; 2]) -> bool {
+    let (x, y) = (p[0].floor(), p[1].floor());
+    p[0] > x
+        && p[1] > y
+        && (x as usize) < grid.width
+        && (y as usize) < grid.height
+        && grid.blocked[y as usize * grid.width + x as usize]
+}
+
+/// The home cell of a robot that ended at `p`: its old home if that holds `p`, else a free
+/// cell of its own region holding `p`, else any free cell holding `p`, else the old home.
+fn home_cell(grid: &Grid, labels: &[i32], me: i32, p: [f64; 2], old: u32) -> u32 {
+    let mut own = None;
+    let mut free = None;
+    let eps = 1e-9;
+    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
+        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
+            if x < 0.0 || y < 0.0 || x as usize >= grid.width || y as usize >= grid.height {
+                continue;
+            }
+            let c = y as usize * grid.width + x as usize;
+            if c as u32 == old {
+                return old;
+            }
+            if !grid.blocked[c] {
+                if labels[c] == me {
+                    own.get_or_insert(c as u32);
+                }
+                free.get_or_insert(c as u32);
+            }
+        }
+    }
+    own.or(free).unwrap_or(old)
+}
+
 /// The length of a polyline.
 pub fn path_length(points: &[[f64; 2]]) -> f64 {
     points
@@ -642,10 +885,20 @@ pub fn path_length(points: &[[f64; 2]]) -> f64 {
 pub struct RobotView {
     /// Robot id (the tie-break order and the random-number stream).
     pub id: u32,
-    /// Position `(x, y)`.
-    pub position: [f64; 2],
+    /// Position `(x, y)` in cells (`x` = column, `y` = row).
+    pub position: Point2<f64>,
     /// Home cell (row-major index): the cell it stands in.
     pub home: u32,
+}
+
+impl From<&Robot> for RobotView {
+    fn from(r: &Robot) -> Self {
+        RobotView {
+            id: r.id,
+            position: Point2::new(r.position[0], r.position[1]),
+            home: r.home,
+        }
+    }
 }
 
 /// A robot's own plan for one iteration.
@@ -681,7 +934,10 @@ pub fn plan_robot(
         .collect();
     team.push(me);
     team.sort_by_key(|r| r.id);
-    let sites: Vec<[i32; 2]> = team.iter().map(|r| to_fixed(r.position)).collect();
+    let sites: Vec<[i32; 2]> = team
+        .iter()
+        .map(|r| to_fixed([r.position.x, r.position.y]))
+        .collect();
     let homes: Vec<u32> = team.iter().map(|r| r.home).collect();
     let mut labels = LabelField::default();
     voronoi::compute_labels(grid, &sites, &homes, &mut labels);
@@ -706,7 +962,7 @@ pub fn plan_robot(
     let (goal, target) = match try_candidates(
         &mut field,
         grid.width,
-        me.position,
+        [me.position.x, me.position.y],
         me.home,
         cells,
         usize::MAX,

@@ -311,11 +311,7 @@ fn onboard_planner_agrees_with_the_simulation() {
     let views: Vec<podsearch::sim::RobotView> = sim
         .robots()
         .iter()
-        .map(|r| podsearch::sim::RobotView {
-            id: r.id,
-            position: r.position,
-            home: r.home,
-        })
+        .map(podsearch::sim::RobotView::from)
         .collect();
     let plans: Vec<_> = views
         .iter()
@@ -490,4 +486,34 @@ fn philox_eight_lanes_equal_single_calls() {
             );
         }
     }
+}
+
+#[test]
+fn placement_draws_through_the_rand_face_of_philox() {
+    use podsearch::rng::{below, philox4x32_10, seed_key, stream, PhiloxRng};
+    use rand::RngCore;
+    // the stream is word 0 of philox([j, lane, 0, stream]) for j = 0, 1, ...
+    let mut rng = PhiloxRng::new(42, stream::PLACEMENT, 3);
+    for j in 0..100u32 {
+        let want = philox4x32_10([j, 3, 0, stream::PLACEMENT], seed_key(42))[0];
+        assert_eq!(rng.next_u32(), want);
+    }
+    // random placement is that stream, mapped to cells, first free distinct cells kept
+    let mut grid = Grid::new(37, 23);
+    for i in (0..grid.cells()).step_by(3) {
+        grid.blocked[i] = true;
+    }
+    let got = podsearch::scenario::random_positions(&grid, 50, 9).unwrap();
+    let mut want = Vec::new();
+    let mut used = std::collections::HashSet::new();
+    let mut j = 0u32;
+    while want.len() < 50 {
+        let r = philox4x32_10([j, 0, 0, stream::PLACEMENT], seed_key(9))[0];
+        j += 1;
+        let cell = below(r, grid.cells() as u32) as usize;
+        if !grid.blocked[cell] && used.insert(cell) {
+            want.push([(cell % 37) as f64 + 0.5, (cell / 37) as f64 + 0.5]);
+        }
+    }
+    assert_eq!(got, want);
 }
