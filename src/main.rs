@@ -142,8 +142,9 @@ fn main() {
     }
 }
 
-fn make_backend(choice: BackendChoice) -> Result<Box<dyn backend::Backend>> {
-    backend::create(choice, &mut |msg| eprintln!("{msg}"))
+fn make_backend(choice: BackendChoice, sc: &Scenario) -> Result<Box<dyn backend::Backend>> {
+    let work = backend::Workload::of(sc);
+    backend::create_for(choice, Some(work), &mut |msg| eprintln!("{msg}"))
 }
 
 fn real_main(cli: Cli) -> Result<()> {
@@ -162,7 +163,7 @@ fn real_main(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::GpuInfo => {
-            let b = make_backend(BackendChoice::Gpu)?;
+            let b = backend::create(BackendChoice::Gpu, &mut |msg| eprintln!("{msg}"))?;
             println!("{}", b.info().device);
             Ok(())
         }
@@ -200,7 +201,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 navfn_figures,
                 progress: true,
             };
-            let sum = output::run::run(&sc, make_backend(backend.into())?, &opts)?;
+            let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts)?;
             let m = &sum.medians;
             println!(
                 "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
@@ -300,7 +301,7 @@ fn initial_labels(
     choice: BackendChoice,
 ) -> Result<(podsearch::voronoi::LabelField, String)> {
     sc.validate()?;
-    let mut b = make_backend(choice)?;
+    let mut b = make_backend(choice, sc)?;
     b.prepare(
         &sc.grid,
         &sc.pod,

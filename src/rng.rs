@@ -48,10 +48,11 @@ pub fn philox4x32_10_x8(ctr: &mut [[u32; 8]; 4], key: [u32; 2]) {
         unsafe { avx2::philox_x8(ctr, key) };
         return;
     }
-    for l in 0..8 {
-        let r = philox4x32_10([ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]], key);
-        for w in 0..4 {
-            ctr[w][l] = r[w];
+    let lanes: [[u32; 4]; 8] =
+        std::array::from_fn(|l| philox4x32_10([ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]], key));
+    for (w, word) in ctr.iter_mut().enumerate() {
+        for (l, v) in word.iter_mut().enumerate() {
+            *v = lanes[l][w];
         }
     }
 }

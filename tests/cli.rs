@@ -189,3 +189,78 @@ fn backend_selection_without_an_adapter() {
         "{err}"
     );
 }
+
+#[cfg(feature = "gpu")]
+#[test]
+fn auto_skips_a_software_adapter_unless_it_is_named() {
+    // CI's only adapter is lavapipe (a CPU rasteriser): `auto` must not pick it by itself
+    let Ok(g) = podsearch::backend::GpuBackend::new() else {
+        return; // no adapter at all: covered by backend_selection_without_an_adapter
+    };
+    let ctx = g.context().clone();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: Option<&str>| {
+        let mut c = bin();
+        c.env_remove("WGPU_ADAPTER_NAME");
+        if let Some(n) = name {
+            c.env("WGPU_ADAPTER_NAME", n);
+        }
+        let o = c
+            .args([
+                "run",
+                paper().to_str().unwrap(),
+                "--out",
+                dir.path().to_str().unwrap(),
+            ])
+            .args(["--iterations", "1", "--no-figures", "--backend", "auto"])
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("metrics.json")).unwrap())
+                .unwrap();
+        (
+            m["backend"]["kind"].as_str().unwrap().to_string(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (kind, err) = run(None);
+    if ctx.is_software() {
+        assert_eq!(kind, "cpu", "{err}");
+        assert!(err.contains("software rasteriser"), "{err}");
+        let (kind, err) = run(Some(&ctx.info.name));
+        assert_eq!(kind, "gpu", "named: {err}");
+    } else {
+        assert_eq!(kind, "gpu", "{err}");
+    }
+}
+
+#[cfg(feature = "gpu")]
+#[test]
+fn fits_names_the_limit_a_workload_exceeds() {
+    let Ok(g) = podsearch::backend::GpuBackend::new() else {
+        return;
+    };
+    use podsearch::backend::{GpuBackend, Workload};
+    let ctx = g.context();
+    let l = ctx.device.limits();
+    let ok = Workload {
+        cells: 1000,
+        robots: 4,
+        samples: 390,
+    };
+    assert!(GpuBackend::fits(ctx, ok).is_ok());
+    let big = Workload {
+        cells: (l.max_storage_buffer_binding_size / 4 + 1) as usize,
+        ..ok
+    };
+    assert!(GpuBackend::fits(ctx, big)
+        .unwrap_err()
+        .contains("map buffer"));
+    let many = Workload {
+        robots: l.max_compute_workgroups_per_dimension as usize + 1,
+        samples: 1,
+        ..ok
+    };
+    assert!(GpuBackend::fits(ctx, many).unwrap_err().contains("robots"));
+}

@@ -97,8 +97,47 @@ pub enum BackendChoice {
     Gpu,
 }
 
-/// Creates the backend for `choice`. `auto` reports its decision through `log`.
+/// What a backend must hold: the grid size, robots and samples per robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Workload {
+    /// Grid cells.
+    pub cells: usize,
+    /// Robots.
+    pub robots: usize,
+    /// Monte Carlo samples per robot.
+    pub samples: usize,
+}
+
+impl Workload {
+    /// The workload of `scenario`.
+    pub fn of(scenario: &crate::Scenario) -> Self {
+        Workload {
+            cells: scenario.grid.cells(),
+            robots: scenario.robots.len(),
+            samples: scenario.params.samples,
+        }
+    }
+}
+
+/// Creates the backend for `choice`, with no workload known ([`create_for`] checks one).
 pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dyn Backend>> {
+    create_for(choice, None, log)
+}
+
+/// Creates the backend for `choice`; `auto` reports its decision through `log`:
+/// * it uses a GPU adapter when there is one that is not a software rasteriser on the CPU
+///   (llvmpipe, lavapipe, WARP: usually slower than the CPU backend) — unless
+///   `WGPU_ADAPTER_NAME` names that adapter;
+/// * and when `workload` fits the adapter's limits ([`GpuBackend::fits`]);
+/// * else it falls back to the CPU backend and says why.
+///
+/// `gpu` uses the adapter whatever it is, and is an error when there is none (the limits are
+/// reported when buffers are made).
+pub fn create_for(
+    choice: BackendChoice,
+    workload: Option<Workload>,
+    log: &mut dyn FnMut(&str),
+) -> Result<Box<dyn Backend>> {
     match choice {
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new())),
         #[cfg(feature = "gpu")]
@@ -112,18 +151,36 @@ pub fn create(choice: BackendChoice, log: &mut dyn FnMut(&str)) -> Result<Box<dy
             "this build has no GPU support (built without the `gpu` feature)".into(),
         )),
         #[cfg(feature = "gpu")]
-        BackendChoice::Auto => match GpuBackend::new() {
-            Ok(b) => {
-                log(&format!("podsearch: using GPU adapter {}", b.info().device));
-                Ok(Box::new(b))
-            }
-            Err(e) => {
+        BackendChoice::Auto => {
+            let ctx = match GpuContext::new() {
+                Ok(c) => c,
+                Err(e) => {
+                    log(&format!(
+                        "podsearch: no usable GPU ({e}); falling back to the CPU backend"
+                    ));
+                    return Ok(Box::new(CpuBackend::new()));
+                }
+            };
+            if ctx.is_software() && std::env::var_os("WGPU_ADAPTER_NAME").is_none() {
                 log(&format!(
-                    "podsearch: no usable GPU ({e}); falling back to the CPU backend"
+                    "podsearch: the only GPU adapter is a software rasteriser ({}), slower than the CPU backend; using the CPU backend (WGPU_ADAPTER_NAME=\"{}\" or --backend gpu uses it anyway)",
+                    ctx.describe(),
+                    ctx.info.name
                 ));
-                Ok(Box::new(CpuBackend::new()))
+                return Ok(Box::new(CpuBackend::new()));
             }
-        },
+            if let Some(w) = workload {
+                if let Err(why) = GpuBackend::fits(&ctx, w) {
+                    log(&format!(
+                        "podsearch: the scenario exceeds the GPU's limits ({why}); falling back to the CPU backend"
+                    ));
+                    return Ok(Box::new(CpuBackend::new()));
+                }
+            }
+            let b = GpuBackend::with_context(ctx)?;
+            log(&format!("podsearch: using GPU adapter {}", b.info().device));
+            Ok(Box::new(b))
+        }
         #[cfg(not(feature = "gpu"))]
         BackendChoice::Auto => {
             log("podsearch: built without the `gpu` feature; using the CPU backend");

@@ -106,6 +106,38 @@ impl GpuBackend {
     pub fn context(&self) -> &GpuContext {
         &self.ctx
     }
+
+    /// Whether `work` fits the device's limits (buffer sizes and workgroup counts), or which
+    /// limit it exceeds.
+    pub fn fits(ctx: &GpuContext, work: super::Workload) -> std::result::Result<(), String> {
+        let l = ctx.device.limits();
+        let binding = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+        let groups = l.max_compute_workgroups_per_dimension as usize;
+        let buffers = [
+            ("map", work.cells as u64 * 4),
+            ("samples", (work.robots * work.samples) as u64 * 8),
+        ];
+        for (name, bytes) in buffers {
+            if bytes > binding {
+                return Err(format!(
+                    "the {name} buffer needs {bytes} bytes, the adapter binds at most {binding}"
+                ));
+            }
+        }
+        if work.robots > groups {
+            return Err(format!(
+                "{} robots, the adapter dispatches at most {groups} workgroups per dimension",
+                work.robots
+            ));
+        }
+        if work.samples.div_ceil(ROBOT_GROUP as usize) > groups {
+            return Err(format!(
+                "{} samples per robot exceed the workgroup limit",
+                work.samples
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The resident buffers, with room for `robots` robots.
@@ -191,9 +223,9 @@ impl Backend for GpuBackend {
         k: usize,
         out: &mut Candidates,
     ) -> Result<()> {
-        let res = resident(&self.resident, ids.len())?;
+        resident(&self.resident, ids.len())?;
         self.sampling
-            .run(&self.ctx, res, &mut self.staging, ids, params, k, out)
+            .run(&self.ctx, &mut self.staging, ids, params, k, out)
     }
 
     fn all_samples(

@@ -70,6 +70,10 @@ pub struct SamplingKernel {
     top: Option<wgpu::Buffer>,
     top_k: usize,
     samples_per_robot: usize,
+    width: usize,
+    max_robots: usize,
+    /// The resident labels, boxes and map it reads (kept for re-binding).
+    resident: Option<[wgpu::Buffer; 3]>,
     bind: Option<wgpu::BindGroup>,
 }
 
@@ -87,6 +91,9 @@ impl SamplingKernel {
             top: None,
             top_k: 0,
             samples_per_robot: 0,
+            width: 0,
+            max_robots: 0,
+            resident: None,
             bind: None,
         })
     }
@@ -104,19 +111,23 @@ impl SamplingKernel {
         self.ids = Some(ctx.storage("ids", n * 4)?);
         self.samples = Some(ctx.storage("samples", n * samples as u64 * 8)?);
         self.samples_per_robot = samples;
-        self.resize_top(ctx, res, k)
+        self.width = res.width;
+        self.max_robots = res.max_robots;
+        self.resident = Some([res.labels.clone(), res.boxes.clone(), res.pod.clone()]);
+        self.resize_top(ctx, k)
     }
 
-    fn resize_top(&mut self, ctx: &GpuContext, res: &Resident, k: usize) -> Result<()> {
-        let top = ctx.storage("top", (res.max_robots * k * 8) as u64)?;
+    fn resize_top(&mut self, ctx: &GpuContext, k: usize) -> Result<()> {
+        let top = ctx.storage("top", (self.max_robots * k * 8) as u64)?;
+        let [labels, boxes, pod] = self.resident.as_ref().expect("prepared");
         self.bind = Some(self.program.bind(
             &ctx.device,
             &[
                 (0, &self.params),
-                (1, &res.labels),
-                (2, &res.boxes),
+                (1, labels),
+                (2, boxes),
                 (3, self.ids.as_ref().expect("prepared")),
-                (4, &res.pod),
+                (4, pod),
                 (5, self.samples.as_ref().expect("prepared")),
                 (6, &top),
             ],
@@ -146,7 +157,6 @@ impl SamplingKernel {
     pub fn run(
         &mut self,
         ctx: &GpuContext,
-        res: &Resident,
         staging: &mut Staging,
         ids: &[u32],
         params: &SampleParams,
@@ -155,7 +165,7 @@ impl SamplingKernel {
     ) -> Result<()> {
         let n = ids.len();
         if k > self.top_k {
-            self.resize_top(ctx, res, k)?;
+            self.resize_top(ctx, k)?;
         }
         if params.samples as usize != self.samples_per_robot {
             return Err(Error::Usage(format!(
@@ -170,7 +180,7 @@ impl SamplingKernel {
             bytemuck::cast_slice(ids),
         );
         let sp = SamplingParams {
-            width: res.width as u32,
+            width: self.width as u32,
             n_robots: n as u32,
             samples: params.samples,
             attempts: params.attempts,
