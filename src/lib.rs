@@ -48,6 +48,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod admission;
 pub mod backend;
 pub mod control;
 pub mod error;

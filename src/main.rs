@@ -156,9 +156,16 @@ fn real_main(cli: Cli) -> Result<()> {
             iterations,
             out,
         } => {
+            if size == 0 || size > podsearch::grid::MAX_SIDE {
+                return Err(Error::Usage(format!(
+                    "--size {size}: must be in 1..={}",
+                    podsearch::grid::MAX_SIDE
+                )));
+            }
             let text = podsearch::scenario::synthetic_toml(size, robots, seed, iterations);
+            // validate (and admit) before writing anything
+            Scenario::parse(&text, &out)?;
             std::fs::write(&out, text).map_err(|e| Error::io(&out, e))?;
-            Scenario::load(&out)?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }

@@ -199,6 +199,16 @@ impl Simulation {
     /// A simulation of `scenario` on `backend` (validates the scenario first).
     pub fn with_backend(scenario: &Scenario, mut backend: Box<dyn Backend>) -> Result<Self> {
         scenario.validate()?;
+        let need = crate::admission::estimate(
+            scenario.grid.cells() as u64,
+            scenario.robots.len() as u64,
+            scenario.params.samples as u64,
+        );
+        let file = scenario
+            .source
+            .clone()
+            .unwrap_or_else(|| "<scenario>".into());
+        crate::admission::check(&file, "scenario", need)?;
         let p = scenario.params.clone();
         let grid = scenario.grid.clone();
         let n = scenario.robots.len();

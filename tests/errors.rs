@@ -237,3 +237,63 @@ fn cli_navfn_and_voronoi_reject_bad_arguments() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn a_scenario_that_does_not_fit_in_memory_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "huge.toml",
+        "[grid]\nwidth = 30000\nheight = 30000\n[pod]\ngaussians = [{ x = 5.0, y = 5.0, sigma = 2.0 }]\n[robots]\npositions = [[1.5, 1.5]]\n[search]\nbeta = 0.2\nsensing_radius = 1.0\nu_max = 1.0\nsamples = 10\niterations = 1\n",
+    );
+    let t0 = std::time::Instant::now();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
+        .env("PODSEARCH_MEMORY_LIMIT", (4u64 << 30).to_string())
+        .args([
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    // 9e8 cells x 48 B = 40.2 GiB against the 4 GiB allowed
+    assert!(
+        err.contains("huge.toml")
+            && err.contains("`grid`")
+            && err.contains("40.2 GiB")
+            && err.contains("4.0 GiB"),
+        "{err}"
+    );
+    assert!(
+        t0.elapsed().as_secs() < 20,
+        "refused quickly, not after allocating"
+    );
+    // `generate` validates before it writes
+    let out = dir.path().join("gen.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
+        .env("PODSEARCH_MEMORY_LIMIT", (1u64 << 30).to_string())
+        .args([
+            "generate",
+            "--size",
+            "65536",
+            "--robots",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!out.exists(), "nothing written for a refused scenario");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("memory"), "{err}");
+    // the estimate itself: linear in cells, samples and robots
+    use podsearch::admission::{estimate, BYTES_PER_CELL, BYTES_PER_ROBOT, BYTES_PER_SAMPLE};
+    assert_eq!(
+        estimate(1000, 3, 7),
+        1000 * BYTES_PER_CELL + 21 * BYTES_PER_SAMPLE + 3 * BYTES_PER_ROBOT
+    );
+}

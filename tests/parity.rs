@@ -20,6 +20,7 @@ use std::path::Path;
 type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
 
 /// The backends under test (the CPU is always first and is the reference).
+#[cfg_attr(not(feature = "gpu"), allow(unused_mut))]
 fn backends() -> Vec<(&'static str, Factory)> {
     let mut v: Vec<(&'static str, Factory)> =
         vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];

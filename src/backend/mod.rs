@@ -183,6 +183,7 @@ pub fn create_for(
         }
         #[cfg(not(feature = "gpu"))]
         BackendChoice::Auto => {
+            let _ = workload; // nothing to fit: the CPU takes what admission allowed
             log("podsearch: built without the `gpu` feature; using the CPU backend");
             Ok(Box::new(CpuBackend::new()))
         }

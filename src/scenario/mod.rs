@@ -444,6 +444,8 @@ impl Scenario {
             (None, Some(w), Some(h)) => {
                 let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
                 let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
+                let cells = (w * h) as u64;
+                crate::admission::check(path, "grid", crate::admission::estimate(cells, 0, 0))?;
                 Grid::new(w as usize, h as usize)
             }
             _ => {

@@ -1,0 +1,95 @@
+//! Admission: refuse, before allocating, what would not fit in memory.
+//!
+//! A run needs memory in proportion to its cells, robots, samples and output rows
+//! ([`estimate`]); the memory available is the smaller of the cgroup limit (`memory.max`,
+//! cgroup v2, or `memory.limit_in_bytes`, v1) less what the cgroup already uses, and
+//! `MemAvailable` of `/proc/meminfo` ([`available`]). A scenario whose estimate exceeds it is
+//! an error that names both numbers, instead of an out-of-memory kill minutes later.
+
+use crate::error::{Error, Result};
+
+/// Bytes per grid cell a run holds at its peak: the obstacle mask, the POD map in the scenario,
+/// the backend and the figures (initial, halfway, final), labels, hit counts, the `f64` map of
+/// a `.npy` being read, with slack (measured: about 38 B/cell on a 4000 x 4000 run).
+pub const BYTES_PER_CELL: u64 = 48;
+
+/// Bytes per Monte Carlo sample kept per robot (sample, order, candidate).
+pub const BYTES_PER_SAMPLE: u64 = 24;
+
+/// Bytes per robot besides its samples (navigation field box, paths, records).
+pub const BYTES_PER_ROBOT: u64 = 64 * 1024;
+
+/// The estimated peak memory of a run on `cells` cells with `robots` robots and `samples`
+/// samples each.
+pub fn estimate(cells: u64, robots: u64, samples: u64) -> u64 {
+    cells
+        .saturating_mul(BYTES_PER_CELL)
+        .saturating_add(
+            robots
+                .saturating_mul(samples)
+                .saturating_mul(BYTES_PER_SAMPLE),
+        )
+        .saturating_add(robots.saturating_mul(BYTES_PER_ROBOT))
+}
+
+fn read_u64(path: &str) -> Option<u64> {
+    std::fs::read_to_string(path).ok()?.trim().parse().ok()
+}
+
+/// The memory this process may still take, in bytes, or `None` when it cannot be told.
+pub fn available() -> Option<u64> {
+    let mut best: Option<u64> = None;
+    let mut take = |v: u64| best = Some(best.map_or(v, |b| b.min(v)));
+    if let Ok(text) = std::fs::read_to_string("/proc/meminfo") {
+        if let Some(kb) = text
+            .lines()
+            .find_map(|l| l.strip_prefix("MemAvailable:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        {
+            take(kb * 1024);
+        }
+    }
+    // cgroup v2, then v1 (a huge v1 number means "no limit")
+    if let Some(max) = read_u64("/sys/fs/cgroup/memory.max") {
+        let used = read_u64("/sys/fs/cgroup/memory.current").unwrap_or(0);
+        take(max.saturating_sub(used));
+    } else if let Some(max) = read_u64("/sys/fs/cgroup/memory/memory.limit_in_bytes") {
+        if max < 1 << 60 {
+            let used = read_u64("/sys/fs/cgroup/memory/memory.usage_in_bytes").unwrap_or(0);
+            take(max.saturating_sub(used));
+        }
+    }
+    best
+}
+
+/// `bytes` in GiB / MiB for messages.
+pub fn human(bytes: u64) -> String {
+    if bytes >= 1 << 30 {
+        format!("{:.1} GiB", bytes as f64 / (1u64 << 30) as f64)
+    } else {
+        format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64)
+    }
+}
+
+/// An error when a run of `what` needing about `need` bytes does not fit in the memory
+/// available (`PODSEARCH_MEMORY_LIMIT`, in bytes, overrides the measured value: for tests and
+/// for leaving room to other programs).
+pub fn check(file: &std::path::Path, what: &str, need: u64) -> Result<()> {
+    let limit = std::env::var("PODSEARCH_MEMORY_LIMIT")
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .or_else(available);
+    match limit {
+        Some(have) if need > have => Err(Error::invalid(
+            file,
+            what,
+            format!(
+                "needs about {} of memory ({} B/cell, plus samples and robots) but {} is available; use a smaller grid, fewer robots or samples, or a machine with more memory",
+                human(need),
+                BYTES_PER_CELL,
+                human(have)
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
