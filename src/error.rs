@@ -38,6 +38,17 @@ pub enum Error {
     /// A call into the library with arguments that do not fit the simulation state.
     #[error("{0}")]
     Usage(String),
+    /// A run stopped by SIGINT or SIGTERM after finishing an iteration and writing everything
+    /// for what it did (with a checkpoint to resume from).
+    #[error("interrupted after {done} of {total} iterations; {dir} holds everything up to there; continue with `podsearch run --resume {dir}`")]
+    Interrupted {
+        /// Iterations done.
+        done: u32,
+        /// Iterations asked for.
+        total: usize,
+        /// The output directory.
+        dir: String,
+    },
 }
 
 impl Error {

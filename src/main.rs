@@ -7,6 +7,8 @@ use podsearch::output;
 use podsearch::scenario::{npy, SensingMode};
 use podsearch::{Error, Result, Scenario};
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -23,11 +25,22 @@ struct Cli {
 enum Cmd {
     /// Run the search and write metrics, trajectories, the final map and figures.
     Run {
-        /// Scenario file (TOML).
-        scenario: PathBuf,
+        /// Scenario file (TOML); not with --resume.
+        #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+        scenario: Option<PathBuf>,
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Continue the interrupted run in DIR from its checkpoint (same scenario and options).
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
+        /// Write a checkpoint every K iterations (a run stopped by SIGINT/SIGTERM writes one
+        /// anyway).
+        #[arg(long, value_name = "K")]
+        checkpoint_every: Option<u32>,
+        /// Most bytes `trajectories.csv` may take (checked against an estimate before running).
+        #[arg(long, value_name = "BYTES", default_value_t = 16u64 << 30)]
+        max_output: u64,
         /// Iterations (default: the scenario's `search.iterations`).
         #[arg(long)]
         iterations: Option<usize>,
@@ -113,6 +126,15 @@ enum SensingArg {
     AtGoal,
 }
 
+/// `println!` that returns an error naming stdout instead of panicking (a full device, a
+/// closed pipe).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($t)*).map_err(|e| Error::io("<stdout>", e))?;
+    }};
+}
+
 /// `--backend` values.
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum BackendArg {
@@ -138,7 +160,13 @@ fn main() {
     let cli = Cli::parse();
     if let Err(e) = real_main(cli) {
         eprintln!("error: {e}");
-        std::process::exit(1);
+        // 130: stopped by a signal (the shell's convention), after writing everything
+        let code = if matches!(e, Error::Interrupted { .. }) {
+            130
+        } else {
+            1
+        };
+        std::process::exit(code);
     }
 }
 
@@ -171,12 +199,15 @@ fn real_main(cli: Cli) -> Result<()> {
         }
         Cmd::GpuInfo => {
             let b = backend::create(BackendChoice::Gpu, &mut |msg| eprintln!("{msg}"))?;
-            println!("{}", b.info().device);
+            say!("{}", b.info().device);
             Ok(())
         }
         Cmd::Run {
             scenario,
             out,
+            resume,
+            checkpoint_every,
+            max_output,
             iterations,
             seed,
             backend,
@@ -185,32 +216,49 @@ fn real_main(cli: Cli) -> Result<()> {
             sensing,
             fail,
         } => {
-            let mut sc = Scenario::load(&scenario)?;
-            if let Some(m) = sensing {
-                sc.params.sensing = match m {
-                    SensingArg::Swept => SensingMode::Swept,
-                    SensingArg::AtGoal => SensingMode::AtGoal,
-                };
+            let (manifest, out) = match (&resume, scenario) {
+                (Some(dir), _) => (output::run::RunManifest::read(dir)?, dir.clone()),
+                (None, Some(path)) => {
+                    let mut failures = Vec::new();
+                    for f in &fail {
+                        failures.push(parse_failure(f)?);
+                    }
+                    let abs = std::fs::canonicalize(&path).map_err(|e| Error::io(&path, e))?;
+                    let m = output::run::RunManifest {
+                        scenario: abs,
+                        seed,
+                        iterations,
+                        sensing: sensing.map(|m| match m {
+                            SensingArg::Swept => SensingMode::Swept,
+                            SensingArg::AtGoal => SensingMode::AtGoal,
+                        }),
+                        failures,
+                        no_figures,
+                        navfn_figures,
+                    };
+                    (m, out)
+                }
+                (None, None) => unreachable!("clap requires a scenario or --resume"),
+            };
+            let sc = manifest.scenario()?;
+            let stop = Arc::new(AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, Arc::clone(&stop))
+                    .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
             }
-            if let Some(s) = seed {
-                sc.params.seed = s;
-            }
-            if let Some(n) = iterations {
-                sc.params.iterations = n;
-            }
-            for f in &fail {
-                sc.failures.push(parse_failure(f)?);
-            }
-            sc.validate()?;
             let opts = output::run::RunOptions {
                 out,
-                figures: !no_figures,
-                navfn_figures,
+                figures: !manifest.no_figures,
+                navfn_figures: manifest.navfn_figures,
                 progress: true,
+                checkpoint_every,
+                resume: resume.is_some(),
+                stop,
+                max_output_bytes: max_output,
             };
-            let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts)?;
+            let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
             let m = &sum.medians;
-            println!(
+            say!(
                 "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
                 sc.name,
                 sum.iterations,
@@ -222,7 +270,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 sum.backend.device,
                 sum.detected_fraction * 100.0
             );
-            println!(
+            say!(
                 "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
                 m.labels * 1e3,
                 m.sampling * 1e3,
@@ -231,7 +279,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 m.sensing * 1e3,
                 m.total * 1e3
             );
-            println!("wrote {}", opts.out.display());
+            say!("wrote {}", opts.out.display());
             Ok(())
         }
         Cmd::Voronoi {

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use std::time::Instant;
 
 /// One robot of the team.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Robot {
     /// Stable id (its index in the scenario); kept when other robots are removed.
     pub id: u32,
@@ -28,7 +28,7 @@ pub struct Robot {
 }
 
 /// Wall-clock seconds spent in each stage of one iteration.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StageSeconds {
     /// Voronoi labels (with the GPU: dispatch and read-back).
     pub labels: f64,
@@ -45,7 +45,7 @@ pub struct StageSeconds {
 }
 
 /// What one robot did in one iteration.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RobotRecord {
     /// Robot id.
     pub id: u32,
@@ -84,7 +84,7 @@ pub struct Goal {
 }
 
 /// The metrics of one iteration.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IterationRecord {
     /// Iteration number (0-based).
     pub iteration: u32,
@@ -130,6 +130,7 @@ pub struct Simulation {
     outcomes: Vec<control::DriveOutcome>,
     sweeps: SweepList,
     history: Vec<IterationRecord>,
+    keep_history: Option<usize>,
     initial_mass: f64,
     mass: f64,
     blocks: Vec<f32>,
@@ -140,6 +141,21 @@ pub struct Simulation {
     flags: Vec<(bool, bool)>,
     ids: Vec<u32>,
     next_homes: Vec<u32>,
+}
+
+/// A search's state between iterations ([`Simulation::checkpoint`], [`Simulation::resume`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// The next iteration.
+    pub iteration: u32,
+    /// Search time so far.
+    pub time: f64,
+    /// POD mass at the start of the search.
+    pub initial_mass: f64,
+    /// The active robots.
+    pub robots: Vec<Robot>,
+    /// The map now (row-major).
+    pub pod: Vec<f32>,
 }
 
 /// What [`Simulation::plan`] leaves for the rest of the iteration.
@@ -277,6 +293,7 @@ impl Simulation {
             outcomes: Vec::new(),
             sweeps: SweepList::default(),
             history: Vec::new(),
+            keep_history: None,
             initial_mass: mass,
             mass,
             blocks,
@@ -366,9 +383,76 @@ impl Simulation {
         self.time
     }
 
-    /// Metrics of every iteration so far.
+    /// The records of the iterations so far: all of them, or the last ones only after
+    /// [`Simulation::keep_history`].
     pub fn history(&self) -> &[IterationRecord] {
         &self.history
+    }
+
+    /// Keep the records of only the last `last` iterations (`None`: all, the default), so that
+    /// memory stays flat over long runs whose records are streamed elsewhere.
+    pub fn keep_history(&mut self, last: Option<usize>) {
+        self.keep_history = last;
+        self.trim_history();
+    }
+
+    fn trim_history(&mut self) {
+        if let Some(k) = self.keep_history {
+            let n = self.history.len();
+            if n > k {
+                self.history.drain(..n - k);
+            }
+        }
+    }
+
+    /// Everything needed to continue this search exactly where it is (between iterations).
+    pub fn checkpoint(&mut self) -> Result<Checkpoint> {
+        if self.planned.is_some() {
+            return Err(Error::Usage(
+                "checkpoint between plan() and observe(): finish the iteration first".into(),
+            ));
+        }
+        Ok(Checkpoint {
+            iteration: self.iteration,
+            time: self.time,
+            initial_mass: self.initial_mass,
+            robots: self.robots.clone(),
+            pod: self.pod()?,
+        })
+    }
+
+    /// Continues the search of `scenario` from `checkpoint` on `backend`: the next iteration,
+    /// the map, the robots and the clock are the checkpoint's, so the run goes on exactly as if
+    /// it had not stopped.
+    pub fn resume(
+        scenario: &Scenario,
+        backend: Box<dyn Backend>,
+        checkpoint: &Checkpoint,
+    ) -> Result<Self> {
+        let bad = |m: String| Error::Usage(format!("checkpoint does not fit the scenario: {m}"));
+        if checkpoint.pod.len() != scenario.grid.cells() {
+            return Err(bad(format!(
+                "{} map values for {} cells",
+                checkpoint.pod.len(),
+                scenario.grid.cells()
+            )));
+        }
+        for r in &checkpoint.robots {
+            if r.id as usize >= scenario.robots.len() || r.home as usize >= scenario.grid.cells() {
+                return Err(bad(format!("robot {} (home {})", r.id, r.home)));
+            }
+        }
+        if checkpoint.robots.is_empty() {
+            return Err(bad("no robots".into()));
+        }
+        let mut sc = scenario.clone();
+        sc.pod.clone_from(&checkpoint.pod);
+        let mut sim = Simulation::with_backend(&sc, backend)?;
+        sim.iteration = checkpoint.iteration;
+        sim.time = checkpoint.time;
+        sim.initial_mass = checkpoint.initial_mass;
+        sim.robots.clone_from(&checkpoint.robots);
+        Ok(sim)
     }
 
     /// POD mass at the start.
@@ -811,6 +895,7 @@ impl Simulation {
         };
         self.iteration += 1;
         self.history.push(record);
+        self.trim_history();
         self.history.last().expect("just pushed")
     }
 

@@ -100,13 +100,22 @@ fn run_writes_every_output() {
         "fig3_navfn_robot0.png",
         "fig3_navfn_robot3.png",
         "detected_fraction.png",
+        "metrics.jsonl",
+        "run.json",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
-    let its = m["iterations"].as_array().unwrap();
+    let its: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(its.len(), 6);
+    assert_eq!(m["iterations_done"], 6);
+    assert_eq!(m["interrupted"], false);
+    assert!(!out.join("podsearch.lock").exists(), "the lock is released");
     assert_eq!(m["params"]["seed"], 3);
     assert_eq!(m["backend"]["kind"], "cpu");
     for key in ["labels", "sampling", "navfn", "control", "sensing", "total"] {
@@ -114,7 +123,7 @@ fn run_writes_every_output() {
     }
     // detected fraction = 1 - mass / initial mass, as recorded
     let m0 = m["initial_mass"].as_f64().unwrap();
-    for it in its {
+    for it in &its {
         let f = 1.0 - it["mass"].as_f64().unwrap() / m0;
         assert!((f - it["detected_fraction"].as_f64().unwrap()).abs() < 1e-12);
     }

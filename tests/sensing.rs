@@ -403,7 +403,11 @@ fn the_cli_fail_flag_stops_a_robot() {
         serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["failures"][0]["robot"], 1);
     assert_eq!(m["failures"][1]["iteration"], 6);
-    let its = m["iterations"].as_array().unwrap();
+    let its: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(its[3]["failed"][0], 1);
     assert_eq!(its[6]["failed"][0], 3);
     assert_eq!(its[7]["robots"].as_array().unwrap().len(), 2);

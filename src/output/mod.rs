@@ -1,5 +1,6 @@
-//! Results on disk: `metrics.json`, `trajectories.csv`, `.npy` arrays and PNG figures.
-//! Kept out of the core: the simulation never calls into this module.
+//! Results on disk: `metrics.json` (summary), `metrics.jsonl` (one record per iteration),
+//! `trajectories.csv`, `.npy` arrays and PNG figures. Kept out of the core: the simulation
+//! never calls into this module. Final files are written atomically ([`write_atomic`]).
 
 pub mod figures;
 pub mod run;
@@ -13,8 +14,14 @@ use std::path::Path;
 
 /// The median of each stage's wall time over `records` (seconds).
 pub fn stage_medians(records: &[IterationRecord]) -> StageSeconds {
+    let secs: Vec<StageSeconds> = records.iter().map(|r| r.seconds).collect();
+    medians_of(&secs)
+}
+
+/// The median of each stage's wall time over `seconds`.
+pub fn medians_of(seconds: &[StageSeconds]) -> StageSeconds {
     let med = |f: fn(&StageSeconds) -> f64| -> f64 {
-        let mut v: Vec<f64> = records.iter().map(|r| f(&r.seconds)).collect();
+        let mut v: Vec<f64> = seconds.iter().map(f).collect();
         if v.is_empty() {
             return 0.0;
         }
@@ -63,17 +70,95 @@ pub struct Metrics<'a> {
     pub search_time: f64,
     /// Per-stage medians over the iterations (seconds).
     pub stage_median_seconds: StageSeconds,
-    /// Wall seconds of the whole run.
+    /// Wall seconds of the whole run (of this invocation, when resumed).
     pub total_seconds: f64,
-    /// Per iteration.
-    pub iterations: &'a [IterationRecord],
+    /// Iterations done.
+    pub iterations_done: u32,
+    /// Iterations asked for.
+    pub iterations_planned: usize,
+    /// Detected fraction at the end.
+    pub detected_fraction: f64,
+    /// True when the run was stopped by a signal before its last iteration.
+    pub interrupted: bool,
+    /// Where the per-iteration records are (`metrics.jsonl`, one JSON object a line).
+    pub records: &'a str,
 }
 
-/// Writes `value` as pretty JSON.
+/// Writes `bytes` to `path` atomically: into a temporary file beside it, flushed and synced,
+/// then renamed over `path` (a reader never sees a half-written file; a full disk is an error
+/// naming the file, and the old file, if any, stays).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = partial_path(path);
+    let io = |e| Error::io(path, e);
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// The temporary name [`write_atomic`] uses for `path`: `NAME.partial.EXT` (the extension
+/// kept, for writers that pick the format by it).
+pub fn partial_path(path: &Path) -> std::path::PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy())
+        .unwrap_or_default();
+    match path.extension() {
+        Some(ext) => path.with_file_name(format!("{stem}.partial.{}", ext.to_string_lossy())),
+        None => path.with_file_name(format!("{stem}.partial")),
+    }
+}
+
+/// Runs `draw` on the temporary path of `path`, then renames the result over `path`
+/// (figures are written by libraries that take a path).
+pub fn with_atomic_path(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let tmp = partial_path(path);
+    let r = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
+}
+
+/// Writes `value` as pretty JSON, atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    serde_json::to_writer_pretty(std::io::BufWriter::new(f), value)
-        .map_err(|e| Error::format(path, e.to_string()))
+    let mut bytes =
+        serde_json::to_vec_pretty(value).map_err(|e| Error::format(path, e.to_string()))?;
+    bytes.push(b'\n');
+    write_atomic(path, &bytes)
+}
+
+/// A `.npy` file's bytes (C order, little-endian) for `data` of `shape`.
+pub fn npy_bytes<T: npyz::AutoSerialize + Copy>(shape: &[usize], data: &[T]) -> Vec<u8> {
+    use npyz::WriterBuilder;
+    let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+    let mut buf = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = npyz::WriteOptions::<T>::new()
+            .default_dtype()
+            .shape(&shape)
+            .writer(&mut buf)
+            .begin_nd()
+            .expect("writing to memory");
+        w.extend(data.iter().copied()).expect("writing to memory");
+        w.finish().expect("writing to memory");
+    }
+    buf.into_inner()
+}
+
+/// Writes a `.npy` array atomically.
+pub fn write_npy<T: npyz::AutoSerialize + Copy>(
+    path: &Path,
+    shape: &[usize],
+    data: &[T],
+) -> Result<()> {
+    write_atomic(path, &npy_bytes(shape, data))
 }
 
 /// One row of `trajectories.csv`: iteration, step, robot id, position, time.

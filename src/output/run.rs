@@ -1,14 +1,35 @@
 //! `podsearch run`: drives a [`Simulation`] through its iterations and writes every output
-//! (`metrics.json`, `trajectories.csv`, `final_pod.npy`, the figures), with a progress bar on a
-//! terminal.
+//! into the run's directory, with a progress bar on a terminal.
+//!
+//! # What a run directory holds, and when
+//! * `run.json` — written first: the scenario and the command-line overrides, so that
+//!   `run --resume DIR` can rebuild the same run;
+//! * `podsearch.lock` — while the run is going (a second run on the same directory is refused;
+//!   a lock whose process is gone is taken over);
+//! * `metrics.jsonl`, `trajectories.csv` — one line per iteration (resp. per robot and step),
+//!   appended and flushed after every iteration: memory stays flat in the number of
+//!   iterations, and a killed run keeps everything up to its last iteration;
+//! * `checkpoint.bin` — every `--checkpoint-every K` iterations and when a run is interrupted:
+//!   the simulation's state and the byte lengths of the two streamed files at that point;
+//! * at the end (or on SIGINT/SIGTERM, after the current iteration): `final_pod.npy`,
+//!   `metrics.json` (the summary) and the figures, each written to a temporary name and
+//!   renamed, so a file that is there is complete.
+//!
+//! A directory that already holds an earlier run has that run's files removed first; a
+//! non-empty directory that is not a podsearch run is refused.
 
 use super::figures;
+use super::{with_atomic_path, write_atomic, write_json, write_npy};
 use crate::backend::Backend;
 use crate::error::{Error, Result};
 use crate::navfn::NavField;
-use crate::scenario::{npy, Scenario};
-use crate::sim::Simulation;
+use crate::scenario::{Failure, Scenario, SensingMode};
+use crate::sim::{Checkpoint, IterationRecord, Simulation, StageSeconds};
+use std::fs::File;
+use std::io::{BufRead, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// What to write and where.
@@ -22,22 +43,102 @@ pub struct RunOptions {
     pub navfn_figures: usize,
     /// Show a progress bar on stderr when it is a terminal.
     pub progress: bool,
+    /// Write `checkpoint.bin` every this many iterations (`None`: only when interrupted).
+    pub checkpoint_every: Option<u32>,
+    /// Continue the run in `out` from its checkpoint instead of starting afresh.
+    pub resume: bool,
+    /// Set (by a signal handler) to stop after the current iteration.
+    pub stop: Arc<AtomicBool>,
+    /// Most bytes the streamed `trajectories.csv` may take (an estimate is checked first).
+    pub max_output_bytes: u64,
+}
+
+impl RunOptions {
+    /// Options for `out` with figures, 16 navigation figures, no progress bar, no periodic
+    /// checkpoint, a 16 GiB output bound.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out: out.into(),
+            figures: true,
+            navfn_figures: 16,
+            progress: false,
+            checkpoint_every: None,
+            resume: false,
+            stop: Arc::new(AtomicBool::new(false)),
+            max_output_bytes: 16 << 30,
+        }
+    }
+}
+
+/// How a scenario file was changed on the command line: what `run.json` records so that a
+/// resumed run uses the same scenario.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunManifest {
+    /// The scenario file (absolute path).
+    pub scenario: PathBuf,
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--iterations`.
+    pub iterations: Option<usize>,
+    /// `--sensing`.
+    pub sensing: Option<SensingMode>,
+    /// `--fail` entries.
+    pub failures: Vec<Failure>,
+    /// `--no-figures` was given.
+    pub no_figures: bool,
+    /// `--navfn-figures`.
+    pub navfn_figures: usize,
+}
+
+impl RunManifest {
+    /// Loads the scenario file and applies the overrides (then validates).
+    pub fn scenario(&self) -> Result<Scenario> {
+        let mut sc = Scenario::load(&self.scenario)?;
+        if let Some(s) = self.seed {
+            sc.params.seed = s;
+        }
+        if let Some(n) = self.iterations {
+            sc.params.iterations = n;
+        }
+        if let Some(m) = self.sensing {
+            sc.params.sensing = m;
+        }
+        sc.failures.extend(self.failures.iter().copied());
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// Reads `DIR/run.json`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let p = dir.join(MANIFEST);
+        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        serde_json::from_str(&text).map_err(|e| Error::format(&p, e.to_string()))
+    }
 }
 
 /// What a finished run reports.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSummary {
-    /// Iterations run.
+    /// Iterations done.
     pub iterations: usize,
     /// Search time (the sum of the iterations' durations).
     pub search_time: f64,
     /// Detected fraction at the end.
     pub detected_fraction: f64,
     /// Per-stage medians (seconds).
-    pub medians: crate::sim::StageSeconds,
+    pub medians: StageSeconds,
     /// The backend that ran it.
     pub backend: crate::backend::BackendInfo,
 }
+
+/// The run's manifest file.
+pub const MANIFEST: &str = "run.json";
+/// The lock file.
+pub const LOCK: &str = "podsearch.lock";
+/// The checkpoint file.
+pub const CHECKPOINT: &str = "checkpoint.bin";
+const JSONL: &str = "metrics.jsonl";
+const TRAJECTORIES: &str = "trajectories.csv";
 
 /// The state of iteration 0 that Fig. 2 and the navigation-function figures show.
 struct FirstIteration {
@@ -67,44 +168,398 @@ impl FirstIteration {
     }
 }
 
-/// Runs `sc` on `backend` for `sc.params.iterations` iterations and writes every output into
-/// `opts.out`.
-pub fn run(sc: &Scenario, backend: Box<dyn Backend>, opts: &RunOptions) -> Result<RunSummary> {
+/// Holds `podsearch.lock` in a run directory; removes it when dropped.
+struct Lock(PathBuf);
+
+impl Lock {
+    fn take(dir: &Path) -> Result<Lock> {
+        let p = dir.join(LOCK);
+        let me = std::process::id();
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&p)
+            {
+                Ok(mut f) => {
+                    writeln!(f, "{me}").map_err(|e| Error::io(&p, e))?;
+                    return Ok(Lock(p));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let pid: Option<u32> = std::fs::read_to_string(&p)
+                        .ok()
+                        .and_then(|t| t.trim().parse().ok());
+                    let alive = pid.is_some_and(|pid| {
+                        pid != me && Path::new(&format!("/proc/{pid}")).exists()
+                    });
+                    if alive {
+                        return Err(Error::Usage(format!(
+                            "{}: another podsearch run (pid {}) is writing this directory; wait for it or choose another --out",
+                            dir.display(),
+                            pid.unwrap_or(0)
+                        )));
+                    }
+                    // stale: its process is gone
+                    let _ = std::fs::remove_file(&p);
+                }
+                Err(e) => return Err(Error::io(&p, e)),
+            }
+        }
+        Err(Error::Usage(format!(
+            "{}: could not take {LOCK}",
+            dir.display()
+        )))
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// True for the names a podsearch run writes.
+fn is_run_file(name: &str) -> bool {
+    matches!(
+        name,
+        "metrics.json"
+            | JSONL
+            | TRAJECTORIES
+            | "final_pod.npy"
+            | CHECKPOINT
+            | MANIFEST
+            | "search.gif"
+    ) || name.contains(".partial")
+        || (name.ends_with(".png")
+            && (name.starts_with("fig") || name.starts_with("detected_fraction")))
+}
+
+/// Makes `dir` ready for a fresh run: created, or emptied of an earlier run's files; refuses a
+/// non-empty directory that is not a podsearch run.
+fn clean_dir(dir: &Path) -> Result<()> {
+    let entries: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != LOCK)
+        .collect();
+    let is_run = entries.iter().any(|n| n == MANIFEST || n == "metrics.json");
+    if !entries.is_empty() && !is_run {
+        return Err(Error::Usage(format!(
+            "{}: not empty and not a podsearch run directory (no {MANIFEST}); choose a new or empty --out",
+            dir.display()
+        )));
+    }
+    for n in entries.iter().filter(|n| is_run_file(n)) {
+        let p = dir.join(n);
+        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+    }
+    Ok(())
+}
+
+/// A file appended to and flushed after every iteration.
+struct Stream {
+    path: PathBuf,
+    w: BufWriter<File>,
+    len: u64,
+}
+
+impl Stream {
+    fn create(path: PathBuf, header: &str) -> Result<Self> {
+        let f = File::create(&path).map_err(|e| Error::io(&path, e))?;
+        let mut s = Stream {
+            w: BufWriter::new(f),
+            path,
+            len: 0,
+        };
+        s.write(header.as_bytes())?;
+        s.flush()?;
+        Ok(s)
+    }
+
+    /// Opens `path` for appending after cutting it to `len` bytes (a resumed run).
+    fn reopen(path: PathBuf, len: u64) -> Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        let have = f.metadata().map_err(|e| Error::io(&path, e))?.len();
+        if have < len {
+            return Err(Error::format(
+                &path,
+                format!("{have} bytes, but the checkpoint was taken at {len}: the run directory is damaged"),
+            ));
+        }
+        f.set_len(len).map_err(|e| Error::io(&path, e))?;
+        let mut f = f;
+        use std::io::Seek;
+        f.seek(std::io::SeekFrom::End(0))
+            .map_err(|e| Error::io(&path, e))?;
+        Ok(Stream {
+            w: BufWriter::new(f),
+            path,
+            len,
+        })
+    }
+
+    fn write(&mut self, b: &[u8]) -> Result<()> {
+        self.w.write_all(b).map_err(|e| Error::io(&self.path, e))?;
+        self.len += b.len() as u64;
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<()> {
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// What `checkpoint.bin` holds besides the map.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct CheckpointHeader {
+    version: u32,
+    iteration: u32,
+    time: f64,
+    initial_mass: f64,
+    robots: Vec<crate::sim::Robot>,
+    /// Byte lengths of metrics.jsonl and trajectories.csv at this point.
+    jsonl_len: u64,
+    trajectories_len: u64,
+    /// The halfway map of Fig. 1 when it was taken already.
+    mid: bool,
+}
+
+const MAGIC: &[u8; 8] = b"PODSCKP1";
+
+fn write_checkpoint(
+    dir: &Path,
+    ck: &Checkpoint,
+    jsonl: u64,
+    traj: u64,
+    mid: Option<&[f32]>,
+) -> Result<()> {
+    let head = CheckpointHeader {
+        version: 1,
+        iteration: ck.iteration,
+        time: ck.time,
+        initial_mass: ck.initial_mass,
+        robots: ck.robots.clone(),
+        jsonl_len: jsonl,
+        trajectories_len: traj,
+        mid: mid.is_some(),
+    };
+    let json = serde_json::to_vec(&head).expect("serialisable");
+    let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&json);
+    for v in &ck.pod {
+        bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+    if let Some(m) = mid {
+        for v in m {
+            bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+        }
+    }
+    write_atomic(&dir.join(CHECKPOINT), &bytes)
+}
+
+fn read_checkpoint(
+    dir: &Path,
+    cells: usize,
+) -> Result<(CheckpointHeader, Checkpoint, Option<Vec<f32>>)> {
+    let p = dir.join(CHECKPOINT);
+    let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+    let bad = |m: &str| Error::format(&p, format!("not a podsearch checkpoint: {m}"));
+    if bytes.len() < 16 || &bytes[..8] != MAGIC {
+        return Err(bad("wrong magic"));
+    }
+    let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
+    let json = bytes
+        .get(16..16 + n)
+        .ok_or_else(|| bad("truncated header"))?;
+    let head: CheckpointHeader = serde_json::from_slice(json).map_err(|e| bad(&e.to_string()))?;
+    let maps = 1 + head.mid as usize;
+    let rest = &bytes[16 + n..];
+    if rest.len() != maps * cells * 4 {
+        return Err(bad(&format!(
+            "{} map bytes for {} cells",
+            rest.len(),
+            cells
+        )));
+    }
+    let floats: Vec<f32> = rest
+        .chunks_exact(4)
+        .map(|c| f32::from_bits(u32::from_le_bytes(c.try_into().expect("4 bytes"))))
+        .collect();
+    let mid = head.mid.then(|| floats[cells..].to_vec());
+    let ck = Checkpoint {
+        iteration: head.iteration,
+        time: head.time,
+        initial_mass: head.initial_mass,
+        robots: head.robots.clone(),
+        pod: floats[..cells].to_vec(),
+    };
+    Ok((head, ck, mid))
+}
+
+/// The per-iteration values the figures and the summary need (kept for every iteration: a few
+/// bytes each).
+#[derive(Default)]
+struct Curve {
+    points: Vec<figures::FractionPoint>,
+    failures: Vec<(f64, u32)>,
+    seconds: Vec<StageSeconds>,
+}
+
+impl Curve {
+    fn add(&mut self, r: &IterationRecord) {
+        self.points.push(figures::FractionPoint {
+            time: r.cumulative_time,
+            fraction: r.detected_fraction,
+        });
+        let t0 = r.cumulative_time - r.time;
+        self.failures.extend(r.failed.iter().map(|&id| (t0, id)));
+        self.seconds.push(r.seconds);
+    }
+
+    /// Rebuilds the curve from the first `len` bytes of `metrics.jsonl`.
+    fn from_jsonl(path: &Path, len: u64) -> Result<Curve> {
+        use std::io::Read;
+        let f = File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut c = Curve::default();
+        for (k, line) in std::io::BufReader::new(f.take(len)).lines().enumerate() {
+            let line = line.map_err(|e| Error::io(path, e))?;
+            let r: IterationRecord = serde_json::from_str(&line)
+                .map_err(|e| Error::format(path, format!("line {}: {e}", k + 1)))?;
+            c.add(&r);
+        }
+        Ok(c)
+    }
+}
+
+/// An estimate of `trajectories.csv`'s size: one row of about 64 bytes per robot, step and
+/// iteration (with `max_control_steps = 0`, 64 steps an iteration are assumed).
+pub fn trajectory_bytes(sc: &Scenario) -> u64 {
+    let steps = if sc.params.max_control_steps == 0 {
+        64
+    } else {
+        sc.params.max_control_steps as u64
+    };
+    sc.robots.len() as u64 * (steps + 1) * sc.params.iterations as u64 * 64
+}
+
+/// Runs `sc` on `backend` for `sc.params.iterations` iterations (from the checkpoint in
+/// `opts.out` when `opts.resume`) and writes every output into `opts.out`. On a stop request
+/// ([`RunOptions::stop`]) it finishes the iteration, writes everything and a checkpoint, and
+/// returns [`Error::Interrupted`].
+pub fn run(
+    sc: &Scenario,
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+    manifest: &RunManifest,
+) -> Result<RunSummary> {
     let out = &opts.out;
+    let traj = trajectory_bytes(sc);
+    if traj > opts.max_output_bytes {
+        return Err(Error::Usage(format!(
+            "trajectories.csv would take about {} ({} robots x {} steps x {} iterations); lower search.iterations or search.max_control_steps, raise search.dt, or allow it with --max-output {}",
+            crate::admission::human(traj),
+            sc.robots.len(),
+            sc.params.max_control_steps,
+            sc.params.iterations,
+            traj
+        )));
+    }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let _lock = Lock::take(out)?;
     let start = Instant::now();
-    let mut sim = Simulation::with_backend(sc, backend)?;
-    let initial = sim.pod()?;
     let iterations = sc.params.iterations;
-    let bar = progress_bar(iterations, opts.progress);
-    let mut rows = Vec::new();
+    let (w, h) = (sc.grid.width, sc.grid.height);
     // the paper's Fig. 1 shows the map part-way through the search as well
     let mid_at = iterations.div_ceil(2);
-    let mut mid: Option<Vec<f32>> = None;
-    let mut first: Option<FirstIteration> = None;
-    for _ in 0..iterations {
+    let (mut sim, mut jsonl, mut trajectories, mut curve, mut mid) = if opts.resume {
+        let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
+        let sim = Simulation::resume(sc, backend, &ck)?;
+        let curve = Curve::from_jsonl(&out.join(JSONL), head.jsonl_len)?;
+        let jsonl = Stream::reopen(out.join(JSONL), head.jsonl_len)?;
+        let trajectories = Stream::reopen(out.join(TRAJECTORIES), head.trajectories_len)?;
+        (sim, jsonl, trajectories, curve, mid)
+    } else {
+        clean_dir(out)?;
+        let mut m = serde_json::to_vec_pretty(manifest).expect("serialisable");
+        m.push(b'\n');
+        write_atomic(&out.join(MANIFEST), &m)?;
+        let sim = Simulation::with_backend(sc, backend)?;
+        let jsonl = Stream::create(out.join(JSONL), "")?;
+        let header = if sc.ros.is_some() {
+            "iteration,step,robot,x,y,time,x_m,y_m\n"
+        } else {
+            "iteration,step,robot,x,y,time\n"
+        };
+        let trajectories = Stream::create(out.join(TRAJECTORIES), header)?;
+        (sim, jsonl, trajectories, Curve::default(), None)
+    };
+    sim.keep_history(Some(1));
+    let bar = progress_bar(iterations, opts.progress, sim.iteration() as u64);
+    let mut line = Vec::new();
+    let mut interrupted = false;
+    while (sim.iteration() as usize) < iterations {
         let rec = sim.step()?.clone();
-        bar.inc(1);
-        bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
+        // stream the iteration: its record and every robot's step positions
+        line.clear();
+        serde_json::to_writer(&mut line, &rec).expect("serialisable");
+        line.push(b'\n');
+        jsonl.write(&line)?;
+        line.clear();
         let t0 = rec.cumulative_time - rec.time;
         for (robot, path) in sim.robots().iter().zip(sim.paths()) {
             for (s, p) in path.iter().enumerate() {
-                rows.push((rec.iteration, s, robot.id, *p, t0 + s as f64 * sc.params.dt));
+                let t = t0 + s as f64 * sc.params.dt;
+                let _ = write!(
+                    line,
+                    "{},{s},{},{},{},{t}",
+                    rec.iteration, robot.id, p[0], p[1]
+                );
+                if let Some(ros) = &sc.ros {
+                    let m = ros.to_world(h, p[0], p[1]);
+                    let _ = write!(line, ",{},{}", m[0], m[1]);
+                }
+                line.push(b'\n');
             }
+        }
+        trajectories.write(&line)?;
+        jsonl.flush()?;
+        trajectories.flush()?;
+        curve.add(&rec);
+        bar.inc(1);
+        bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
+        if opts.figures && sim.iteration() == 1 {
+            // the iteration-0 figures need nothing from later iterations: draw them now
+            draw_first(sc, out, &FirstIteration::capture(&sim, opts.navfn_figures))?;
         }
         if opts.figures && iterations >= 4 && sim.iteration() as usize == mid_at {
             mid = Some(sim.pod()?);
         }
-        if first.is_none() && opts.figures {
-            first = Some(FirstIteration::capture(&sim, opts.navfn_figures));
+        let done = sim.iteration();
+        let stop = opts.stop.load(Ordering::SeqCst) && (done as usize) < iterations;
+        if stop
+            || opts
+                .checkpoint_every
+                .is_some_and(|k| k > 0 && done % k == 0)
+        {
+            let ck = sim.checkpoint()?;
+            write_checkpoint(out, &ck, jsonl.len, trajectories.len, mid.as_deref())?;
+        }
+        if stop {
+            interrupted = true;
+            break;
         }
     }
     bar.finish_and_clear();
     let final_pod = sim.pod()?;
-    let (w, h) = (sc.grid.width, sc.grid.height);
-    npy::write_f32(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
-    super::write_trajectories(&out.join("trajectories.csv"), &rows)?;
-    let medians = super::stage_medians(sim.history());
+    write_npy(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
+    let medians = super::medians_of(&curve.seconds);
+    let fraction = curve.points.last().map(|p| p.fraction).unwrap_or(0.0);
     let metrics = super::Metrics {
         scenario: &sc.name,
         width: w,
@@ -119,34 +574,43 @@ pub fn run(sc: &Scenario, backend: Box<dyn Backend>, opts: &RunOptions) -> Resul
         search_time: sim.time(),
         stage_median_seconds: medians,
         total_seconds: start.elapsed().as_secs_f64(),
-        iterations: sim.history(),
+        iterations_done: sim.iteration(),
+        iterations_planned: iterations,
+        detected_fraction: fraction,
+        interrupted,
+        records: JSONL,
     };
-    super::write_json(&out.join("metrics.json"), &metrics)?;
+    write_json(&out.join("metrics.json"), &metrics)?;
     if opts.figures {
-        draw_figures(
+        let initial = &sc.pod;
+        let mid = mid.as_deref().map(|m| (mid_at, m));
+        draw_last(
             sc,
-            &sim,
             out,
-            &initial,
-            mid.as_deref().map(|m| (mid_at, m)),
+            initial,
+            mid,
             &final_pod,
-            first.as_ref(),
+            &curve,
+            sim.iteration() as usize,
         )?;
+    }
+    if interrupted {
+        return Err(Error::Interrupted {
+            done: sim.iteration(),
+            total: iterations,
+            dir: out.display().to_string(),
+        });
     }
     Ok(RunSummary {
         iterations,
         search_time: sim.time(),
-        detected_fraction: sim
-            .history()
-            .last()
-            .map(|r| r.detected_fraction)
-            .unwrap_or(0.0),
+        detected_fraction: fraction,
         medians,
         backend: sim.backend_info(),
     })
 }
 
-fn progress_bar(iterations: usize, show: bool) -> indicatif::ProgressBar {
+fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::ProgressBar {
     let target = if show {
         indicatif::ProgressDrawTarget::stderr()
     } else {
@@ -159,82 +623,77 @@ fn progress_bar(iterations: usize, show: bool) -> indicatif::ProgressBar {
         )
         .expect("valid template"),
     );
+    bar.set_position(done);
     bar
 }
 
-fn draw_figures(
-    sc: &Scenario,
-    sim: &Simulation,
-    out: &Path,
-    initial: &[f32],
-    mid: Option<(usize, &[f32])>,
-    final_pod: &[f32],
-    first: Option<&FirstIteration>,
-) -> Result<()> {
+/// Fig. 2 and the navigation-function figures of iteration 0.
+fn draw_first(sc: &Scenario, out: &Path, f: &FirstIteration) -> Result<()> {
     let grid = &sc.grid;
-    let iterations = sc.params.iterations;
-    let mut panels: Vec<(&[f32], String)> = vec![(initial, "POD map M(q), initial".into())];
-    if let Some((at, m)) = mid {
-        panels.push((m, format!("after {at} iterations")));
-    }
-    panels.push((final_pod, format!("after {iterations} iterations")));
-    figures::pod_panels(&out.join("fig1_pod.png"), grid, &panels)?;
-    if let Some(f) = first {
-        let marks: Vec<figures::PathMark> = f
-            .paths
-            .iter()
-            .zip(&f.goals)
-            .zip(&f.ids)
-            .map(|((p, g), &id)| figures::PathMark {
-                id,
-                points: p,
-                goal: *g,
-            })
-            .collect();
+    let marks: Vec<figures::PathMark> = f
+        .paths
+        .iter()
+        .zip(&f.goals)
+        .zip(&f.ids)
+        .map(|((p, g), &id)| figures::PathMark {
+            id,
+            points: p,
+            goal: *g,
+        })
+        .collect();
+    with_atomic_path(&out.join("fig2_partition.png"), |p| {
         figures::partition(
-            &out.join("fig2_partition.png"),
+            p,
             grid,
             &f.labels,
             &marks,
             "Voronoi partition and iteration-0 trajectories",
-        )?;
-        for (i, field) in &f.fields {
-            let mark = &marks[*i];
+        )
+    })?;
+    for (i, field) in &f.fields {
+        let mark = &marks[*i];
+        with_atomic_path(&out.join(format!("fig3_navfn_robot{}.png", mark.id)), |p| {
             figures::navigation_function(
-                &out.join(format!("fig3_navfn_robot{}.png", mark.id)),
+                p,
                 grid,
                 field,
                 mark,
                 &format!("navigation function of robot {}, iteration 0", mark.id),
-            )?;
-        }
+            )
+        })?;
     }
-    let fr: Vec<figures::FractionPoint> = sim
-        .history()
-        .iter()
-        .map(|r| figures::FractionPoint {
-            time: r.cumulative_time,
-            fraction: r.detected_fraction,
-        })
-        .collect();
-    let failed: Vec<(f64, u32)> = sim
-        .history()
-        .iter()
-        .flat_map(|r| {
-            r.failed
-                .iter()
-                .map(move |&id| (r.cumulative_time - r.time, id))
-        })
-        .collect();
-    figures::detected_fraction(
-        &out.join("detected_fraction.png"),
-        &fr,
-        &failed,
-        &format!(
-            "{}: detected fraction ({} sensing, {} iterations)",
-            sc.name,
-            sc.params.sensing.name(),
-            iterations
-        ),
-    )
+    Ok(())
+}
+
+/// Fig. 1 and the detected-fraction curve, at the end.
+fn draw_last(
+    sc: &Scenario,
+    out: &Path,
+    initial: &[f32],
+    mid: Option<(usize, &[f32])>,
+    final_pod: &[f32],
+    curve: &Curve,
+    done: usize,
+) -> Result<()> {
+    let mut panels: Vec<(&[f32], String)> = vec![(initial, "POD map M(q), initial".into())];
+    if let Some((at, m)) = mid {
+        panels.push((m, format!("after {at} iterations")));
+    }
+    panels.push((final_pod, format!("after {done} iterations")));
+    with_atomic_path(&out.join("fig1_pod.png"), |p| {
+        figures::pod_panels(p, &sc.grid, &panels)
+    })?;
+    with_atomic_path(&out.join("detected_fraction.png"), |p| {
+        figures::detected_fraction(
+            p,
+            &curve.points,
+            &curve.failures,
+            &format!(
+                "{}: detected fraction ({} sensing, {} iterations)",
+                sc.name,
+                sc.params.sensing.name(),
+                done
+            ),
+        )
+    })
 }

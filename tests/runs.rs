@@ -1,0 +1,370 @@
+//! Long runs and interruptions, through the CLI: records stream to disk as the run goes, a run
+//! owns its directory, SIGINT/SIGTERM/SIGKILL lose nothing, and `--resume` ends with exactly
+//! what an uninterrupted run writes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_podsearch"))
+}
+
+/// A scenario of a few milliseconds per iteration (many samples) but few trajectory rows.
+fn scenario(dir: &Path, iterations: usize) -> PathBuf {
+    let p = dir.join("long.toml");
+    let text = podsearch::scenario::synthetic_toml(80, 4, 5, iterations)
+        .replace("alpha = 0.01\nconfidence = 0.98", "samples = 20000");
+    assert!(text.contains("samples = 20000"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p)
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+}
+
+/// Starts a run and waits until `metrics.jsonl` has at least `at` lines.
+fn start_and_wait(sc: &Path, out: &Path, extra: &[&str], at: usize) -> std::process::Child {
+    let mut child = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--no-figures",
+        ])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while lines(&out.join("metrics.jsonl")) < at {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before {at} iterations were on disk");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no progress on disk"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
+fn signal(child: &std::process::Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+}
+
+fn file(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 1500;
+    let sc = scenario(dir.path(), n);
+    // the reference: one uninterrupted run
+    let full = dir.path().join("full");
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            full.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--no-figures",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(lines(&full.join("metrics.jsonl")), n);
+
+    // SIGINT, resume; SIGTERM, resume again; then SIGKILL after a periodic checkpoint
+    let part = dir.path().join("part");
+    for (sig, at) in [("-INT", 100), ("-TERM", 500)] {
+        let child = if at == 100 {
+            start_and_wait(&sc, &part, &[], at)
+        } else {
+            let c = bin()
+                .args([
+                    "run",
+                    "--resume",
+                    part.to_str().unwrap(),
+                    "--backend",
+                    "cpu",
+                ])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let t0 = Instant::now();
+            while lines(&part.join("metrics.jsonl")) < at {
+                assert!(t0.elapsed() < Duration::from_secs(120));
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            c
+        };
+        signal(&child, sig);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(130), "{sig}: {err}");
+        assert!(
+            err.contains("interrupted after") && err.contains("--resume"),
+            "{err}"
+        );
+        // everything for what it did is there, and consistent
+        let m: serde_json::Value =
+            serde_json::from_slice(&file(&part.join("metrics.json"))).unwrap();
+        assert_eq!(m["interrupted"], true);
+        let done = m["iterations_done"].as_u64().unwrap() as usize;
+        assert!(done >= at && done < n, "{sig}: {done}");
+        assert_eq!(lines(&part.join("metrics.jsonl")), done);
+        assert!(part.join("final_pod.npy").is_file() && part.join("checkpoint.bin").is_file());
+        assert!(!part.join("podsearch.lock").exists());
+    }
+    // SIGKILL: nothing is written at the kill, the periodic checkpoint and the streams survive
+    let c = bin()
+        .args([
+            "run",
+            "--resume",
+            part.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--checkpoint-every",
+            "50",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while lines(&part.join("metrics.jsonl")) < 900 {
+        assert!(t0.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    signal(&c, "-KILL");
+    let _ = c.wait_with_output();
+    assert!(
+        part.join("podsearch.lock").exists(),
+        "a killed run leaves its lock"
+    );
+    let o = bin()
+        .args([
+            "run",
+            "--resume",
+            part.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["final_pod.npy", "trajectories.csv"] {
+        assert!(
+            file(&full.join(f)) == file(&part.join(f)),
+            "{f} differs from the uninterrupted run"
+        );
+    }
+    // the records too, but for the wall-clock seconds
+    let strip = |p: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("seconds");
+                v
+            })
+            .collect()
+    };
+    assert_eq!(
+        strip(&full.join("metrics.jsonl")),
+        strip(&part.join("metrics.jsonl"))
+    );
+    let (a, b): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&file(&full.join("metrics.json"))).unwrap(),
+        serde_json::from_slice(&file(&part.join("metrics.json"))).unwrap(),
+    );
+    for k in [
+        "iterations_done",
+        "detected_fraction",
+        "search_time",
+        "initial_mass",
+        "interrupted",
+    ] {
+        assert_eq!(a[k], b[k], "metrics.json {k}");
+    }
+}
+
+#[test]
+fn a_run_owns_its_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
+    let out = dir.path().join("o");
+    let run = |extra: &[&str]| {
+        bin()
+            .args([
+                "run",
+                sc.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--iterations",
+                "4",
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[]);
+    assert!(o.status.success());
+    assert!(out.join("fig1_pod.png").is_file());
+    // a second run removes the first one's files: no stale figures next to new numbers
+    let o = run(&["--no-figures"]);
+    assert!(o.status.success());
+    assert!(!out.join("fig1_pod.png").exists() && !out.join("fig2_partition.png").exists());
+    assert!(out.join("metrics.json").is_file());
+    // a live lock refuses a concurrent run (this test process is alive)
+    std::fs::write(
+        out.join("podsearch.lock"),
+        format!("{}\n", std::process::id()),
+    )
+    .unwrap();
+    let o = run(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        err.contains("another podsearch run") && err.contains(&std::process::id().to_string()),
+        "{err}"
+    );
+    // a stale lock (no such process) is taken over
+    std::fs::write(out.join("podsearch.lock"), "4194303\n").unwrap();
+    assert!(run(&[]).status.success());
+    // a directory with other files is not a run directory: refused, untouched
+    let other = dir.path().join("mine");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("thesis.tex"), "x").unwrap();
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("not a podsearch run directory"), "{err}");
+    assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1);
+}
+
+#[test]
+fn write_errors_are_errors_that_name_the_file() {
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
+    // stdout on a full device: an error, not a panic
+    let full = std::fs::File::create("/dev/full").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .args(["--backend", "cpu", "--iterations", "3", "--no-figures"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("<stdout>") && !err.contains("panicked"),
+        "{err}"
+    );
+    // a full disk: a small tmpfs (needs root and mount; CI runs as root)
+    let mnt = dir.path().join("mnt");
+    std::fs::create_dir(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args([
+            "-t",
+            "tmpfs",
+            "-o",
+            "size=64k",
+            "tmpfs",
+            mnt.to_str().unwrap(),
+        ])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        assert!(
+            std::env::var("CI").is_err(),
+            "CI runs as root and can mount a tmpfs"
+        );
+        eprintln!("note: cannot mount a tmpfs here; the full-disk case is not run");
+        return;
+    }
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            mnt.join("o").to_str().unwrap(),
+        ])
+        .args(["--backend", "cpu", "--iterations", "200", "--no-figures"])
+        .output()
+        .unwrap();
+    let _ = Command::new("umount").arg(&mnt).status();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("No space left on device") && err.contains("mnt/o/"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn output_beyond_the_bound_is_refused_before_running() {
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .args([
+            "--backend",
+            "cpu",
+            "--iterations",
+            "100000",
+            "--max-output",
+            "1000000",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        err.contains("trajectories.csv would take about") && err.contains("--max-output"),
+        "{err}"
+    );
+    assert!(!dir.path().join("o").exists(), "nothing written");
+}
