@@ -1,5 +1,6 @@
 //! Occupancy-grid readers: MovingAI `.map` files and ROS `map_server` `.yaml` + image pairs.
 
+use super::input::{quote, read_input, text, InputKind};
 use crate::error::{Error, Result};
 use crate::grid::{Grid, MAX_SIDE};
 use std::path::{Path, PathBuf};
@@ -44,22 +45,50 @@ fn check_size(path: &Path, w: usize, h: usize) -> Result<()> {
 }
 
 /// Reads a MovingAI map (`type`, `height H`, `width W`, `map`, then H lines of W characters;
-/// `.`, `G`, `S` are free, everything else blocked).
+/// `.`, `G`, `S` are free, everything else blocked). The file is admitted first
+/// ([`super::input`]); see [`movingai_from_bytes`].
 pub fn read_movingai(path: &Path) -> Result<Grid> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut lines = text.lines();
+    let bytes = read_input(path, InputKind::MovingAi)?;
+    movingai_from_bytes(&bytes, path)
+}
+
+/// Parses the bytes of a MovingAI map as if read from `path` (errors name it). A leading
+/// byte-order mark is ignored; the body must hold at least the `W x H` cells the header
+/// claims before the grid is allocated, and nothing but blank lines may follow the rows.
+pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
+    let text = text(path, bytes)?;
+    let mut rest = text;
     let (mut w, mut h) = (None, None);
-    for line in lines.by_ref() {
+    let dim = |v: Option<&str>, line: &str| -> Result<Option<usize>> {
+        match v.map(str::parse::<usize>) {
+            Some(Ok(n)) => Ok(Some(n)),
+            _ => Err(Error::format(
+                path,
+                format!(
+                    "header line `{}`: expected a non-negative integer",
+                    quote(line)
+                ),
+            )),
+        }
+    };
+    let mut saw_map = false;
+    while !rest.is_empty() {
+        let (line, tail) = rest.split_once('\n').unwrap_or((rest, ""));
+        rest = tail;
+        let line = line.trim_end_matches('\r');
         let mut it = line.split_whitespace();
-        match (it.next(), it.next()) {
-            (Some("map"), None) => break,
-            (Some("height"), Some(v)) => h = v.parse::<usize>().ok(),
-            (Some("width"), Some(v)) => w = v.parse::<usize>().ok(),
-            (Some("type"), _) | (None, _) => {}
+        match (it.next(), it.next(), it.next()) {
+            (Some("map"), None, _) => {
+                saw_map = true;
+                break;
+            }
+            (Some("height"), v, None) => h = dim(v, line)?,
+            (Some("width"), v, None) => w = dim(v, line)?,
+            (Some("type"), _, _) | (None, _, _) => {}
             _ => {
                 return Err(Error::format(
                     path,
-                    format!("unexpected header line `{line}`"),
+                    format!("unexpected header line `{}`", quote(line)),
                 ))
             }
         }
@@ -67,11 +96,26 @@ pub fn read_movingai(path: &Path) -> Result<Grid> {
     let (Some(w), Some(h)) = (w, h) else {
         return Err(Error::format(path, "header lacks `width` or `height`"));
     };
+    if !saw_map {
+        return Err(Error::format(path, "header lacks the `map` line"));
+    }
     check_size(path, w, h)?;
+    // Each row is W bytes plus a line break (none needed after the last).
+    let need = w * h + (h - 1);
+    if rest.len() < need {
+        return Err(Error::format(
+            path,
+            format!(
+                "header says {w} x {h} cells ({need} bytes with line breaks) but only {} bytes \
+                 follow the `map` line",
+                rest.len()
+            ),
+        ));
+    }
     let mut grid = Grid::new(w, h);
-    let mut rows = 0;
-    for (r, line) in lines.take(h).enumerate() {
-        let line = line.trim_end_matches('\r');
+    let mut lines = rest.split('\n');
+    for r in 0..h {
+        let line = lines.next().unwrap_or("").trim_end_matches('\r');
         if line.len() != w {
             return Err(Error::format(
                 path,
@@ -81,89 +125,476 @@ pub fn read_movingai(path: &Path) -> Result<Grid> {
         for (c, ch) in line.bytes().enumerate() {
             grid.blocked[r * w + c] = !matches!(ch, b'.' | b'G' | b'S');
         }
-        rows += 1;
     }
-    if rows != h {
-        return Err(Error::format(
-            path,
-            format!("map has {rows} rows, header says {h}"),
-        ));
+    for extra in lines {
+        if !extra.trim().is_empty() {
+            return Err(Error::format(
+                path,
+                format!(
+                    "map has more than the {h} rows its header says: `{}`",
+                    quote(extra.trim_end_matches('\r'))
+                ),
+            ));
+        }
     }
     Ok(grid)
 }
 
-/// Reads a ROS `map_server` map: the `.yaml` (image, resolution, origin, negate,
-/// occupied_thresh, free_thresh, mode) and its image. A pixel's occupancy is
-/// `(255 - v) / 255` (or `v / 255` with `negate: 1`); above `occupied_thresh` is an obstacle,
-/// below `free_thresh` free, in between unknown — blocked unless `unknown_free`.
-pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
-    use yaml_rust2::{Yaml, YamlLoader};
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let docs = YamlLoader::load_from_str(&text).map_err(|e| Error::format(path, e.to_string()))?;
-    let doc = docs
-        .first()
-        .ok_or_else(|| Error::format(path, "empty YAML document"))?;
-    let num = |key: &str| -> Option<f64> {
-        match &doc[key] {
-            Yaml::Real(s) => s.parse().ok(),
-            Yaml::Integer(i) => Some(*i as f64),
-            _ => None,
+/// How a ROS map image's pixels become cells (`mode:` in the yaml, as ROS `map_server`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum RosMode {
+    /// `trinary` (the default): occupancy `p` above `occupied_thresh` is an obstacle, below
+    /// `free_thresh` free, in between unknown.
+    Trinary,
+    /// `scale`: map_server gives cells between the thresholds a graded cost; on a binary grid
+    /// they are unknown, as in trinary. Pixels with alpha below 255 are unknown too.
+    Scale,
+    /// `raw`: the pixel value `v` itself is the occupancy in percent (`negate` is ignored, as
+    /// map_server does): `p = v / 100` for `v <= 100`, thresholded as in trinary; `v > 100`
+    /// (255 is ROS's -1) is unknown.
+    Raw,
+}
+
+/// The parsed `.yaml` of a ROS `map_server` map.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RosMapYaml {
+    /// The image file, relative to the yaml's folder (or absolute).
+    pub image: String,
+    /// Metres per cell (finite, `> 0`).
+    pub resolution: f64,
+    /// World pose `(x, y, yaw)` of the lower-left corner of the image.
+    pub origin: [f64; 3],
+    /// Whether white is occupied instead of free.
+    pub negate: bool,
+    /// Occupancy above which a cell is an obstacle.
+    pub occupied_thresh: f64,
+    /// Occupancy below which a cell is free (`0 <= free_thresh < occupied_thresh <= 1`).
+    pub free_thresh: f64,
+    /// How pixels become cells.
+    pub mode: RosMode,
+}
+
+/// The keys a map_server yaml may have.
+const ROS_KEYS: [&str; 7] = [
+    "image",
+    "resolution",
+    "origin",
+    "negate",
+    "occupied_thresh",
+    "free_thresh",
+    "mode",
+];
+
+/// Removes a `#` comment (outside quotes, at the start or after whitespace).
+fn strip_comment(line: &str) -> &str {
+    let (mut quote, mut prev_space) = (None, true);
+    for (i, ch) in line.char_indices() {
+        match quote {
+            Some(q) if ch == q => quote = None,
+            Some(_) => {}
+            None if ch == '"' || ch == '\'' => quote = Some(ch),
+            None if ch == '#' && prev_space => return &line[..i],
+            None => {}
+        }
+        prev_space = ch == ' ' || ch == '\t';
+    }
+    line
+}
+
+/// The first character of `line` outside quotes that is one of `set`.
+fn unquoted(line: &str, set: &[char]) -> Option<char> {
+    let mut quote = None;
+    for ch in line.chars() {
+        match quote {
+            Some(q) if ch == q => quote = None,
+            Some(_) => {}
+            None if ch == '"' || ch == '\'' => quote = Some(ch),
+            None if set.contains(&ch) => return Some(ch),
+            None => {}
+        }
+    }
+    None
+}
+
+fn unquote(v: &str) -> Option<String> {
+    let b = v.as_bytes();
+    if b.len() >= 2 && b[0] == b'\'' && b[b.len() - 1] == b'\'' {
+        let inner = &v[1..v.len() - 1];
+        // '' is the only escape in single quotes
+        if inner.replace("''", "").contains('\'') {
+            return None;
+        }
+        return Some(inner.replace("''", "'"));
+    }
+    if b.len() >= 2 && b[0] == b'"' && b[b.len() - 1] == b'"' {
+        let inner = &v[1..v.len() - 1];
+        let mut out = String::new();
+        let mut it = inner.chars();
+        while let Some(c) = it.next() {
+            match c {
+                '\\' => match it.next() {
+                    Some('\\') => out.push('\\'),
+                    Some('"') => out.push('"'),
+                    _ => return None,
+                },
+                '"' => return None,
+                c => out.push(c),
+            }
+        }
+        return Some(out);
+    }
+    if v.starts_with(['"', '\'']) {
+        return None;
+    }
+    Some(v.to_string())
+}
+
+/// Parses the yaml of a ROS `map_server` map (the flat `key: value` form map_server writes)
+/// as if read from `path`. Strict: only the keys `image`, `resolution`, `origin`, `negate`,
+/// `occupied_thresh`, `free_thresh` and `mode` (optional, default `trinary`), each once;
+/// `negate` is `0`, `1`, `true` or `false` (default `0`); anchors, aliases, tags, nested or
+/// multi-line values are refused before anything is expanded. A leading byte-order mark and
+/// `#` comments are allowed. Every error names `path`, the key, the value and what is allowed.
+pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
+    let text = text(path, bytes)?;
+    let mut vals: Vec<(&'static str, String)> = Vec::new();
+    let mut started = false;
+    for (ln, raw) in text.lines().enumerate() {
+        let ln = ln + 1;
+        let line = strip_comment(raw).trim_end();
+        if line.trim().is_empty() {
+            continue;
+        }
+        if !started && line == "---" {
+            started = true;
+            continue;
+        }
+        started = true;
+        if line == "..." {
+            break;
+        }
+        if let Some(c) = unquoted(line, &['&', '*']) {
+            return Err(Error::format(
+                path,
+                format!(
+                    "line {ln}: YAML anchors (&) and aliases (*) are not accepted in a map_server \
+                     yaml, found `{c}` in `{}`",
+                    quote(line)
+                ),
+            ));
+        }
+        if line.starts_with([' ', '\t', '-']) {
+            return Err(Error::format(
+                path,
+                format!(
+                    "line {ln}: `{}`: expected a flat `key: value` line (no indentation, lists \
+                     or nesting)",
+                    quote(line)
+                ),
+            ));
+        }
+        let Some((key, value)) = line
+            .split_once(": ")
+            .or_else(|| line.strip_suffix(':').map(|k| (k, "")))
+        else {
+            return Err(Error::format(
+                path,
+                format!("line {ln}: `{}`: expected `key: value`", quote(line)),
+            ));
+        };
+        let key = key.trim();
+        let Some(&known) = ROS_KEYS.iter().find(|k| **k == key) else {
+            return Err(Error::invalid(
+                path,
+                quote(key),
+                format!(
+                    "unknown key on line {ln}; allowed keys: {}",
+                    ROS_KEYS.join(", ")
+                ),
+            ));
+        };
+        if vals.iter().any(|(k, _)| *k == known) {
+            return Err(Error::invalid(
+                path,
+                known,
+                format!("given twice (line {ln})"),
+            ));
+        }
+        let value = value.trim();
+        if let Some(c) = value.chars().next().filter(|c| "!|>{%@`".contains(*c)) {
+            return Err(Error::invalid(
+                path,
+                known,
+                format!(
+                    "`{}`: YAML tags, block scalars and mappings (`{c}`) are not accepted",
+                    quote(value)
+                ),
+            ));
+        }
+        vals.push((known, value.to_string()));
+    }
+    let get = |k: &str| {
+        vals.iter()
+            .find(|(kk, _)| *kk == k)
+            .map(|(_, v)| v.as_str())
+    };
+    let need = |k: &'static str, what: &str| {
+        get(k).ok_or_else(|| Error::invalid(path, k, format!("missing; expected {what}")))
+    };
+    let num = |k: &'static str, v: &str, what: &str| -> Result<f64> {
+        let s = unquote(v).unwrap_or_default();
+        match s.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(Error::invalid(
+                path,
+                k,
+                format!("`{}` is not {what}", quote(v)),
+            )),
         }
     };
-    let need =
-        |key: &str| num(key).ok_or_else(|| Error::invalid(path, key, "missing or not a number"));
-    let image = doc["image"]
-        .as_str()
-        .ok_or_else(|| Error::invalid(path, "image", "missing or not a string"))?;
-    let resolution = need("resolution")?;
-    if resolution.is_nan() || resolution <= 0.0 {
+    let image_v = need("image", "the image file name")?;
+    let image = match unquote(image_v) {
+        Some(s) if !s.trim().is_empty() => s,
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "image",
+                format!("`{}`: expected a file name", quote(image_v)),
+            ))
+        }
+    };
+    let resolution = num(
+        "resolution",
+        need("resolution", "metres per cell")?,
+        "a finite number > 0",
+    )?;
+    if resolution <= 0.0 {
         return Err(Error::invalid(
             path,
             "resolution",
-            format!("must be > 0, got {resolution}"),
+            format!("`{resolution}`: must be a finite number > 0"),
         ));
     }
-    let occupied = need("occupied_thresh")?;
-    let free = need("free_thresh")?;
-    let negate = num("negate").unwrap_or(0.0) != 0.0;
-    let origin = match &doc["origin"] {
-        Yaml::Array(a) if a.len() == 3 => {
-            let v: Vec<f64> = a
-                .iter()
-                .filter_map(|y| match y {
-                    Yaml::Real(s) => s.parse().ok(),
-                    Yaml::Integer(i) => Some(*i as f64),
-                    _ => None,
-                })
-                .collect();
-            if v.len() != 3 {
-                return Err(Error::invalid(path, "origin", "must be three numbers"));
-            }
-            [v[0], v[1], v[2]]
-        }
-        _ => return Err(Error::invalid(path, "origin", "must be [x, y, yaw]")),
-    };
-    let img_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(image);
-    let img = image::open(&img_path)
-        .map_err(|e| Error::format(&img_path, e.to_string()))?
-        .to_luma8();
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    check_size(&img_path, w, h)?;
-    let mut grid = Grid::new(w, h);
-    for (i, px) in img.pixels().enumerate() {
-        let v = px.0[0] as f64;
-        let occ = if negate {
-            v / 255.0
-        } else {
-            (255.0 - v) / 255.0
+    let origin_v = need("origin", "[x, y, yaw]")?;
+    let origin = {
+        let bad = || {
+            Error::invalid(
+                path,
+                "origin",
+                format!(
+                    "`{}`: expected [x, y, yaw], three finite numbers",
+                    quote(origin_v)
+                ),
+            )
         };
-        grid.blocked[i] = if occ > occupied {
-            true
-        } else if occ < free {
-            false
-        } else {
-            !unknown_free
+        let inner = origin_v
+            .strip_prefix('[')
+            .and_then(|s| s.strip_suffix(']'))
+            .ok_or_else(bad)?;
+        let parts: Vec<&str> = inner.split(',').collect();
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let mut o = [0.0; 3];
+        for (k, p) in parts.iter().enumerate() {
+            o[k] = num("origin", p, "a finite number").map_err(|_| bad())?;
+        }
+        o
+    };
+    let negate = match get("negate").map(|v| unquote(v).unwrap_or_default()) {
+        None => false,
+        Some(v) => match v.as_str() {
+            "0" | "false" => false,
+            "1" | "true" => true,
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "negate",
+                    format!("`{}`: allowed values are 0, 1, true, false", quote(&v)),
+                ))
+            }
+        },
+    };
+    let thresh = |k: &'static str| -> Result<f64> {
+        let v = need(k, "a number in [0, 1]")?;
+        let x = num(k, v, "a number in [0, 1]")?;
+        if !(0.0..=1.0).contains(&x) {
+            return Err(Error::invalid(path, k, format!("`{x}`: must be in [0, 1]")));
+        }
+        Ok(x)
+    };
+    let occupied_thresh = thresh("occupied_thresh")?;
+    let free_thresh = thresh("free_thresh")?;
+    if free_thresh >= occupied_thresh {
+        return Err(Error::invalid(
+            path,
+            "free_thresh",
+            format!(
+                "`{free_thresh}` must be below occupied_thresh `{occupied_thresh}` \
+                 (0 <= free_thresh < occupied_thresh <= 1)"
+            ),
+        ));
+    }
+    let mode = match get("mode").map(|v| unquote(v).unwrap_or_default()) {
+        None => RosMode::Trinary,
+        Some(v) => match v.as_str() {
+            "trinary" => RosMode::Trinary,
+            "scale" => RosMode::Scale,
+            "raw" => RosMode::Raw,
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "mode",
+                    format!("`{}`: allowed values are trinary, scale, raw", quote(&v)),
+                ))
+            }
+        },
+    };
+    Ok(RosMapYaml {
+        image,
+        resolution,
+        origin,
+        negate,
+        occupied_thresh,
+        free_thresh,
+        mode,
+    })
+}
+
+/// Decoded image memory allowed for a map image, in bytes.
+const MAX_IMAGE_ALLOC: u64 = 1 << 30;
+
+/// For a binary PGM (`P5`), checks that the file holds the `W x H` samples its header claims.
+fn check_pgm_size(bytes: &[u8], path: &Path) -> Result<()> {
+    if !bytes.starts_with(b"P5") {
+        return Ok(());
+    }
+    // header: P5 <ws> W <ws> H <ws> MAXVAL <one ws> data, with # comments to end of line
+    let mut i = 2;
+    let mut fields = [0u64; 3];
+    for f in fields.iter_mut() {
+        loop {
+            match bytes.get(i) {
+                Some(b'#') => {
+                    while i < bytes.len() && bytes[i] != b'\n' {
+                        i += 1;
+                    }
+                }
+                Some(c) if c.is_ascii_whitespace() => i += 1,
+                _ => break,
+            }
+        }
+        let start = i;
+        while i < bytes.len() && bytes[i].is_ascii_digit() && i - start < 12 {
+            *f = *f * 10 + (bytes[i] - b'0') as u64;
+            i += 1;
+        }
+        if i == start {
+            return Err(Error::format(
+                path,
+                "PGM header: expected width, height and maxval",
+            ));
+        }
+    }
+    let [w, h, maxval] = fields;
+    if w == 0 || h == 0 || w > MAX_SIDE as u64 || h > MAX_SIDE as u64 {
+        return Err(Error::format(
+            path,
+            format!("PGM header: image size {w} x {h} is outside 1..={MAX_SIDE} per side"),
+        ));
+    }
+    let need = w * h * if maxval > 255 { 2 } else { 1 };
+    let have = bytes.len().saturating_sub(i + 1) as u64;
+    if have < need {
+        return Err(Error::format(
+            path,
+            format!(
+                "PGM header says {w} x {h} pixels (maxval {maxval}, {need} bytes) but the file \
+                 has {have} bytes of pixel data"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Turns a parsed map yaml and the bytes of its image (read from `image_path`, which errors
+/// name) into a grid: a pixel's occupancy is `p = (255 - v) / 255` (`v / 255` with `negate`;
+/// colour images are converted to luminance first), and `mode` decides as documented on
+/// [`RosMode`]; unknown cells are blocked unless `unknown_free`. The image's size is checked
+/// against [`MAX_SIDE`] from its header, and a binary PGM's size against its data, before
+/// any pixel is decoded.
+pub fn ros_from_bytes(
+    yaml: &RosMapYaml,
+    image_bytes: &[u8],
+    image_path: &Path,
+    unknown_free: bool,
+) -> Result<(Grid, RosMapInfo)> {
+    use std::io::Cursor;
+    check_pgm_size(image_bytes, image_path)?;
+    let reader = || -> Result<image::io::Reader<Cursor<&[u8]>>> {
+        let mut r = image::io::Reader::new(Cursor::new(image_bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::io(image_path, e))?;
+        let mut limits = image::io::Limits::default();
+        limits.max_image_width = Some(MAX_SIDE as u32);
+        limits.max_image_height = Some(MAX_SIDE as u32);
+        limits.max_alloc = Some(MAX_IMAGE_ALLOC);
+        r.limits(limits);
+        Ok(r)
+    };
+    let img_err = |e: image::ImageError| Error::format(image_path, quote(&e.to_string()));
+    let (w, h) = reader()?.into_dimensions().map_err(img_err)?;
+    let (w, h) = (w as usize, h as usize);
+    check_size(image_path, w, h)?;
+    if (w * h) as u64 > MAX_IMAGE_ALLOC {
+        return Err(Error::format(
+            image_path,
+            format!("image of {w} x {h} pixels is over the {MAX_IMAGE_ALLOC}-pixel limit"),
+        ));
+    }
+    let img = reader()?.decode().map_err(img_err)?;
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        return Err(Error::format(
+            image_path,
+            "image size changed while decoding",
+        ));
+    }
+    let alpha = yaml.mode == RosMode::Scale && img.color().has_alpha();
+    let la = img.to_luma_alpha8();
+    drop(img);
+    let mut grid = Grid::new(w, h);
+    let (occupied, free) = (yaml.occupied_thresh, yaml.free_thresh);
+    for (i, px) in la.pixels().enumerate() {
+        let [v, a] = px.0;
+        let occ = match yaml.mode {
+            RosMode::Raw if v > 100 => None,
+            RosMode::Raw => Some(v as f64 / 100.0),
+            _ if alpha && a < 255 => None,
+            _ if yaml.negate => Some(v as f64 / 255.0),
+            _ => Some((255.0 - v as f64) / 255.0),
+        };
+        grid.blocked[i] = match occ {
+            Some(p) if p > occupied => true,
+            Some(p) if p < free => false,
+            _ => !unknown_free,
         };
     }
-    Ok((grid, RosMapInfo { resolution, origin }))
+    Ok((
+        grid,
+        RosMapInfo {
+            resolution: yaml.resolution,
+            origin: yaml.origin,
+        },
+    ))
+}
+
+/// Reads a ROS `map_server` map: the `.yaml` ([`ros_yaml_from_bytes`]) and its image
+/// ([`ros_from_bytes`]), both admitted first ([`super::input`]). Unknown cells are blocked
+/// unless `unknown_free`.
+pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
+    let bytes = read_input(path, InputKind::Yaml)?;
+    let yaml = ros_yaml_from_bytes(&bytes, path)?;
+    let img_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(&yaml.image);
+    let image_bytes = read_input(&img_path, InputKind::Image)?;
+    ros_from_bytes(&yaml, &image_bytes, &img_path, unknown_free)
 }

@@ -24,12 +24,16 @@
 //! #           sample_attempts = 64, candidates = 16
 //! ```
 //! Paths are relative to the scenario file. A cell is an obstacle when the map blocks it or
-//! its centre lies inside a polygon (parry2d's point-in-polygon test). The POD map is zero on
+//! its centre lies inside a polygon (even-odd rule, see [`polygon`]). The POD map is zero on
 //! obstacles, and values below `f32::MIN_POSITIVE` become zero. See [`crate::grid`] for the
 //! coordinate convention and [`maps::RosMapInfo`] for metres.
 
+pub mod input;
 pub mod maps;
 pub mod npy;
+pub mod polygon;
+
+pub use polygon::rasterize_polygon;
 
 use crate::error::{Error, Result};
 use crate::grid::Grid;
@@ -205,35 +209,6 @@ pub fn gaussian_pod(grid: &Grid, gaussians: &[Gaussian], floor: f64) -> Vec<f32>
     pod
 }
 
-/// Blocks every cell whose centre lies inside the simple polygon `points`.
-pub fn rasterize_polygon(grid: &mut Grid, points: &[[f64; 2]]) {
-    use parry2d::math::Point;
-    let poly: Vec<Point<f32>> = points
-        .iter()
-        .map(|p| Point::new(p[0] as f32, p[1] as f32))
-        .collect();
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for p in points {
-        x0 = x0.min(p[0]);
-        y0 = y0.min(p[1]);
-        x1 = x1.max(p[0]);
-        y1 = y1.max(p[1]);
-    }
-    let c0 = (x0.floor().max(0.0)) as usize;
-    let r0 = (y0.floor().max(0.0)) as usize;
-    let c1 = (x1.ceil().max(0.0) as usize).min(grid.width);
-    let r1 = (y1.ceil().max(0.0) as usize).min(grid.height);
-    for r in r0..r1 {
-        for c in c0..c1 {
-            let q = Point::new(c as f32 + 0.5, r as f32 + 0.5);
-            if parry2d::utils::point_in_poly2d(&q, &poly) {
-                let i = grid.index(r, c);
-                grid.blocked[i] = true;
-            }
-        }
-    }
-}
-
 /// `count` distinct free cells drawn with the counter-based generator (stream
 /// [`stream::PLACEMENT`]); robots stand at the cell centres.
 pub fn random_positions(grid: &Grid, count: usize, seed: u64) -> Option<Vec<[f64; 2]>> {
@@ -299,15 +274,19 @@ impl Scenario {
     /// Loads a scenario file (see the module docs for the schema).
     pub fn load(path: impl AsRef<Path>) -> Result<Scenario> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::parse(&text, path)
+        let bytes = input::read_input(path, input::InputKind::Toml)?;
+        Self::parse(input::text(path, &bytes)?, path)
     }
 
     /// Parses scenario TOML `text` as if it were the file `path` (relative paths inside it
-    /// are taken from `path`'s folder; errors name `path`).
+    /// are taken from `path`'s folder; errors name `path`). A leading byte-order mark is
+    /// ignored. Touches the filesystem only for the map and POD files the text names.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario> {
-        let f: FileScenario =
-            toml::from_str(text).map_err(|e| Error::format(path, e.to_string()))?;
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let f: FileScenario = toml::from_str(text).map_err(|e| {
+            let lines: Vec<String> = e.to_string().lines().map(input::quote).collect();
+            Error::format(path, lines.join("\n"))
+        })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let mut ros = None;
         let mut grid = match (&f.grid.map, f.grid.width, f.grid.height) {
@@ -349,14 +328,41 @@ impl Scenario {
                 ))
             }
         };
+        let vertices: usize = f.obstacles.iter().map(|p| p.points.len()).sum();
+        if vertices > polygon::MAX_POLYGON_VERTICES {
+            return Err(Error::invalid(
+                path,
+                "obstacles",
+                format!(
+                    "{vertices} polygon vertices in total; at most {} are accepted",
+                    polygon::MAX_POLYGON_VERTICES
+                ),
+            ));
+        }
+        let mut crossings = 0u64;
         for (k, poly) in f.obstacles.iter().enumerate() {
-            if poly.points.len() < 3 || poly.points.iter().flatten().any(|v| !v.is_finite()) {
+            polygon::check_polygon(&poly.points).map_err(|e| match e {
+                polygon::PolygonError::Point(i, m) => {
+                    Error::invalid(path, format!("obstacles[{k}].points[{i}]"), m)
+                }
+                polygon::PolygonError::Shape(m) => {
+                    Error::invalid(path, format!("obstacles[{k}].points"), m)
+                }
+            })?;
+            crossings += polygon::row_crossings(&poly.points, grid.height);
+            if crossings > polygon::MAX_ROW_CROSSINGS {
                 return Err(Error::invalid(
                     path,
                     format!("obstacles[{k}].points"),
-                    "a polygon needs at least three finite points",
+                    format!(
+                        "the polygons up to this one cross {crossings} cell-centre rows in total \
+                         (edges x rows spanned); at most {} are rasterised: simplify them",
+                        polygon::MAX_ROW_CROSSINGS
+                    ),
                 ));
             }
+        }
+        for poly in &f.obstacles {
             rasterize_polygon(&mut grid, &poly.points);
         }
         let (w, h) = (grid.width, grid.height);

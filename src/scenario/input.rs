@@ -1,0 +1,168 @@
+//! Admission of input files: every reader (scenario TOML, MovingAI `.map`, ROS `.yaml` and its
+//! image, `.npy`) goes through [`read_input`] before it parses a byte.
+//!
+//! * The path must name a regular file after following symlinks. FIFOs, character and block
+//!   devices (`/dev/zero`), directories and sockets are refused from their metadata, before
+//!   the file is opened (opening a FIFO for reading blocks until a writer appears). On Unix
+//!   the file is then opened with `O_NONBLOCK` and checked again on the open handle, so a file
+//!   swapped for a FIFO between the two steps cannot hang the reader either.
+//! * Its size must not exceed the cap of its [`InputKind`]; the read itself stops one byte
+//!   past the cap, so a file that grows while it is read is refused too. Readers with a
+//!   header (npy shape x dtype, PGM and MovingAI width x height) also check that the size the
+//!   header implies agrees with the bytes there are before they allocate anything.
+//! * Text inputs may start with a UTF-8 byte-order mark, which is dropped ([`text`]).
+//! * Error messages quote at most [`QUOTE_CHARS`] characters of input ([`quote`]).
+
+use crate::error::{Error, Result};
+use std::io::Read;
+use std::path::Path;
+
+/// The most characters of input an error message quotes; longer input is cut with `…`.
+pub const QUOTE_CHARS: usize = 100;
+
+/// What a file is read as; fixes its size cap ([`InputKind::cap`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputKind {
+    /// A scenario TOML file: at most 16 MiB.
+    Toml,
+    /// A ROS `map_server` `.yaml`: at most 1 MiB.
+    Yaml,
+    /// A MovingAI `.map`: at most 1 GiB (and the size its header implies, checked by the
+    /// reader).
+    MovingAi,
+    /// A map image (`.pgm`, `.png`): at most 1 GiB on disk (PGM: the size its header
+    /// implies; decoding is limited to [`crate::grid::MAX_SIDE`] per side and 1 GiB).
+    Image,
+    /// A `.npy` array: at most 4 GiB (and the size its header implies, checked by the reader).
+    Npy,
+}
+
+impl InputKind {
+    /// The largest file of this kind that is read, in bytes.
+    pub fn cap(self) -> u64 {
+        match self {
+            InputKind::Toml => 16 << 20,
+            InputKind::Yaml => 1 << 20,
+            InputKind::MovingAi | InputKind::Image => 1 << 30,
+            InputKind::Npy => 4 << 30,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            InputKind::Toml => "scenario file",
+            InputKind::Yaml => "ROS map yaml",
+            InputKind::MovingAi => "MovingAI map",
+            InputKind::Image => "map image",
+            InputKind::Npy => ".npy array",
+        }
+    }
+}
+
+/// What a non-regular file is, in words.
+fn describe(ft: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if ft.is_char_device() {
+            return "a character device";
+        }
+        if ft.is_block_device() {
+            return "a block device";
+        }
+        if ft.is_socket() {
+            return "a socket";
+        }
+    }
+    if ft.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+fn not_regular(path: &Path, kind: InputKind, ft: &std::fs::FileType) -> Error {
+    Error::format(
+        path,
+        format!(
+            "is {}, not a regular file; a {} must be a regular file",
+            describe(ft),
+            kind.name()
+        ),
+    )
+}
+
+fn too_big(path: &Path, kind: InputKind, len: u64) -> Error {
+    Error::format(
+        path,
+        format!(
+            "is {len} bytes; a {} may be at most {} bytes",
+            kind.name(),
+            kind.cap()
+        ),
+    )
+}
+
+/// Checks that `path` is a regular file (after symlinks) no larger than `kind`'s cap, without
+/// opening it, and returns its size.
+pub fn admit(path: &Path, kind: InputKind) -> Result<u64> {
+    let md = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !md.is_file() {
+        return Err(not_regular(path, kind, &md.file_type()));
+    }
+    if md.len() > kind.cap() {
+        return Err(too_big(path, kind, md.len()));
+    }
+    Ok(md.len())
+}
+
+/// Admits `path` ([`admit`]) and reads it whole, never more than `kind`'s cap.
+pub fn read_input(path: &Path, kind: InputKind) -> Result<Vec<u8>> {
+    let len = admit(path, kind)?;
+    let mut opts = std::fs::OpenOptions::new();
+    opts.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        opts.custom_flags(libc::O_NONBLOCK);
+    }
+    let f = opts.open(path).map_err(|e| Error::io(path, e))?;
+    let md = f.metadata().map_err(|e| Error::io(path, e))?;
+    if !md.is_file() {
+        return Err(not_regular(path, kind, &md.file_type()));
+    }
+    let cap = kind.cap();
+    let mut bytes = Vec::with_capacity(len.min(cap) as usize);
+    f.take(cap + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > cap {
+        return Err(too_big(path, kind, bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// `bytes` as UTF-8 text without a leading byte-order mark; errors name `path` and the byte
+/// offset of the first invalid sequence.
+pub fn text<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    std::str::from_utf8(bytes).map_err(|e| {
+        Error::format(
+            path,
+            format!(
+                "is not UTF-8 text (invalid byte at offset {})",
+                e.valid_up_to()
+            ),
+        )
+    })
+}
+
+/// `s` cut to at most [`QUOTE_CHARS`] characters (with `…` when cut), for error messages.
+pub fn quote(s: &str) -> String {
+    match s.char_indices().nth(QUOTE_CHARS) {
+        None => s.to_string(),
+        Some((i, _)) => format!("{}…", &s[..i]),
+    }
+}
