@@ -284,11 +284,15 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
             ));
         }
         if line.starts_with([' ', '\t', '-']) {
+            let after = vals
+                .last()
+                .map(|(k, _)| format!(" (after key `{k}`)"))
+                .unwrap_or_default();
             return Err(Error::format(
                 path,
                 format!(
-                    "line {ln}: `{}`: expected a flat `key: value` line (no indentation, lists \
-                     or nesting)",
+                    "line {ln}{after}: `{}`: expected a flat `key: value` line (no indentation, \
+                     lists or nesting)",
                     quote(line)
                 ),
             ));
@@ -461,8 +465,12 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
     })
 }
 
-/// Decoded image memory allowed for a map image, in bytes.
+/// Decoded image memory the decoder may allocate for a map image, in bytes.
 const MAX_IMAGE_ALLOC: u64 = 1 << 30;
+
+/// Most pixels a map image may have (`16384 x 16384`), checked from its header: with the
+/// decoded image and the grid this bounds a map image's memory at about 1.5 GiB.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 
 /// For a binary PGM (`P5`), checks that the file holds the `W x H` samples its header claims.
 fn check_pgm_size(bytes: &[u8], path: &Path) -> Result<()> {
@@ -546,10 +554,10 @@ pub fn ros_from_bytes(
     let (w, h) = reader()?.into_dimensions().map_err(img_err)?;
     let (w, h) = (w as usize, h as usize);
     check_size(image_path, w, h)?;
-    if (w * h) as u64 > MAX_IMAGE_ALLOC {
+    if (w * h) as u64 > MAX_IMAGE_PIXELS {
         return Err(Error::format(
             image_path,
-            format!("image of {w} x {h} pixels is over the {MAX_IMAGE_ALLOC}-pixel limit"),
+            format!("image of {w} x {h} pixels is over the limit of {MAX_IMAGE_PIXELS} pixels"),
         ));
     }
     let img = reader()?.decode().map_err(img_err)?;
@@ -560,12 +568,9 @@ pub fn ros_from_bytes(
         ));
     }
     let alpha = yaml.mode == RosMode::Scale && img.color().has_alpha();
-    let la = img.to_luma_alpha8();
-    drop(img);
     let mut grid = Grid::new(w, h);
     let (occupied, free) = (yaml.occupied_thresh, yaml.free_thresh);
-    for (i, px) in la.pixels().enumerate() {
-        let [v, a] = px.0;
+    let cell = |v: u8, a: u8| -> bool {
         let occ = match yaml.mode {
             RosMode::Raw if v > 100 => None,
             RosMode::Raw => Some(v as f64 / 100.0),
@@ -573,11 +578,22 @@ pub fn ros_from_bytes(
             _ if yaml.negate => Some(v as f64 / 255.0),
             _ => Some((255.0 - v as f64) / 255.0),
         };
-        grid.blocked[i] = match occ {
+        match occ {
             Some(p) if p > occupied => true,
             Some(p) if p < free => false,
             _ => !unknown_free,
-        };
+        }
+    };
+    if let Some(l8) = img.as_luma8() {
+        for (b, px) in grid.blocked.iter_mut().zip(l8.pixels()) {
+            *b = cell(px.0[0], 255);
+        }
+    } else {
+        let la = img.to_luma_alpha8();
+        drop(img);
+        for (b, px) in grid.blocked.iter_mut().zip(la.pixels()) {
+            *b = cell(px.0[0], px.0[1]);
+        }
     }
     Ok((
         grid,

@@ -707,11 +707,17 @@ pub fn synthetic_toml(size: usize, robots: usize, seed: u64, iterations: usize) 
     );
     for _ in 0..(size / 40).max(1) {
         let (x, y) = (unit() * s * 0.9, unit() * s * 0.9);
-        let (a, b) = (
+        let (a, mut b) = (
             (0.02 + unit() * 0.05) * s,
             (0.005 + unit() * 0.01) * s + 1.0,
         );
-        let pts = if unit() < 0.5 {
+        let l_shape = unit() < 0.5;
+        // Keep the outline simple (obstacles must not self-intersect): the arms of an L need
+        // b < a, the legs of an arch 2 b < a; thinner arms only where they would overlap.
+        if (l_shape && a < b + 0.1) || (!l_shape && a < 2.0 * b + 0.1) {
+            b = a / 3.0;
+        }
+        let pts = if l_shape {
             // L shape
             vec![
                 [x, y],

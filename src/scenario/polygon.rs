@@ -87,7 +87,7 @@ fn segments_touch(p1: [f64; 2], p2: [f64; 2], p3: [f64; 2], p4: [f64; 2]) -> boo
 }
 
 fn fmt_pt(p: [f64; 2]) -> String {
-    format!("({}, {})", p[0], p[1])
+    format!("({:?}, {:?})", p[0], p[1])
 }
 
 /// Checks that `points` is a valid obstacle polygon (see the module docs).
@@ -98,7 +98,7 @@ pub fn check_polygon(points: &[[f64; 2]]) -> Result<(), PolygonError> {
                 return Err(PolygonError::Point(
                     i,
                     format!(
-                        "coordinate {v} in {} must be finite with magnitude at most {MAX_COORD} (2^24)",
+                        "coordinate {v:?} in {} must be finite with magnitude at most {MAX_COORD} (2^24)",
                         fmt_pt(*p)
                     ),
                 ));
