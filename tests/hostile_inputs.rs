@@ -1,0 +1,826 @@
+//! Hostile input: the readers refuse what would hang, exhaust memory or be misread, with an
+//! error that names the file, the field and the value.
+
+use podsearch::grid::Grid;
+use podsearch::scenario::maps::{self, read_movingai, read_ros};
+use podsearch::scenario::rasterize_polygon;
+use podsearch::Scenario;
+use proptest::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+const GOOD: &str = r#"
+[grid]
+width = 20
+height = 10
+[pod]
+gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]
+[robots]
+positions = [[10.5, 5.5], [15.5, 2.5]]
+[search]
+beta = 0.2
+sensing_radius = 1.0
+u_max = 1.0
+samples = 50
+iterations = 3
+seed = 1
+"#;
+
+fn write(dir: &Path, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Runs `f` on another thread; a regression that hangs fails here instead of hanging.
+fn within<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(Duration::from_secs(30))
+        .unwrap_or_else(|_| panic!("{what}: no answer within 30 s (hung?)"))
+}
+
+fn mkfifo(p: &Path) {
+    let st = std::process::Command::new("mkfifo")
+        .arg(p)
+        .status()
+        .unwrap();
+    assert!(st.success(), "mkfifo failed");
+}
+
+fn assert_has(e: &str, must: &[&str]) {
+    for m in must {
+        assert!(e.contains(m), "error `{e}` lacks `{m}`");
+    }
+}
+
+fn load_err(p: &Path) -> String {
+    let p = p.to_path_buf();
+    within("Scenario::load", move || Scenario::load(&p))
+        .expect_err("must fail")
+        .to_string()
+}
+
+/// A scenario whose grid is the map file `map` and (optionally) the POD file `pod`.
+fn scenario_with(dir: &Path, map: Option<&str>, pod: Option<&str>) -> PathBuf {
+    let mut t = GOOD.to_string();
+    if let Some(m) = map {
+        t = t.replace("width = 20\nheight = 10", &format!("map = \"{m}\""));
+    }
+    if let Some(p) = pod {
+        t = t.replace(
+            "gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]",
+            &format!("file = \"{p}\""),
+        );
+    }
+    write(dir, "s.toml", t)
+}
+
+fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
+    let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({shape}), }}");
+    while (10 + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut b = b"\x93NUMPY\x01\x00".to_vec();
+    b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    b.extend_from_slice(h.as_bytes());
+    b.extend_from_slice(data);
+    b
+}
+
+const MOVINGAI: &str = "type octile\nheight 10\nwidth 20\nmap\n";
+
+fn movingai_text() -> String {
+    let mut t = MOVINGAI.to_string();
+    for r in 0..10 {
+        let row: String = (0..20)
+            .map(|c| if (r * 7 + c * 3) % 5 == 0 { '@' } else { '.' })
+            .collect();
+        t += &row;
+        t += "\n";
+    }
+    t
+}
+
+fn pgm(w: usize, h: usize, px: &[u8]) -> Vec<u8> {
+    let mut b = format!("P5\n{w} {h}\n255\n").into_bytes();
+    b.extend_from_slice(px);
+    b
+}
+
+const YAML: &str = "image: m.pgm\nresolution: 0.05\norigin: [1.0, -2.0, 0.0]\nnegate: 0\n\
+                    occupied_thresh: 0.65\nfree_thresh: 0.196\n";
+
+// ---------------------------------------------------------------- not regular files
+
+#[test]
+fn fifo_as_scenario_map_npy_yaml_and_image_is_refused_without_hanging() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let fifo = d.join("s.toml");
+    mkfifo(&fifo);
+    assert_has(&load_err(&fifo), &["s.toml", "FIFO"]);
+    std::fs::remove_file(&fifo).unwrap();
+
+    mkfifo(&d.join("m.map"));
+    let s = scenario_with(d, Some("m.map"), None);
+    assert_has(&load_err(&s), &["m.map", "FIFO"]);
+    let m = d.join("m.map");
+    let e = within("read_movingai", move || read_movingai(&m)).unwrap_err();
+    assert_has(&e.to_string(), &["m.map", "FIFO"]);
+
+    mkfifo(&d.join("pod.npy"));
+    let s = scenario_with(d, None, Some("pod.npy"));
+    assert_has(&load_err(&s), &["pod.npy", "FIFO"]);
+
+    mkfifo(&d.join("r.yaml"));
+    let y = d.join("r.yaml");
+    let e = within("read_ros", move || read_ros(&y, false)).unwrap_err();
+    assert_has(&e.to_string(), &["r.yaml", "FIFO"]);
+
+    // the yaml is fine, its image is a FIFO
+    write(d, "ok.yaml", YAML);
+    mkfifo(&d.join("m.pgm"));
+    let y = d.join("ok.yaml");
+    let e = within("read_ros image", move || read_ros(&y, false)).unwrap_err();
+    assert_has(&e.to_string(), &["m.pgm", "FIFO"]);
+}
+
+#[test]
+fn symlink_to_dev_zero_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for name in ["z.toml", "z.map", "z.npy", "z.yaml"] {
+        std::os::unix::fs::symlink("/dev/zero", d.join(name)).unwrap();
+    }
+    assert_has(
+        &load_err(&d.join("z.toml")),
+        &["z.toml", "character device"],
+    );
+    let s = scenario_with(d, Some("z.map"), None);
+    assert_has(&load_err(&s), &["z.map", "character device"]);
+    let s = scenario_with(d, None, Some("z.npy"));
+    assert_has(&load_err(&s), &["z.npy", "character device"]);
+    let y = d.join("z.yaml");
+    let e = within("read_ros", move || read_ros(&y, false)).unwrap_err();
+    assert_has(&e.to_string(), &["z.yaml", "character device"]);
+}
+
+#[test]
+fn directory_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for name in ["d.toml", "d.map", "d.npy"] {
+        std::fs::create_dir(d.join(name)).unwrap();
+    }
+    assert_has(&load_err(&d.join("d.toml")), &["d.toml", "directory"]);
+    let s = scenario_with(d, Some("d.map"), None);
+    assert_has(&load_err(&s), &["d.map", "directory"]);
+    let s = scenario_with(d, None, Some("d.npy"));
+    assert_has(&load_err(&s), &["d.npy", "directory"]);
+}
+
+// ---------------------------------------------------------------- header vs file size
+
+#[test]
+fn npy_header_claiming_more_data_than_the_file_has_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 2^40 doubles (8 TiB): allocating before checking would abort the test
+    write(
+        d,
+        "pod.npy",
+        npy_bytes("<f8", "1048576, 1048576", &[0u8; 64]),
+    );
+    let s = scenario_with(d, None, Some("pod.npy"));
+    assert_has(&load_err(&s), &["pod.npy", "1048576", "claims"]);
+    // a little short: 10 x 20 floats need 1600 bytes
+    write(d, "pod.npy", npy_bytes("<f8", "10, 20", &[0u8; 1592]));
+    assert_has(&load_err(&s), &["pod.npy", "1600", "1592"]);
+    // shape product overflowing u64
+    write(
+        d,
+        "pod.npy",
+        npy_bytes("<f4", "18446744073709551615, 3", &[0u8; 8]),
+    );
+    assert_has(&load_err(&s), &["pod.npy", "18446744073709551615"]);
+    // the exact size loads
+    let vals: Vec<u8> = (0..200).flat_map(|_| 0.5f64.to_le_bytes()).collect();
+    write(d, "pod.npy", npy_bytes("<f8", "10, 20", &vals));
+    let sc = Scenario::load(&s).unwrap();
+    assert_eq!(sc.pod[0], 0.5);
+}
+
+#[test]
+fn map_and_pgm_headers_claiming_more_than_the_file_has_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let m = write(
+        d,
+        "big.map",
+        "type octile\nheight 60000\nwidth 60000\nmap\n....\n",
+    );
+    let e = read_movingai(&m).unwrap_err().to_string();
+    assert_has(&e, &["big.map", "60000 x 60000"]);
+    write(d, "m.pgm", pgm(60000, 60000, &[0u8; 100]));
+    let y = write(d, "r.yaml", YAML);
+    let e = read_ros(&y, false).unwrap_err().to_string();
+    assert_has(&e, &["m.pgm", "60000 x 60000", "100 bytes"]);
+    // over MAX_SIDE per side still errors
+    let m = write(
+        d,
+        "wide.map",
+        "type octile\nheight 1\nwidth 70000\nmap\n.\n",
+    );
+    assert_has(
+        &read_movingai(&m).unwrap_err().to_string(),
+        &["wide.map", "70000"],
+    );
+}
+
+// ---------------------------------------------------------------- ROS yaml
+
+fn ros_dir(yaml: &str, px: &[u8], w: usize) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "m.pgm", pgm(w, px.len() / w, px));
+    let y = write(dir.path(), "r.yaml", yaml);
+    (dir, y)
+}
+
+#[test]
+fn yaml_anchors_and_aliases_are_refused_before_expansion() {
+    // billion laughs, about 1 KB
+    let mut y = String::from(
+        "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n",
+    );
+    let names = ["a", "b", "c", "d", "e", "f", "g", "h", "i"];
+    for k in 1..names.len() {
+        let p = names[k - 1];
+        y += &format!(
+            "{}: &{} [*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p}]\n",
+            names[k], names[k]
+        );
+    }
+    y += YAML;
+    assert!(y.len() < 1500);
+    let (_d, p) = ros_dir(&y, &[0, 255], 2);
+    let e = within("billion laughs", move || read_ros(&p, false))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["r.yaml", "anchors", "&"]);
+    // an alias alone
+    let (_d, p) = ros_dir(
+        &YAML.replace("free_thresh: 0.196", "free_thresh: *x"),
+        &[0, 255],
+        2,
+    );
+    assert_has(
+        &read_ros(&p, false).unwrap_err().to_string(),
+        &["r.yaml", "*"],
+    );
+    // but `&` or `*` inside a quoted image name is a file name
+    let (d, p) = ros_dir(
+        &YAML.replace("image: m.pgm", "image: \"m&*.pgm\""),
+        &[0, 255],
+        2,
+    );
+    std::fs::rename(d.path().join("m.pgm"), d.path().join("m&*.pgm")).unwrap();
+    read_ros(&p, false).unwrap();
+}
+
+#[test]
+fn negate_true_inverts_the_image() {
+    // black, white, black, white... (occupancy 1 and 0: no unknown cells either way)
+    let px: Vec<u8> = (0..24).map(|i| if i % 3 == 0 { 0 } else { 255 }).collect();
+    let (_d0, p0) = ros_dir(YAML, &px, 6);
+    let (g0, info) = read_ros(&p0, false).unwrap();
+    assert_eq!(info.origin, [1.0, -2.0, 0.0]);
+    for (i, &v) in px.iter().enumerate() {
+        assert_eq!(g0.blocked[i], v == 0, "negate 0: black is occupied");
+    }
+    for t in ["negate: true", "negate: 1", "negate: 'true'"] {
+        let (_d, p) = ros_dir(&YAML.replace("negate: 0", t), &px, 6);
+        let (g, _) = read_ros(&p, false).unwrap();
+        assert!(
+            g.blocked.iter().zip(&g0.blocked).all(|(a, b)| a != b),
+            "`{t}` must invert the grid"
+        );
+    }
+    for t in ["negate: false", "negate: 0"] {
+        let (_d, p) = ros_dir(&YAML.replace("negate: 0", t), &px, 6);
+        assert_eq!(read_ros(&p, false).unwrap().0, g0, "{t}");
+    }
+    let (_d, p) = ros_dir(&YAML.replace("negate: 0", "negate: yes"), &px, 6);
+    assert_has(
+        &read_ros(&p, false).unwrap_err().to_string(),
+        &["r.yaml", "negate", "yes", "0, 1, true, false"],
+    );
+}
+
+/// Occupancy as map_server computes it for trinary/scale: `(255 - v) / 255`.
+fn expect_thresholded(p: f64, unknown_free: bool) -> bool {
+    if p > 0.65 {
+        true
+    } else if p < 0.196 {
+        false
+    } else {
+        !unknown_free
+    }
+}
+
+#[test]
+fn each_mode_is_honoured() {
+    let px: Vec<u8> = vec![0, 30, 50, 70, 100, 101, 128, 200, 250, 255];
+    for uf in [false, true] {
+        for mode in ["", "mode: trinary\n", "mode: scale\n"] {
+            let (_d, p) = ros_dir(&format!("{YAML}{mode}"), &px, px.len());
+            let (g, _) = read_ros(&p, uf).unwrap();
+            for (i, &v) in px.iter().enumerate() {
+                let want = expect_thresholded((255.0 - v as f64) / 255.0, uf);
+                assert_eq!(g.blocked[i], want, "{mode} v {v} unknown_free {uf}");
+            }
+        }
+        // raw: the value is the occupancy in percent; > 100 unknown; negate ignored
+        for neg in ["negate: 0", "negate: 1"] {
+            let (_d, p) = ros_dir(
+                &format!("{}mode: raw\n", YAML.replace("negate: 0", neg)),
+                &px,
+                px.len(),
+            );
+            let (g, _) = read_ros(&p, uf).unwrap();
+            for (i, &v) in px.iter().enumerate() {
+                let want = if v > 100 {
+                    !uf
+                } else {
+                    expect_thresholded(v as f64 / 100.0, uf)
+                };
+                assert_eq!(g.blocked[i], want, "raw {neg} v {v} unknown_free {uf}");
+            }
+        }
+    }
+    // scale: a pixel with alpha < 255 is unknown
+    let dir = tempfile::tempdir().unwrap();
+    let img = image::RgbaImage::from_fn(3, 1, |x, _| match x {
+        0 => image::Rgba([255, 255, 255, 255]),
+        1 => image::Rgba([255, 255, 255, 100]),
+        _ => image::Rgba([0, 0, 0, 255]),
+    });
+    img.save(dir.path().join("m.png")).unwrap();
+    for (mode, want) in [
+        ("scale", [false, true, true]),
+        ("trinary", [false, false, true]),
+    ] {
+        let y = write(
+            dir.path(),
+            "r.yaml",
+            format!("{}mode: {mode}\n", YAML.replace("m.pgm", "m.png")),
+        );
+        let (g, _) = read_ros(&y, false).unwrap();
+        assert_eq!(g.blocked, want, "{mode}");
+    }
+    let (_d, p) = ros_dir(&format!("{YAML}mode: binary\n"), &px, px.len());
+    assert_has(
+        &read_ros(&p, false).unwrap_err().to_string(),
+        &["r.yaml", "mode", "binary", "trinary, scale, raw"],
+    );
+}
+
+#[test]
+fn thresholds_resolution_and_keys_are_checked() {
+    let px = [0u8, 255];
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "free_thresh: 0.196",
+            "free_thresh: 0.7",
+            &["free_thresh", "0.7", "occupied_thresh"],
+        ),
+        (
+            "free_thresh: 0.196",
+            "free_thresh: 0.65",
+            &["free_thresh", "0.65"],
+        ),
+        (
+            "occupied_thresh: 0.65",
+            "occupied_thresh: 1.5",
+            &["occupied_thresh", "1.5", "[0, 1]"],
+        ),
+        (
+            "free_thresh: 0.196",
+            "free_thresh: -0.1",
+            &["free_thresh", "-0.1"],
+        ),
+        (
+            "resolution: 0.05",
+            "resolution: 0",
+            &["resolution", "0", "> 0"],
+        ),
+        (
+            "resolution: 0.05",
+            "resolution: .nan",
+            &["resolution", ".nan"],
+        ),
+        (
+            "resolution: 0.05",
+            "resolution: inf",
+            &["resolution", "inf"],
+        ),
+        (
+            "origin: [1.0, -2.0, 0.0]",
+            "origin: [1.0, -2.0]",
+            &["origin", "[1.0, -2.0]", "[x, y, yaw]"],
+        ),
+        (
+            "negate: 0",
+            "negate: 0\ncolour: red",
+            &["colour", "unknown key", "occupied_thresh"],
+        ),
+        ("negate: 0", "negate: 0\nnegate: 1", &["negate", "twice"]),
+        ("image: m.pgm\n", "", &["image", "missing"]),
+        (
+            "origin: [1.0, -2.0, 0.0]",
+            "origin:\n  - 1.0\n  - 2.0\n  - 0.0",
+            &["origin", "flat"],
+        ),
+        (
+            "resolution: 0.05",
+            "resolution: !!float 0.05",
+            &["resolution", "!!float", "tags"],
+        ),
+    ];
+    for (from, to, must) in cases {
+        let (_d, p) = ros_dir(&YAML.replace(from, to), &px, 2);
+        let e = read_ros(&p, false).expect_err(to).to_string();
+        assert_has(&e, &["r.yaml"]);
+        assert_has(&e, must);
+    }
+    // comments, `---`, quotes and an explicit default mode are fine
+    let y = format!(
+        "---\n# a map\n{}mode: \"trinary\" # default\n",
+        YAML.replace("m.pgm", "'m.pgm'")
+    );
+    let (_d, p) = ros_dir(&y, &px, 2);
+    let (g, _) = read_ros(&p, false).unwrap();
+    assert_eq!(g.blocked, [true, false]);
+}
+
+// ---------------------------------------------------------------- BOM, long input
+
+#[test]
+fn bom_prefixed_toml_map_and_yaml_load_the_same() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bom = |s: &str| [b"\xEF\xBB\xBF".as_slice(), s.as_bytes()].concat();
+    let a = Scenario::load(write(d, "a.toml", GOOD)).unwrap();
+    let b = Scenario::load(write(d, "b.toml", bom(GOOD))).unwrap();
+    assert_eq!((a.grid, a.pod, a.robots), (b.grid, b.pod, b.robots));
+    let a = read_movingai(&write(d, "a.map", movingai_text())).unwrap();
+    let b = read_movingai(&write(d, "b.map", bom(&movingai_text()))).unwrap();
+    assert_eq!(a, b);
+    assert!(a.blocked.iter().any(|&x| x) && a.blocked.iter().any(|&x| !x));
+    write(d, "m.pgm", pgm(3, 2, &[0, 128, 255, 255, 0, 10]));
+    let a = read_ros(&write(d, "a.yaml", YAML), false).unwrap();
+    let b = read_ros(&write(d, "b.yaml", bom(YAML)), false).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn messages_quote_at_most_about_100_characters_of_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let junk = "x".repeat(5000);
+    let e = load_err(&write(d, "s.toml", format!("{GOOD}\n{junk} = = 1\n")));
+    assert_has(&e, &["s.toml", "…"]);
+    assert!(e.len() < 1500, "{} characters: {e}", e.len());
+    let m = write(d, "m.map", format!("type octile\n{junk}\n"));
+    let e = read_movingai(&m).unwrap_err().to_string();
+    assert_has(&e, &["m.map", "…"]);
+    assert!(e.len() < 400, "{e}");
+    write(d, "m.pgm", pgm(2, 1, &[0, 255]));
+    let y = write(d, "r.yaml", format!("{YAML}mode: {junk}\n"));
+    let e = read_ros(&y, false).unwrap_err().to_string();
+    assert_has(&e, &["r.yaml", "mode", "…"]);
+    assert!(e.len() < 400, "{e}");
+}
+
+// ---------------------------------------------------------------- polygons
+
+fn with_obstacles(w: usize, h: usize, polys: &[Vec<[f64; 2]>]) -> String {
+    use std::fmt::Write;
+    let mut t = GOOD
+        .replace("width = 20", &format!("width = {w}"))
+        .replace("height = 10", &format!("height = {h}"))
+        .replace("[[10.5, 5.5], [15.5, 2.5]]", "[[0.5, 0.5]]");
+    for p in polys {
+        t += "[[obstacles]]\npoints = [";
+        for (i, q) in p.iter().enumerate() {
+            let _ = write!(
+                t,
+                "{}[{:?}, {:?}]",
+                if i > 0 { ", " } else { "" },
+                q[0],
+                q[1]
+            );
+        }
+        t += "]\n";
+    }
+    t
+}
+
+/// Even-odd point-in-polygon by brute force (half-open in y, as parry2d's `point_in_poly2d`).
+fn inside(q: [f64; 2], poly: &[[f64; 2]]) -> bool {
+    let mut odd = false;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        if (a[1] <= q[1]) != (b[1] <= q[1]) {
+            let x = a[0] + (q[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if x > q[0] {
+                odd = !odd;
+            }
+        }
+    }
+    odd
+}
+
+/// A star-shaped (so simple), non-convex polygon of `n` vertices around `(cx, cy)`.
+fn star(n: usize, cx: f64, cy: f64, r: f64, seed: u64) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64 / n as f64 * std::f64::consts::TAU;
+            let k = (i as u64)
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(seed);
+            let rr = r * (0.55 + 0.45 * ((k >> 33) % 1000) as f64 / 1000.0);
+            [cx + rr * t.cos(), cy + rr * t.sin()]
+        })
+        .collect()
+}
+
+#[test]
+fn a_200000_vertex_polygon_rasterises_and_agrees_with_brute_force() {
+    // a flower with seven petals and a saw-tooth outline (0.8 cells deep)
+    let n = 200_000;
+    let poly: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let t = i as f64 / n as f64 * std::f64::consts::TAU;
+            let r = 900.0 * (0.7 + 0.3 * (7.0 * t).sin()) + (i % 2) as f64 * 0.8;
+            [1000.0 + r * t.cos(), 1000.0 + r * t.sin()]
+        })
+        .collect();
+    let t = with_obstacles(2000, 2000, std::slice::from_ref(&poly));
+    let sc = Scenario::parse(&t, Path::new("big.toml")).unwrap();
+    let mut blocked = 0;
+    for k in 0..4000usize {
+        let (r, c) = ((k * 7919) % 2000, (k * 104729 + k / 3) % 2000);
+        let want = inside([c as f64 + 0.5, r as f64 + 0.5], &poly);
+        assert_eq!(sc.grid.blocked[r * 2000 + c], want, "cell ({r}, {c})");
+        blocked += want as usize;
+    }
+    assert!(blocked > 1000, "the subset must hit the polygon");
+}
+
+#[test]
+fn twenty_thousand_small_polygons_rasterise_and_agree_with_brute_force() {
+    let polys: Vec<Vec<[f64; 2]>> = (0..20_000u64)
+        .map(|k| {
+            let (x, y) = ((k % 200) as f64 * 5.0 + 1.3, (k / 200) as f64 * 5.0 + 1.7);
+            if k % 2 == 0 {
+                star(7, x + 1.5, y + 1.5, 1.8, k)
+            } else {
+                vec![[x, y], [x + 3.2, y + 0.4], [x + 0.6, y + 2.9]]
+            }
+        })
+        .collect();
+    let t = with_obstacles(1000, 500, &polys);
+    let sc = Scenario::parse(&t, Path::new("many.toml")).unwrap();
+    for k in 0..20_000usize {
+        let (r, c) = ((k * 31) % 500, (k * 977 + k / 7) % 1000);
+        let q = [c as f64 + 0.5, r as f64 + 0.5];
+        let want = polys.iter().any(|p| inside(q, p));
+        assert_eq!(sc.grid.blocked[r * 1000 + c], want, "cell ({r}, {c})");
+    }
+}
+
+#[test]
+fn bad_coordinates_are_refused_naming_the_point() {
+    let sq = "[[2.0, 2.0], [6.0, 2.0], [6.0, 6.0], [2.0, 6.0]]";
+    let base = format!("{GOOD}[[obstacles]]\npoints = [[1.0, 1.0], [3.0, 1.0], [3.0, 3.0]]\n[[obstacles]]\npoints = {sq}\n");
+    for (bad, shown) in [
+        ("1e39", "1e39"),
+        ("nan", "NaN"),
+        ("inf", "inf"),
+        ("-inf", "-inf"),
+        ("2e7", "20000000"),
+    ] {
+        let t = base.replace("[6.0, 6.0]", &format!("[6.0, {bad}]"));
+        let e = Scenario::parse(&t, Path::new("c.toml"))
+            .expect_err(bad)
+            .to_string();
+        assert_has(&e, &["c.toml", "obstacles[1].points[2]", shown]);
+    }
+    // within range loads
+    Scenario::parse(&base, Path::new("c.toml")).unwrap();
+}
+
+#[test]
+fn invalid_polygons_are_refused_by_name() {
+    let one = |pts: &str| {
+        let t = format!("{GOOD}[[obstacles]]\npoints = [[1.0, 1.0], [3.0, 1.0], [3.0, 3.0]]\n[[obstacles]]\npoints = {pts}\n");
+        Scenario::parse(&t, Path::new("p.toml"))
+            .expect_err(pts)
+            .to_string()
+    };
+    // bow tie
+    let e = one("[[2.0, 2.0], [6.0, 6.0], [6.0, 2.0], [2.0, 7.0]]");
+    assert_has(&e, &["p.toml", "obstacles[1].points", "simple", "meets"]);
+    // touching itself at a vertex (figure eight)
+    let e = one("[[2.0, 2.0], [4.0, 4.0], [6.0, 2.0], [6.0, 6.0], [4.0, 4.0], [2.0, 6.0]]");
+    assert_has(&e, &["obstacles[1].points", "simple"]);
+    // zero area, too few points, repeated point, fold-back spike
+    assert_has(
+        &one("[[2.0, 2.0], [4.0, 4.0], [6.0, 6.0]]"),
+        &["obstacles[1].points", "area"],
+    );
+    assert_has(
+        &one("[[2.0, 2.0], [4.0, 4.0]]"),
+        &["obstacles[1].points", "three", "2"],
+    );
+    assert_has(
+        &one("[[2.0, 2.0], [4.0, 2.0], [4.0, 2.0], [4.0, 4.0]]"),
+        &["obstacles[1].points", "points[1]", "points[2]", "same"],
+    );
+    assert_has(
+        &one("[[2.0, 2.0], [6.0, 2.0], [4.0, 2.0], [4.0, 5.0]]"),
+        &["obstacles[1].points", "overlap"],
+    );
+    // a large self-intersecting polygon goes through the BVH path
+    let mut big = star(1000, 10.0, 5.0, 4.0, 3);
+    big.swap(100, 600);
+    let t = with_obstacles(20, 10, &[big]);
+    let e = Scenario::parse(&t, Path::new("p.toml"))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["obstacles[0].points", "simple"]);
+}
+
+#[test]
+fn vertex_and_work_caps() {
+    // more than 1,000,000 vertices in total
+    let tri = "[[obstacles]]\npoints = [[1,1],[2,1],[1,2]]\n";
+    let t = format!("{GOOD}{}", tri.repeat(333_334));
+    let e = Scenario::parse(&t, Path::new("v.toml"))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["v.toml", "obstacles", "1000002", "1000000"]);
+    // a comb of 2000 sub-cell teeth, each 65536 rows tall: 2.6e8 row crossings
+    let mut comb = vec![[0.0, 65536.0]];
+    for k in 0..2000 {
+        let x = k as f64 * 0.008;
+        comb.push([x, 0.0]);
+        comb.push([x + 0.004, 0.0]);
+        comb.push([x + 0.004, 65535.0]);
+        comb.push([x + 0.008, 65535.0]);
+    }
+    comb.push([16.0, 65536.0]);
+    let t = with_obstacles(16, 65536, &[comb]);
+    let e = Scenario::parse(&t, Path::new("comb.toml"))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["comb.toml", "obstacles[0].points", "rows"]);
+}
+
+/// The pre-scanline rasteriser: parry2d's `point_in_poly2d` in `f32` on every cell centre of
+/// the polygon's bounding box.
+fn old_rasterize(grid: &mut Grid, points: &[[f64; 2]]) {
+    use parry2d::math::Point;
+    let poly: Vec<Point<f32>> = points
+        .iter()
+        .map(|p| Point::new(p[0] as f32, p[1] as f32))
+        .collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in points {
+        x0 = x0.min(p[0]);
+        y0 = y0.min(p[1]);
+        x1 = x1.max(p[0]);
+        y1 = y1.max(p[1]);
+    }
+    let c0 = (x0.floor().max(0.0)) as usize;
+    let r0 = (y0.floor().max(0.0)) as usize;
+    let c1 = (x1.ceil().max(0.0) as usize).min(grid.width);
+    let r1 = (y1.ceil().max(0.0) as usize).min(grid.height);
+    for r in r0..r1 {
+        for c in c0..c1 {
+            let q = Point::new(c as f32 + 0.5, r as f32 + 0.5);
+            if parry2d::utils::point_in_poly2d(&q, &poly) {
+                grid.blocked[r * grid.width + c] = true;
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    /// Star-shaped (simple, non-convex) polygons on a half-cell lattice, so vertices sit on
+    /// cell centres and edges run through them: the tie rule must match parry2d's.
+    #[test]
+    fn scanline_matches_parry_on_simple_polygons(
+        radii in prop::collection::vec(1u32..24, 3..40),
+        cx in 0u32..50, cy in 0u32..50,
+    ) {
+        let n = radii.len();
+        let pts: Vec<[f64; 2]> = radii.iter().enumerate().map(|(i, &r)| {
+            let t = i as f64 / n as f64 * std::f64::consts::TAU;
+            let x = cx as f64 * 0.5 + r as f64 * 0.5 * t.cos();
+            let y = cy as f64 * 0.5 + r as f64 * 0.5 * t.sin();
+            [(x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0]
+        }).collect();
+        let (mut a, mut b) = (Grid::new(30, 28), Grid::new(30, 28));
+        rasterize_polygon(&mut a, &pts);
+        old_rasterize(&mut b, &pts);
+        prop_assert_eq!(a.blocked, b.blocked, "{:?}", pts);
+    }
+
+    /// Any polygon (self-intersecting too) on a quarter-cell lattice: the even-odd sets agree.
+    #[test]
+    fn scanline_matches_parry_on_any_polygon(
+        pts in prop::collection::vec((-8i32..130, -8i32..130), 3..30),
+    ) {
+        let pts: Vec<[f64; 2]> = pts.iter().map(|&(x, y)| [x as f64 * 0.25, y as f64 * 0.25]).collect();
+        let (mut a, mut b) = (Grid::new(30, 28), Grid::new(30, 28));
+        rasterize_polygon(&mut a, &pts);
+        old_rasterize(&mut b, &pts);
+        prop_assert_eq!(a.blocked, b.blocked, "{:?}", pts);
+    }
+}
+
+#[test]
+fn shipped_maps_still_load() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    for f in std::fs::read_dir(root.join("maps")).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|e| e == "map") {
+            read_movingai(&p).unwrap();
+        }
+    }
+    for y in ["depot.yaml", "warehouse.yaml"] {
+        let (g, _) = read_ros(&root.join("maps/ros").join(y), false).unwrap();
+        assert!(g.blocked.iter().any(|&b| b) && g.blocked.iter().any(|&b| !b));
+    }
+    for s in [
+        "paper-30x30.toml",
+        "room-64.toml",
+        "warehouse-ros.toml",
+        "synthetic-1000-64.toml",
+    ] {
+        Scenario::load(root.join(s)).unwrap();
+    }
+    let _ = maps::RosMode::Trinary;
+}
+
+#[test]
+fn shipped_polygons_rasterise_as_before() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    let mut polys = 0;
+    for f in std::fs::read_dir(&root).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let v: toml::Value = std::fs::read_to_string(&p).unwrap().parse().unwrap();
+        let Some(obs) = v.get("obstacles").and_then(|o| o.as_array()) else {
+            continue;
+        };
+        for o in obs {
+            let pts: Vec<[f64; 2]> = o["points"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|q| {
+                    let q = q.as_array().unwrap();
+                    let f = |x: &toml::Value| x.as_float().or(x.as_integer().map(|i| i as f64));
+                    [f(&q[0]).unwrap(), f(&q[1]).unwrap()]
+                })
+                .collect();
+            let (mut a, mut b) = (Grid::new(4000, 4000), Grid::new(4000, 4000));
+            rasterize_polygon(&mut a, &pts);
+            old_rasterize(&mut b, &pts);
+            assert!(a.blocked == b.blocked, "{}: {pts:?}", p.display());
+            polys += 1;
+        }
+    }
+    assert!(polys > 0);
+}
+
+#[test]
+fn generated_scenarios_have_simple_polygons() {
+    for size in [40, 64, 100, 250] {
+        for seed in 1..25 {
+            let t = podsearch::scenario::synthetic_toml(size, 4, seed, 5);
+            Scenario::parse(&t, Path::new("gen.toml"))
+                .unwrap_or_else(|e| panic!("size {size} seed {seed}: {e}"));
+        }
+    }
+}
