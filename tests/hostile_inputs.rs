@@ -494,6 +494,14 @@ fn messages_quote_at_most_about_100_characters_of_input() {
     let e = load_err(&write(d, "s.toml", format!("{GOOD}\n{junk} = = 1\n")));
     assert_has(&e, &["s.toml", "…"]);
     assert!(e.len() < 1500, "{} characters: {e}", e.len());
+    let s = scenario_with(d, Some(&format!("{junk}.map")), None);
+    let e = load_err(&s);
+    assert_has(&e, &["s.toml", "grid.map", "not found", "…"]);
+    assert!(e.len() < 400, "{e}");
+    let s = scenario_with(d, Some(&format!("{junk}.bmp")), None);
+    let e = load_err(&s);
+    assert_has(&e, &["s.toml", "grid.map", "…"]);
+    assert!(e.len() < 400, "{e}");
     let m = write(d, "m.map", format!("type octile\n{junk}\n"));
     let e = read_movingai(&m).unwrap_err().to_string();
     assert_has(&e, &["m.map", "…"]);
@@ -823,4 +831,44 @@ fn generated_scenarios_have_simple_polygons() {
                 .unwrap_or_else(|e| panic!("size {size} seed {seed}: {e}"));
         }
     }
+}
+
+// ---------------------------------------------------------------- regressions found by fuzzing
+
+/// fuzz/npy: npyz's header parser took exponential time on nested braces (a 186-byte file
+/// ran past libFuzzer's 10 s timeout); the strict header parser refuses it at once.
+#[test]
+fn fuzz_npy_nested_braces_in_the_header() {
+    let artifact: &[u8] = b"\x93NUMPY\x01\x00v\x00{'desc\x00\x00\x00\x00\x00\x00\x00\x11\x00': '<f4', 'fortrr': {{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{False, 'shape': \x22\x22\x22(2,03)!,eR, 'shape': \x22\x22\x22(2,03)!,rd }                 \x01\x00\x00\x0a    tro\x00\x00\x00\x00\x00\x00\x00\xa0@\x01\x00\x00\x0a";
+    let e = within("npy artifact", move || {
+        podsearch::scenario::npy::f64_2d_from_bytes(artifact, Path::new("fz.npy"))
+    })
+    .unwrap_err()
+    .to_string();
+    assert_has(&e, &["fz.npy", "header"]);
+    // deeper still, in an otherwise well-formed file
+    let deep = format!("{}{}", "{".repeat(3000), "}".repeat(3000));
+    let b = npy_bytes("<f8", &format!("2, 3), 'x': {deep}, 'y': (1"), &[0u8; 48]);
+    let e = within("deep npy", move || {
+        podsearch::scenario::npy::f64_2d_from_bytes(&b, Path::new("deep.npy"))
+    })
+    .unwrap_err()
+    .to_string();
+    assert_has(&e, &["deep.npy", "header"]);
+    // and a good header in another key order, with a trailing comma in the shape, loads
+    let mut h = "{'shape': (2, 3,), 'fortran_order': False, 'descr': '<f4'}".to_string();
+    while (10 + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut b = b"\x93NUMPY\x01\x00".to_vec();
+    b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    b.extend_from_slice(h.as_bytes());
+    for v in 0..6 {
+        b.extend_from_slice(&(v as f32 * 0.5).to_le_bytes());
+    }
+    let (shape, vals) =
+        podsearch::scenario::npy::f64_2d_from_bytes(&b, Path::new("ok.npy")).unwrap();
+    assert_eq!(shape, [2, 3]);
+    assert_eq!(vals, [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]);
 }

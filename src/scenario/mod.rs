@@ -296,7 +296,7 @@ impl Scenario {
                     return Err(Error::invalid(
                         path,
                         "grid.map",
-                        format!("file `{}` not found", mp.display()),
+                        format!("file `{}` not found", input::quote(&mp.to_string_lossy())),
                     ));
                 }
                 match mp.extension().and_then(|e| e.to_str()) {
@@ -310,7 +310,10 @@ impl Scenario {
                         return Err(Error::invalid(
                             path,
                             "grid.map",
-                            format!("`{m}`: expected a MovingAI .map or a ROS .yaml"),
+                            format!(
+                                "`{}`: expected a MovingAI .map or a ROS .yaml",
+                                input::quote(m)
+                            ),
                         ))
                     }
                 }
@@ -373,7 +376,7 @@ impl Scenario {
                     return Err(Error::invalid(
                         path,
                         "pod.file",
-                        format!("file `{}` not found", pp.display()),
+                        format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
                     ));
                 }
                 let (shape, vals) = npy::read_f64_2d(&pp)?;
