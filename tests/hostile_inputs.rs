@@ -872,3 +872,28 @@ fn fuzz_npy_nested_braces_in_the_header() {
     assert_eq!(shape, [2, 3]);
     assert_eq!(vals, [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]);
 }
+
+#[test]
+fn files_over_their_size_cap_are_refused_before_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sparse = |name: &str, len: u64| {
+        let p = d.join(name);
+        std::fs::File::create(&p).unwrap().set_len(len).unwrap();
+        p
+    };
+    let cap = podsearch::scenario::input::InputKind::Toml.cap();
+    assert_eq!(cap, 16 << 20);
+    let p = sparse("huge.toml", cap + 1);
+    assert_has(
+        &load_err(&p),
+        &["huge.toml", &(cap + 1).to_string(), &cap.to_string()],
+    );
+    let y = sparse("huge.yaml", (1 << 20) + 1);
+    let e = read_ros(&y, false).unwrap_err().to_string();
+    assert_has(&e, &["huge.yaml", "1048577", "1048576"]);
+    // under the cap it is read (and fails as TOML: NUL bytes), naming the file
+    let p = sparse("zeros.toml", 4096);
+    let e = load_err(&p);
+    assert_has(&e, &["zeros.toml"]);
+}
