@@ -30,8 +30,9 @@ pub enum InputKind {
     /// A MovingAI `.map`: at most 1 GiB (and the size its header implies, checked by the
     /// reader).
     MovingAi,
-    /// A map image (`.pgm`, `.png`): at most 1 GiB on disk (PGM: the size its header
-    /// implies; decoding is limited to [`crate::grid::MAX_SIDE`] per side and 1 GiB).
+    /// A map image (`.pgm`, `.png`): at most 1 GiB on disk (a binary PGM must also hold the
+    /// pixels its header claims); decoding is limited to [`crate::grid::MAX_SIDE`] per side,
+    /// [`super::maps::MAX_IMAGE_PIXELS`] pixels and 1 GiB of decoder memory.
     Image,
     /// A `.npy` array: at most 4 GiB (and the size its header implies, checked by the reader).
     Npy,
