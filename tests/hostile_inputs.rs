@@ -460,6 +460,7 @@ fn thresholds_resolution_and_keys_are_checked() {
     let y = format!(
         "---\n# a map\n{}mode: \"trinary\" # default\n",
         YAML.replace("m.pgm", "'m.pgm'")
+            .replace("resolution: ", "resolution:\t")
     );
     let (_d, p) = ros_dir(&y, &px, 2);
     let (g, _) = read_ros(&p, false).unwrap();
@@ -896,4 +897,20 @@ fn files_over_their_size_cap_are_refused_before_reading() {
     let p = sparse("zeros.toml", 4096);
     let e = load_err(&p);
     assert_has(&e, &["zeros.toml"]);
+}
+
+#[test]
+fn deeply_nested_toml_is_an_error_not_a_stack_overflow() {
+    for (open, close) in [("[", "]"), ("{a=", "}")] {
+        let t = format!(
+            "x = {}1{}\n{GOOD}",
+            open.repeat(100_000),
+            close.repeat(100_000)
+        );
+        let e = Scenario::parse(&t, Path::new("deep.toml"))
+            .unwrap_err()
+            .to_string();
+        assert_has(&e, &["deep.toml"]);
+        assert!(e.len() < 2000, "{e}");
+    }
 }

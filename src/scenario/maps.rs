@@ -297,10 +297,11 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
                 ),
             ));
         }
-        let Some((key, value)) = line
-            .split_once(": ")
-            .or_else(|| line.strip_suffix(':').map(|k| (k, "")))
-        else {
+        // `key:` then a space, a tab or the end of the line
+        let colon = line.char_indices().find(|&(i, c)| {
+            c == ':' && matches!(line[i + 1..].chars().next(), None | Some(' ' | '\t'))
+        });
+        let Some((key, value)) = colon.map(|(i, _)| (&line[..i], &line[i + 1..])) else {
             return Err(Error::format(
                 path,
                 format!("line {ln}: `{}`: expected `key: value`", quote(line)),
