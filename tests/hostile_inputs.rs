@@ -914,3 +914,87 @@ fn deeply_nested_toml_is_an_error_not_a_stack_overflow() {
         assert!(e.len() < 2000, "{e}");
     }
 }
+
+/// Brute force over all edge pairs: no two edges meet except consecutive ones at their shared
+/// vertex (and those do not fold back onto each other).
+fn simple_brute_force(p: &[[f64; 2]]) -> bool {
+    let n = p.len();
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let within = |a: [f64; 2], b: [f64; 2], q: [f64; 2]| {
+        q[0] >= a[0].min(b[0])
+            && q[0] <= a[0].max(b[0])
+            && q[1] >= a[1].min(b[1])
+            && q[1] <= a[1].max(b[1])
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            let (a, b, c, d) = (p[i], p[(i + 1) % n], p[j], p[(j + 1) % n]);
+            if j == i + 1 || (i == 0 && j == n - 1) {
+                // share one vertex s; the others are u (on edge i) and v (on edge j)
+                let (s, u, v) = if j == i + 1 { (b, a, d) } else { (a, b, c) };
+                let dot = (u[0] - s[0]) * (v[0] - s[0]) + (u[1] - s[1]) * (v[1] - s[1]);
+                if cross(s, u, v) == 0.0 && dot > 0.0 {
+                    return false;
+                }
+                continue;
+            }
+            let (d1, d2) = (cross(c, d, a), cross(c, d, b));
+            let (d3, d4) = (cross(a, b, c), cross(a, b, d));
+            if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+                && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+            {
+                return false;
+            }
+            if (d1 == 0.0 && within(c, d, a))
+                || (d2 == 0.0 && within(c, d, b))
+                || (d3 == 0.0 && within(a, b, c))
+                || (d4 == 0.0 && within(a, b, d))
+            {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The simplicity check (brute force up to 32 vertices, parry2d's Qbvh above) agrees with
+    /// an all-pairs test, on star polygons with a few vertices swapped or moved (simple and
+    /// not), snapped to a half-cell lattice so that touching and collinear cases occur.
+    #[test]
+    fn simplicity_check_matches_brute_force(
+        radii in prop::collection::vec(2u32..30, 3..120),
+        swaps in prop::collection::vec((0usize..120, 0usize..120), 0..3),
+        moves in prop::collection::vec((0usize..120, -6i32..6, -6i32..6), 0..3),
+    ) {
+        use podsearch::scenario::polygon::{check_polygon, PolygonError};
+        let n = radii.len();
+        let mut pts: Vec<[f64; 2]> = radii.iter().enumerate().map(|(i, &r)| {
+            let t = i as f64 / n as f64 * std::f64::consts::TAU;
+            let (x, y) = (40.0 + r as f64 * t.cos(), 40.0 + r as f64 * t.sin());
+            [(x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0]
+        }).collect();
+        for &(a, b) in &swaps {
+            pts.swap(a % n, b % n);
+        }
+        for &(k, dx, dy) in &moves {
+            pts[k % n][0] += dx as f64 * 0.5;
+            pts[k % n][1] += dy as f64 * 0.5;
+        }
+        let repeated = (0..n).any(|i| pts[i] == pts[(i + 1) % n]);
+        let o = pts[0];
+        let area: f64 = (1..n - 1)
+            .map(|i| (pts[i][0] - o[0]) * (pts[i + 1][1] - o[1]) - (pts[i][1] - o[1]) * (pts[i + 1][0] - o[0]))
+            .sum();
+        let got = check_polygon(&pts);
+        if repeated || area == 0.0 {
+            prop_assert!(matches!(got, Err(PolygonError::Shape(_))), "{:?}", pts);
+        } else {
+            prop_assert_eq!(got.is_ok(), simple_brute_force(&pts), "{:?} {:?}", got, pts);
+        }
+    }
+}
