@@ -170,6 +170,16 @@ fn symlink_to_dev_zero_is_refused() {
 }
 
 #[test]
+fn socket_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("sock.toml");
+    let _l = std::os::unix::net::UnixListener::bind(&p).unwrap();
+    assert_has(&load_err(&p), &["sock.toml", "socket"]);
+    let e = read_movingai(&p).unwrap_err().to_string();
+    assert_has(&e, &["sock.toml", "socket"]);
+}
+
+#[test]
 fn directory_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -508,6 +518,14 @@ fn messages_quote_at_most_about_100_characters_of_input() {
     assert_has(&e, &["m.map", "…"]);
     assert!(e.len() < 400, "{e}");
     write(d, "m.pgm", pgm(2, 1, &[0, 255]));
+    let y = write(d, "r.yaml", YAML.replace("m.pgm", &junk[..3000]));
+    let e = read_ros(&y, false).unwrap_err().to_string();
+    assert_has(&e, &["r.yaml", "image", "not found", "…"]);
+    assert!(e.len() < 400, "{e}");
+    let y = write(d, "r.yaml", YAML.replace("m.pgm", &junk));
+    let e = read_ros(&y, false).unwrap_err().to_string();
+    assert_has(&e, &["r.yaml", "image", "…"]);
+    assert!(e.len() < 400, "{e}");
     let y = write(d, "r.yaml", format!("{YAML}mode: {junk}\n"));
     let e = read_ros(&y, false).unwrap_err().to_string();
     assert_has(&e, &["r.yaml", "mode", "…"]);

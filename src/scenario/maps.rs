@@ -359,12 +359,15 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
     };
     let image_v = need("image", "the image file name")?;
     let image = match unquote(image_v) {
-        Some(s) if !s.trim().is_empty() => s,
+        Some(s) if !s.trim().is_empty() && s.len() <= 4096 => s,
         _ => {
             return Err(Error::invalid(
                 path,
                 "image",
-                format!("`{}`: expected a file name", quote(image_v)),
+                format!(
+                    "`{}`: expected a file name (at most 4096 bytes)",
+                    quote(image_v)
+                ),
             ))
         }
     };
@@ -612,6 +615,13 @@ pub fn read_ros(path: &Path, unknown_free: bool) -> Result<(Grid, RosMapInfo)> {
     let bytes = read_input(path, InputKind::Yaml)?;
     let yaml = ros_yaml_from_bytes(&bytes, path)?;
     let img_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(&yaml.image);
+    if !img_path.exists() {
+        return Err(Error::invalid(
+            path,
+            "image",
+            format!("file `{}` not found", quote(&img_path.to_string_lossy())),
+        ));
+    }
     let image_bytes = read_input(&img_path, InputKind::Image)?;
     ros_from_bytes(&yaml, &image_bytes, &img_path, unknown_free)
 }
