@@ -21,12 +21,19 @@ fuzz_target!(|data: &[u8]| {
         assert!(g.blocked.iter().all(|b| !b));
         return;
     }
-    let poly: Vec<Point<f32>> = pts.iter().map(|p| Point::new(p[0] as f32, p[1] as f32)).collect();
+    let poly: Vec<Point<f32>> = pts
+        .iter()
+        .map(|p| Point::new(p[0] as f32, p[1] as f32))
+        .collect();
     for r in 0..32 {
         for c in 0..32 {
             let q = Point::new(c as f32 + 0.5, r as f32 + 0.5);
             let want = parry2d::utils::point_in_poly2d(&q, &poly);
-            assert_eq!(g.blocked[r * 32 + c], want, "cell ({r}, {c}), valid {valid}, {pts:?}");
+            assert_eq!(
+                g.blocked[r * 32 + c],
+                want,
+                "cell ({r}, {c}), valid {valid}, {pts:?}"
+            );
         }
     }
 });
