@@ -23,10 +23,11 @@
 //! # optional: dt = 0.5, max_control_steps = 40, goal_tolerance = 0.05,
 //! #           sample_attempts = 64, candidates = 16
 //! ```
-//! Paths are relative to the scenario file. A cell is an obstacle when the map blocks it or
-//! its centre lies inside a polygon (even-odd rule, see [`polygon`]). The POD map is zero on
-//! obstacles, and values below `f32::MIN_POSITIVE` become zero. See [`crate::grid`] for the
-//! coordinate convention and [`maps::RosMapInfo`] for metres.
+//! Paths are relative to the scenario file; every file (the scenario, its map, image and POD
+//! array) is admitted by [`input`] first (regular files only, a size cap per kind). A cell is
+//! an obstacle when the map blocks it or its centre lies inside a polygon (even-odd rule, see
+//! [`polygon`]). The POD map is zero on obstacles, and values below `f32::MIN_POSITIVE` become
+//! zero. See [`crate::grid`] for the coordinate convention and [`maps::RosMapInfo`] for metres.
 
 pub mod input;
 pub mod maps;
