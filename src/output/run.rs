@@ -313,14 +313,24 @@ impl Stream {
     }
 }
 
-/// What `checkpoint.bin` holds besides the map.
+/// A robot in `checkpoint.bin`: floating-point values as their bits, so that they come back
+/// exactly whatever a JSON parser does with decimals.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RobotBits {
+    id: u32,
+    x: u64,
+    y: u64,
+    home: u32,
+}
+
+/// What `checkpoint.bin` holds besides the map (`f64` values as bits).
 #[derive(serde::Serialize, serde::Deserialize)]
 struct CheckpointHeader {
     version: u32,
     iteration: u32,
-    time: f64,
-    initial_mass: f64,
-    robots: Vec<crate::sim::Robot>,
+    time: u64,
+    initial_mass: u64,
+    robots: Vec<RobotBits>,
     /// Byte lengths of metrics.jsonl and trajectories.csv at this point.
     jsonl_len: u64,
     trajectories_len: u64,
@@ -340,9 +350,18 @@ fn write_checkpoint(
     let head = CheckpointHeader {
         version: 1,
         iteration: ck.iteration,
-        time: ck.time,
-        initial_mass: ck.initial_mass,
-        robots: ck.robots.clone(),
+        time: ck.time.to_bits(),
+        initial_mass: ck.initial_mass.to_bits(),
+        robots: ck
+            .robots
+            .iter()
+            .map(|r| RobotBits {
+                id: r.id,
+                x: r.position[0].to_bits(),
+                y: r.position[1].to_bits(),
+                home: r.home,
+            })
+            .collect(),
         jsonl_len: jsonl,
         trajectories_len: traj,
         mid: mid.is_some(),
@@ -394,9 +413,17 @@ fn read_checkpoint(
     let mid = head.mid.then(|| floats[cells..].to_vec());
     let ck = Checkpoint {
         iteration: head.iteration,
-        time: head.time,
-        initial_mass: head.initial_mass,
-        robots: head.robots.clone(),
+        time: f64::from_bits(head.time),
+        initial_mass: f64::from_bits(head.initial_mass),
+        robots: head
+            .robots
+            .iter()
+            .map(|r| crate::sim::Robot {
+                id: r.id,
+                position: [f64::from_bits(r.x), f64::from_bits(r.y)],
+                home: r.home,
+            })
+            .collect(),
         pod: floats[..cells].to_vec(),
     };
     Ok((head, ck, mid))
