@@ -50,6 +50,23 @@ enum Cmd {
         /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
         #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
         fail: Vec<String>,
+        /// The middle panel of Fig. 1: the map after K iterations (default 35, or half the run
+        /// when it is shorter).
+        #[arg(long, value_name = "K")]
+        fig1_iteration: Option<usize>,
+        /// Write the animation `search.gif` (default: on maps of at most 256 x 256 cells).
+        #[arg(long, conflicts_with = "no_animate")]
+        animate: bool,
+        /// Do not write `search.gif`.
+        #[arg(long)]
+        no_animate: bool,
+        /// POD maps on a logarithmic colour scale (default: logarithmic when the final map's
+        /// maximum is below a tenth of the initial one).
+        #[arg(long, conflicts_with = "linear_scale")]
+        log_scale: bool,
+        /// POD maps on a linear colour scale.
+        #[arg(long)]
+        linear_scale: bool,
     },
     /// Write a synthetic scenario (square grid, random polygon obstacles, Gaussian POD, random
     /// robots), all drawn from `--seed`.
@@ -176,6 +193,11 @@ fn real_main(cli: Cli) -> Result<()> {
             no_figures,
             sensing,
             fail,
+            fig1_iteration,
+            animate,
+            no_animate,
+            log_scale,
+            linear_scale,
         } => {
             let mut sc = Scenario::load(&scenario)?;
             if let Some(m) = sensing {
@@ -195,24 +217,35 @@ fn real_main(cli: Cli) -> Result<()> {
             }
             sc.validate()?;
             let opts = output::run::RunOptions {
-                out,
                 figures: !no_figures,
                 navfn_figures,
                 progress: true,
+                fig1_iteration,
+                animate: match (animate, no_animate) {
+                    (true, _) => Some(true),
+                    (_, true) => Some(false),
+                    _ => None,
+                },
+                pod_scale: match (log_scale, linear_scale) {
+                    (true, _) => output::figures::ScaleMode::Log,
+                    (_, true) => output::figures::ScaleMode::Linear,
+                    _ => output::figures::ScaleMode::Auto,
+                },
+                ..output::run::RunOptions::new(out)
             };
             let sum = output::run::run(&sc, make_backend(backend.into())?, &opts)?;
             let m = &sum.medians;
             println!(
-                "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
+                "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
                 sc.name,
-                sum.iterations,
+                sum.detected_fraction * 100.0,
                 sum.search_time,
+                sum.iterations,
                 sc.robots.len(),
                 sc.grid.width,
                 sc.grid.height,
                 sum.backend.kind,
                 sum.backend.device,
-                sum.detected_fraction * 100.0
             );
             println!(
                 "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
@@ -223,7 +256,12 @@ fn real_main(cli: Cli) -> Result<()> {
                 m.sensing * 1e3,
                 m.total * 1e3
             );
-            println!("wrote {}", opts.out.display());
+            let names: Vec<String> = sum
+                .files
+                .iter()
+                .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .collect();
+            println!("wrote into {}: {}", opts.out.display(), names.join(", "));
             Ok(())
         }
         Cmd::Voronoi {
@@ -233,6 +271,7 @@ fn real_main(cli: Cli) -> Result<()> {
         } => {
             let sc = Scenario::load(&scenario)?;
             let (labels, _) = initial_labels(&sc, backend.into())?;
+            create_parent(&out)?;
             npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());
             Ok(())
@@ -248,7 +287,9 @@ fn real_main(cli: Cli) -> Result<()> {
             let n = sc.robots.len();
             if robot >= n {
                 return Err(Error::Usage(format!(
-                    "--robot {robot}: the scenario has {n} robots (0..{n})"
+                    "--robot {robot}: the scenario has {n} robot{}, numbered 0 to {}",
+                    if n == 1 { "" } else { "s" },
+                    n.saturating_sub(1)
                 )));
             }
             let parse = || -> Option<(usize, usize)> {
@@ -268,18 +309,76 @@ fn real_main(cli: Cli) -> Result<()> {
             }
             let (labels, _) = initial_labels(&sc, backend.into())?;
             if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
-                return Err(Error::Usage(format!(
-                    "--goal {gc},{gr}: not a corner of any cell of robot {robot}'s region D_{robot}"
-                )));
+                return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
             }
             let mut field = NavField::default();
             field.prepare(&labels, robot, labels.boxes[robot]);
             field.search((gc, gr), Stop::Never);
+            create_parent(&out)?;
             npy::write_f32(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }
     }
+}
+
+/// Creates the folder `out` is to be written in, when missing.
+fn create_parent(out: &std::path::Path) -> Result<()> {
+    match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Why `--goal` is not valid for `robot`, and which goals are: the region's extent, its
+/// number of corner vertices and the ones nearest the given vertex.
+fn goal_hint(
+    labels: &podsearch::voronoi::LabelField,
+    robot: usize,
+    goal: (usize, usize),
+) -> String {
+    let (w, h) = (labels.width, labels.height);
+    let mut valid = Vec::new();
+    for r in 0..=h {
+        for c in 0..=w {
+            if podsearch::navfn::is_region_corner(labels, robot, (c, r)) {
+                valid.push((c, r));
+            }
+        }
+    }
+    let mut msg = format!(
+        "--goal {},{}: not a corner of any cell of robot {robot}'s region D_{robot}",
+        goal.0, goal.1
+    );
+    if valid.is_empty() {
+        msg.push_str(&format!(" (robot {robot} owns no cells)"));
+        return msg;
+    }
+    let (c0, c1) = (
+        valid.iter().map(|v| v.0).min().unwrap_or(0),
+        valid.iter().map(|v| v.0).max().unwrap_or(0),
+    );
+    let (r0, r1) = (
+        valid.iter().map(|v| v.1).min().unwrap_or(0),
+        valid.iter().map(|v| v.1).max().unwrap_or(0),
+    );
+    let d = |v: &(usize, usize)| {
+        (v.0 as i64 - goal.0 as i64).pow(2) + (v.1 as i64 - goal.1 as i64).pow(2)
+    };
+    valid.sort_by_key(|v| (d(v), v.1, v.0));
+    let near: Vec<String> = valid
+        .iter()
+        .take(4)
+        .map(|v| format!("{},{}", v.0, v.1))
+        .collect();
+    msg.push_str(&format!(
+        "; its {} corner vertices lie in columns {c0}..={c1}, rows {r0}..={r1}; the nearest: {}",
+        valid.len(),
+        near.join(" ")
+    ));
+    msg
 }
 
 /// Parses `--fail ROBOT@ITERATION`.
