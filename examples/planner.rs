@@ -1,5 +1,6 @@
 //! A planner's use of podsearch as a library: build a scenario in code, run a few iterations,
-//! read the partition, goals and map, drop a failed robot, and plan one robot on board.
+//! read the partition, goals and map, drop a failed robot, plan one robot on board, and (with
+//! the default `gpu` feature) run the same search on a wgpu device handed over by the caller.
 //!
 //! `cargo run --release --example planner`
 
@@ -57,7 +58,16 @@ fn main() -> podsearch::Result<()> {
             rec.detected_fraction * 100.0
         );
     }
-    println!("goals after 10 iterations: {:?}", sim.goals());
+    println!("goals after 10 iterations (corner vertex column, row):");
+    for (robot, goal) in sim.robots().iter().zip(sim.goals()) {
+        match goal {
+            Some((c, r)) => println!("  robot {}: ({c}, {r})", robot.id),
+            None => println!(
+                "  robot {}: none (nothing left to search in its region)",
+                robot.id
+            ),
+        }
+    }
 
     // Robot 2 fails: the others take over its area from the next iteration on.
     sim.remove_robot(2)?;
@@ -90,9 +100,40 @@ fn main() -> podsearch::Result<()> {
         &views[1..],
     )?;
     let own = plan.own_cells.iter().filter(|&&b| b).count();
+    match plan.goal {
+        Some((c, r)) => println!("robot 0 on board: {own} cells in D_0, goal vertex ({c}, {r})"),
+        None => println!("robot 0 on board: {own} cells in D_0, no goal"),
+    }
+
+    #[cfg(feature = "gpu")]
+    on_the_planners_gpu(&scenario)?;
+    Ok(())
+}
+
+/// The same search on a GPU device the planner already owns: a planner that renders or runs
+/// other compute work hands its `wgpu` device and queue over with `GpuContext::from_device`
+/// (here the device comes from `GpuContext::new`, as a planner's own would from its adapter).
+#[cfg(feature = "gpu")]
+fn on_the_planners_gpu(scenario: &Scenario) -> podsearch::Result<()> {
+    use podsearch::backend::{GpuBackend, GpuContext};
+    let own = match GpuContext::new() {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            println!("GPU: none ({e}); the CPU results above stand");
+            return Ok(());
+        }
+    };
+    let shared = GpuContext::from_device(own.device.clone(), own.queue.clone(), own.info.clone());
+    println!("GPU: {}", shared.describe());
+    let backend = GpuBackend::with_context(shared)?;
+    let mut sim = Simulation::with_backend(scenario, Box::new(backend))?;
+    sim.run(10, |_| {})?;
     println!(
-        "robot 0 on board: {own} cells in D_0, goal vertex {:?}",
-        plan.goal
+        "on the GPU: detected {:.1}% after 10 iterations (as the CPU at iteration 9 above)",
+        sim.history()
+            .last()
+            .map(|r| r.detected_fraction * 100.0)
+            .unwrap_or(0.0)
     );
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! The `podsearch` command-line tool: `run`, `voronoi`, `navfn`.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
 use podsearch::output;
@@ -152,11 +152,64 @@ impl From<BackendArg> for BackendChoice {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = Cli::try_parse().unwrap_or_else(|e| exit_with_suggestion(e));
     if let Err(e) = real_main(cli) {
         eprintln!("error: {e}");
         std::process::exit(1);
     }
+}
+
+/// Exits with clap's message, adding a suggestion for a mistyped subcommand where clap has none
+/// (it suggests only close matches of longer names: `rn` gets no `run`).
+fn exit_with_suggestion(e: clap::Error) -> ! {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() == ErrorKind::InvalidSubcommand && e.get(ContextKind::SuggestedSubcommand).is_none()
+    {
+        if let Some(ContextValue::String(bad)) = e.get(ContextKind::InvalidSubcommand) {
+            let names: Vec<String> = Cli::command()
+                .get_subcommands()
+                .map(|c| c.get_name().to_string())
+                .collect();
+            if let Some(best) = suggest(bad, &names) {
+                let msg = e.render().to_string();
+                let tip = format!("  tip: a similar subcommand exists: '{best}'\n\n");
+                let msg = match msg.find("Usage:") {
+                    Some(i) => format!("{}{tip}{}", &msg[..i], &msg[i..]),
+                    None => format!("{msg}\n{tip}"),
+                };
+                eprint!("{msg}");
+                if !msg.ends_with('\n') {
+                    eprintln!();
+                }
+                std::process::exit(2);
+            }
+        }
+    }
+    e.exit()
+}
+
+/// The name nearest to `bad` by edit distance, if at most two edits and fewer than its length.
+fn suggest(bad: &str, names: &[String]) -> Option<String> {
+    let lev = |a: &str, b: &str| -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut prev: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut cur = vec![i + 1; b.len() + 1];
+            for (j, &cb) in b.iter().enumerate() {
+                cur[j + 1] = (prev[j] + (ca != cb) as usize)
+                    .min(prev[j + 1] + 1)
+                    .min(cur[j] + 1);
+            }
+            prev = cur;
+        }
+        prev[b.len()]
+    };
+    names
+        .iter()
+        .map(|n| (lev(&bad.to_lowercase(), n), n))
+        .filter(|(d, n)| *d <= 2 && *d < n.len())
+        .min()
+        .map(|(_, n)| n.clone())
 }
 
 fn make_backend(choice: BackendChoice) -> Result<Box<dyn backend::Backend>> {
