@@ -100,8 +100,24 @@ fn run_writes_every_output() {
         "fig3_navfn_robot0.png",
         "fig3_navfn_robot3.png",
         "detected_fraction.png",
+        // a small map: animated without --animate
+        "search.gif",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // the summary: detected fraction, time and where the files are
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("detected") && stdout.contains("% of the POD mass in"),
+        "{stdout}"
+    );
+    let wrote = stdout
+        .lines()
+        .find(|l| l.starts_with("wrote into "))
+        .unwrap_or_else(|| panic!("no file list: {stdout}"));
+    assert!(wrote.contains(out.to_str().unwrap()), "{wrote}");
+    for f in ["metrics.json", "fig1_pod.png", "search.gif"] {
+        assert!(wrote.contains(f), "{wrote}");
     }
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
@@ -188,4 +204,50 @@ fn backend_selection_without_an_adapter() {
         err.contains("falling back to the CPU") || err.contains("CPU backend"),
         "{err}"
     );
+}
+
+#[test]
+fn cli_messages_say_what_is_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = paper();
+    let p = p.to_str().unwrap();
+    // a mistyped subcommand, even a short one, gets a suggestion
+    let o = bin().args(["rn", p]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("similar subcommand exists: 'run'"), "{err}");
+    // --robot out of range names the valid ones
+    let nav = |robot: &str, goal: &str, out: &Path| {
+        bin()
+            .args(["navfn", p, "--robot", robot, "--goal", goal, "--out"])
+            .arg(out)
+            .args(["--backend", "cpu"])
+            .output()
+            .unwrap()
+    };
+    let o = nav("7", "1,1", &dir.path().join("x.npy"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("4 robots, numbered 0 to 3"), "{err}");
+    // a goal off the region: where the valid ones are, and the nearest
+    let o = nav("1", "1,1", &dir.path().join("x.npy"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("corner vertices lie in columns"), "{err}");
+    let nearest = err.split("the nearest: ").nth(1).unwrap().trim();
+    let first = nearest.split(' ').next().unwrap();
+    // ... and the suggested goal works, into a folder that does not exist yet
+    let out = dir.path().join("new/folder/nav.npy");
+    let o = nav("1", first, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.is_file());
+    let out = dir.path().join("other/labels.npy");
+    let o = bin()
+        .args(["voronoi", p, "--out"])
+        .arg(&out)
+        .args(["--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.is_file());
 }

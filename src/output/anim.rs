@@ -21,6 +21,9 @@ const I_HATCH: u8 = 201;
 const I_BOUND: u8 = 202;
 const I_ROBOT: u8 = 203;
 const I_TRAIL: u8 = 204;
+/// Transparent: the pixel is as in the previous frame (frames after the first only encode what
+/// changed, which LZW then packs into long runs).
+const I_SAME: u8 = 205;
 const I_GREY0: u8 = 208; // 208..=255: 48 greys, black to white (text, background)
 
 const C_OBST: u16 = u16::MAX;
@@ -204,7 +207,7 @@ impl Animation {
         p.extend([255, 255, 255]); // boundaries
         p.extend([230, 25, 60]); // robots
         p.extend([230, 25, 60]); // trails
-        for _ in 205..I_GREY0 as usize {
+        for _ in I_SAME as usize..I_GREY0 as usize {
             p.extend([0, 0, 0]);
         }
         for g in 0..48 {
@@ -242,17 +245,29 @@ impl Animation {
         .map_err(gif_err)?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
         let n = self.frames.len();
+        let mut prev: Vec<u8> = Vec::new();
         for (k, (px, text)) in self.frames.iter().enumerate() {
             let mut buf = header(path, w, text)?;
             buf.extend(px.iter().map(|&c| lut[c as usize]));
+            let data = if prev.is_empty() {
+                buf.clone()
+            } else {
+                buf.iter()
+                    .zip(&prev)
+                    .map(|(&a, &b)| if a == b { I_SAME } else { a })
+                    .collect()
+            };
             let frame = gif::Frame {
                 width: w as u16,
                 height: h as u16,
-                buffer: std::borrow::Cow::Owned(buf),
+                buffer: std::borrow::Cow::Owned(data),
                 delay: if k + 1 == n { 200 } else { delay },
+                dispose: gif::DisposalMethod::Keep,
+                transparent: (k > 0).then_some(I_SAME),
                 ..gif::Frame::default()
             };
             enc.write_frame(&frame).map_err(gif_err)?;
+            prev = buf;
         }
         Ok(())
     }
@@ -270,6 +285,17 @@ fn header(path: &Path, w: u32, text: &str) -> Result<Vec<u8>> {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, HEADER)).into_drawing_area();
         super::figures::register_font();
         let size = if w < 260 { 11 } else { 14 };
+        let font = ("sans-serif", size).into_font().color(&BLACK);
+        let fits = |t: &str| {
+            root.estimate_text_size(t, &font)
+                .map(|s| s.0 + 8 <= w)
+                .unwrap_or(true)
+        };
+        // narrow frames drop the scenario's name (the text before the first double space)
+        let text = match text.split_once("  ") {
+            Some((_, rest)) if !fits(text) => rest,
+            _ => text,
+        };
         root.draw(&Text::new(
             text.to_string(),
             (4, 4),

@@ -121,7 +121,13 @@ pub fn run(sc: &Scenario, backend: Box<dyn Backend>, opts: &RunOptions) -> Resul
         .filter(|(_, &b)| !b)
         .map(|(&v, _)| v as f64)
         .fold(0.0, f64::max);
-    let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, 360));
+    // about 360 pixels on the long side, 480 on large maps
+    let long_side = if sc.grid.width.max(sc.grid.height) > 500 {
+        480
+    } else {
+        360
+    };
+    let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, long_side));
     let frame_at = super::anim::frame_iterations(iterations, 200);
     let frame_text = |k: usize, f: f64| {
         format!(
