@@ -309,8 +309,8 @@ impl Scale {
     pub fn ticks(&self) -> Vec<(f64, String)> {
         if self.log {
             let (a, b) = (
-                self.lo.log10().ceil() as i32,
-                self.hi.log10().floor() as i32,
+                (self.lo.log10() - 1e-9).ceil() as i32,
+                (self.hi.log10() + 1e-9).floor() as i32,
             );
             let mut out: Vec<(f64, String)> =
                 (a..=b).map(|k| (10f64.powi(k), format!("1e{k}"))).collect();
@@ -331,6 +331,16 @@ impl Scale {
                     *s = tick(*v);
                 }
             }
+            // the bottom of the bar: lower values take its colour too
+            out.retain(|(v, _)| self.t(*v) > 0.06);
+            let d = (1 - self.lo.log10().floor() as i32).max(0) as usize;
+            let low = format!("{:.*}", d, self.lo);
+            let low = if low.contains('.') {
+                low.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                low
+            };
+            out.insert(0, (self.lo, format!("≤ {low}")));
             out
         } else {
             let step = nice_step((self.hi - self.lo) / 5.0);
@@ -364,8 +374,8 @@ pub fn nice_step(raw: f64) -> f64 {
 }
 
 /// The POD maps' scale: top = the first map's maximum; logarithmic (`mode` Log, or Auto when
-/// the last map's median free cell is below a tenth of it) down to the smallest positive value shown,
-/// at most four decades below the top.
+/// the last map's median free cell is below a tenth of it) down to the smallest positive value
+/// shown, at most three decades below the top (lower values take the darkest colour).
 pub fn pod_scale(maps: &[&[f32]], blocked: &[bool], mode: ScaleMode) -> Scale {
     let free = |m: &&[f32]| {
         m.iter()
@@ -407,9 +417,9 @@ pub fn pod_scale(maps: &[&[f32]], blocked: &[bool], mode: ScaleMode) -> Scale {
         .filter(|&v| v > 0.0)
         .fold(f64::INFINITY, f64::min);
     let lo = if min_pos.is_finite() {
-        min_pos.max(hi * 1e-4)
+        min_pos.max(hi * 1e-3)
     } else {
-        hi * 1e-4
+        hi * 1e-3
     };
     Scale {
         lo: lo.min(hi * 0.5),
@@ -441,7 +451,6 @@ fn map_panel<DB: DrawingBackend>(
     title: &str,
     units: &Units,
     view: &View,
-    plot: (u32, u32),
     pixel: &dyn Fn(f64, f64, u32, u32) -> [u8; 3],
     overlay: &mut dyn FnMut(&mut Chart<DB>) -> Result<()>,
 ) -> Result<()>
@@ -492,7 +501,6 @@ where
         .axis_desc_style(("sans-serif", 14))
         .draw()
         .map_err(|e| err(path, e))?;
-    let _ = plot;
     let mut buf = vec![0u8; (pw * ph * 3) as usize];
     for py in 0..ph {
         for px in 0..pw {
@@ -645,16 +653,9 @@ pub fn pod_panels(
         } else {
             p.title.clone()
         };
-        map_panel(
-            area,
-            path,
-            &title,
-            units,
-            &view,
-            (pw, ph),
-            &px,
-            &mut |chart| robot_dot(chart, path, units, &p.robots),
-        )?;
+        map_panel(area, path, &title, units, &view, &px, &mut |chart| {
+            robot_dot(chart, path, units, &p.robots)
+        })?;
     }
     let unit = match (scale.log, ph >= 260) {
         (true, true) => "POD M(q) per cell (log scale)",
@@ -870,7 +871,7 @@ pub fn partition(
     let marker = marker_size(pw, &view);
     let numbers = paths.len() <= 16;
     draw_title(&root, path, &format!("{title}{}", units.note(grid)))?;
-    map_panel(&main, path, "", units, &view, (pw, ph), &px, &mut |chart| {
+    map_panel(&main, path, "", units, &view, &px, &mut |chart| {
         draw_paths(chart, path, units, paths, marker, numbers)
     })?;
     path_legend(&legend, path, PALETTE[0], (MARGIN + Y_AREA) as i32, 12)?;
@@ -1062,7 +1063,7 @@ pub fn navigation_function(
         })
         .unwrap_or([1.0, 0.0]);
     let label_every = if levels.len() > 10 { 2 } else { 1 };
-    map_panel(&main, path, "", units, &view, (pw, ph), &px, &mut |chart| {
+    map_panel(&main, path, "", units, &view, &px, &mut |chart| {
         let e = |e| err(path, e);
         for (_, segs) in &contours {
             chart
