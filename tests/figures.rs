@@ -206,7 +206,7 @@ fn the_animation_has_one_frame_per_sampled_iteration() {
             assert_eq!(n, frames);
         } else {
             // long runs are sampled: at most 200 frames, the last iteration included
-            assert!(n <= 200 && n >= 100, "{n}");
+            assert!((100..=200).contains(&n), "{n}");
             assert_eq!(*want.last().unwrap(), iterations);
         }
     }

@@ -87,7 +87,7 @@ pub fn label_colour(i: usize) -> [u8; 3] {
 /// where the palette allows: greedy colouring of the partition's adjacency graph, largest
 /// degree first.
 pub fn partition_colours(labels: &[i32], width: usize, n: usize) -> Vec<usize> {
-    let height = if width == 0 { 0 } else { labels.len() / width };
+    let height = labels.len().checked_div(width).unwrap_or(0);
     let mut adj = vec![std::collections::BTreeSet::new(); n];
     for r in 0..height {
         for c in 0..width {
@@ -358,7 +358,7 @@ impl Scale {
 /// The smallest of 1, 2, 2.5, 5 times a power of ten that is at least `raw` (2.5 only below
 /// one, so steps of at least one are integers).
 pub fn nice_step(raw: f64) -> f64 {
-    if !(raw > 0.0) || !raw.is_finite() {
+    if raw.is_nan() || raw <= 0.0 || !raw.is_finite() {
         return 1.0;
     }
     let mag = 10f64.powf(raw.log10().floor());

@@ -221,7 +221,7 @@ pub fn run(sc: &Scenario, backend: Box<dyn Backend>, opts: &RunOptions) -> Resul
             scale,
         };
         draw_figures(sc, &sim, out, &moments, first.as_ref(), &mut files)?;
-        if let Some(a) = &anim {
+        if let Some(a) = anim.as_ref().filter(|a| a.frames() > 0) {
             let p = out.join("search.gif");
             a.write(&p, &scale, 8)?;
             files.push(p);
@@ -241,10 +241,13 @@ pub fn run(sc: &Scenario, backend: Box<dyn Backend>, opts: &RunOptions) -> Resul
     })
 }
 
+/// Fig. 1's middle panel: the iteration, the map and the robots' positions then.
+type MidPanel<'a> = (usize, &'a [f32], &'a [[f64; 2]]);
+
 /// The POD maps Fig. 1 shows and their scale.
 struct Moments<'a> {
     initial: &'a [f32],
-    mid: Option<(usize, &'a [f32], &'a [[f64; 2]])>,
+    mid: Option<MidPanel<'a>>,
     final_pod: &'a [f32],
     scale: figures::Scale,
 }
