@@ -1,6 +1,6 @@
 //! The `podsearch` command-line tool: `run`, `voronoi`, `navfn`.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
 use podsearch::output;
@@ -63,6 +63,23 @@ enum Cmd {
         /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
         #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
         fail: Vec<String>,
+        /// The middle panel of Fig. 1: the map after K iterations (default 35, or half the run
+        /// when it is shorter).
+        #[arg(long, value_name = "K")]
+        fig1_iteration: Option<usize>,
+        /// Write the animation `search.gif` (default: on maps of at most 256 x 256 cells).
+        #[arg(long, conflicts_with = "no_animate")]
+        animate: bool,
+        /// Do not write `search.gif`.
+        #[arg(long)]
+        no_animate: bool,
+        /// POD maps on a logarithmic colour scale (default: logarithmic when the final map's
+        /// maximum is below a tenth of the initial one).
+        #[arg(long, conflicts_with = "linear_scale")]
+        log_scale: bool,
+        /// POD maps on a linear colour scale.
+        #[arg(long)]
+        linear_scale: bool,
     },
     /// Write a synthetic scenario (square grid, random polygon obstacles, Gaussian POD, random
     /// robots), all drawn from `--seed`.
@@ -157,7 +174,7 @@ impl From<BackendArg> for BackendChoice {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = Cli::try_parse().unwrap_or_else(|e| exit_with_suggestion(e));
     if let Err(e) = real_main(cli) {
         eprintln!("error: {e}");
         // 130: stopped by a signal (the shell's convention), after writing everything
@@ -168,6 +185,59 @@ fn main() {
         };
         std::process::exit(code);
     }
+}
+
+/// Exits with clap's message, adding a suggestion for a mistyped subcommand where clap has none
+/// (it suggests only close matches of longer names: `rn` gets no `run`).
+fn exit_with_suggestion(e: clap::Error) -> ! {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() == ErrorKind::InvalidSubcommand && e.get(ContextKind::SuggestedSubcommand).is_none()
+    {
+        if let Some(ContextValue::String(bad)) = e.get(ContextKind::InvalidSubcommand) {
+            let names: Vec<String> = Cli::command()
+                .get_subcommands()
+                .map(|c| c.get_name().to_string())
+                .collect();
+            if let Some(best) = suggest(bad, &names) {
+                let msg = e.render().to_string();
+                let tip = format!("  tip: a similar subcommand exists: '{best}'\n\n");
+                let msg = match msg.find("Usage:") {
+                    Some(i) => format!("{}{tip}{}", &msg[..i], &msg[i..]),
+                    None => format!("{msg}\n{tip}"),
+                };
+                eprint!("{msg}");
+                if !msg.ends_with('\n') {
+                    eprintln!();
+                }
+                std::process::exit(2);
+            }
+        }
+    }
+    e.exit()
+}
+
+/// The name nearest to `bad` by edit distance, if at most two edits and fewer than its length.
+fn suggest(bad: &str, names: &[String]) -> Option<String> {
+    let lev = |a: &str, b: &str| -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut prev: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut cur = vec![i + 1; b.len() + 1];
+            for (j, &cb) in b.iter().enumerate() {
+                cur[j + 1] = (prev[j] + (ca != cb) as usize)
+                    .min(prev[j + 1] + 1)
+                    .min(cur[j] + 1);
+            }
+            prev = cur;
+        }
+        prev[b.len()]
+    };
+    names
+        .iter()
+        .map(|n| (lev(&bad.to_lowercase(), n), n))
+        .filter(|(d, n)| *d <= 2 && *d < n.len())
+        .min()
+        .map(|(_, n)| n.clone())
 }
 
 fn make_backend(choice: BackendChoice, sc: &Scenario) -> Result<Box<dyn backend::Backend>> {
@@ -215,6 +285,11 @@ fn real_main(cli: Cli) -> Result<()> {
             no_figures,
             sensing,
             fail,
+            fig1_iteration,
+            animate,
+            no_animate,
+            log_scale,
+            linear_scale,
         } => {
             let (manifest, out) = match (&resume, scenario) {
                 (Some(dir), _) => (output::run::RunManifest::read(dir)?, dir.clone()),
@@ -235,6 +310,17 @@ fn real_main(cli: Cli) -> Result<()> {
                         failures,
                         no_figures,
                         navfn_figures,
+                        fig1_iteration,
+                        animate: match (animate, no_animate) {
+                            (true, _) => Some(true),
+                            (_, true) => Some(false),
+                            _ => None,
+                        },
+                        pod_scale: match (log_scale, linear_scale) {
+                            (true, _) => output::figures::ScaleMode::Log,
+                            (_, true) => output::figures::ScaleMode::Linear,
+                            _ => output::figures::ScaleMode::Auto,
+                        },
                     };
                     (m, out)
                 }
@@ -247,7 +333,6 @@ fn real_main(cli: Cli) -> Result<()> {
                     .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
             }
             let opts = output::run::RunOptions {
-                out,
                 figures: !manifest.no_figures,
                 navfn_figures: manifest.navfn_figures,
                 progress: true,
@@ -255,20 +340,24 @@ fn real_main(cli: Cli) -> Result<()> {
                 resume: resume.is_some(),
                 stop,
                 max_output_bytes: max_output,
+                fig1_iteration: manifest.fig1_iteration,
+                animate: manifest.animate,
+                pod_scale: manifest.pod_scale,
+                ..output::run::RunOptions::new(out)
             };
             let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
             let m = &sum.medians;
             say!(
-                "{}: {} iterations ({:.1} time units), {} robots, {}x{} grid on {} ({}): detected {:.2}% of the POD mass",
+                "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
                 sc.name,
-                sum.iterations,
+                sum.detected_fraction * 100.0,
                 sum.search_time,
+                sum.iterations,
                 sc.robots.len(),
                 sc.grid.width,
                 sc.grid.height,
                 sum.backend.kind,
                 sum.backend.device,
-                sum.detected_fraction * 100.0
             );
             say!(
                 "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
@@ -279,7 +368,12 @@ fn real_main(cli: Cli) -> Result<()> {
                 m.sensing * 1e3,
                 m.total * 1e3
             );
-            say!("wrote {}", opts.out.display());
+            let names: Vec<String> = sum
+                .files
+                .iter()
+                .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .collect();
+            say!("wrote into {}: {}", opts.out.display(), names.join(", "));
             Ok(())
         }
         Cmd::Voronoi {
@@ -289,6 +383,7 @@ fn real_main(cli: Cli) -> Result<()> {
         } => {
             let sc = Scenario::load(&scenario)?;
             let (labels, _) = initial_labels(&sc, backend.into())?;
+            create_parent(&out)?;
             npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());
             Ok(())
@@ -304,7 +399,9 @@ fn real_main(cli: Cli) -> Result<()> {
             let n = sc.robots.len();
             if robot >= n {
                 return Err(Error::Usage(format!(
-                    "--robot {robot}: the scenario has {n} robots (0..{n})"
+                    "--robot {robot}: the scenario has {n} robot{}, numbered 0 to {}",
+                    if n == 1 { "" } else { "s" },
+                    n.saturating_sub(1)
                 )));
             }
             let parse = || -> Option<(usize, usize)> {
@@ -324,18 +421,76 @@ fn real_main(cli: Cli) -> Result<()> {
             }
             let (labels, _) = initial_labels(&sc, backend.into())?;
             if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
-                return Err(Error::Usage(format!(
-                    "--goal {gc},{gr}: not a corner of any cell of robot {robot}'s region D_{robot}"
-                )));
+                return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
             }
             let mut field = NavField::default();
             field.prepare(&labels, robot, labels.boxes[robot]);
             field.search((gc, gr), Stop::Never);
+            create_parent(&out)?;
             npy::write_f32(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }
     }
+}
+
+/// Creates the folder `out` is to be written in, when missing.
+fn create_parent(out: &std::path::Path) -> Result<()> {
+    match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Why `--goal` is not valid for `robot`, and which goals are: the region's extent, its
+/// number of corner vertices and the ones nearest the given vertex.
+fn goal_hint(
+    labels: &podsearch::voronoi::LabelField,
+    robot: usize,
+    goal: (usize, usize),
+) -> String {
+    let (w, h) = (labels.width, labels.height);
+    let mut valid = Vec::new();
+    for r in 0..=h {
+        for c in 0..=w {
+            if podsearch::navfn::is_region_corner(labels, robot, (c, r)) {
+                valid.push((c, r));
+            }
+        }
+    }
+    let mut msg = format!(
+        "--goal {},{}: not a corner of any cell of robot {robot}'s region D_{robot}",
+        goal.0, goal.1
+    );
+    if valid.is_empty() {
+        msg.push_str(&format!(" (robot {robot} owns no cells)"));
+        return msg;
+    }
+    let (c0, c1) = (
+        valid.iter().map(|v| v.0).min().unwrap_or(0),
+        valid.iter().map(|v| v.0).max().unwrap_or(0),
+    );
+    let (r0, r1) = (
+        valid.iter().map(|v| v.1).min().unwrap_or(0),
+        valid.iter().map(|v| v.1).max().unwrap_or(0),
+    );
+    let d = |v: &(usize, usize)| {
+        (v.0 as i64 - goal.0 as i64).pow(2) + (v.1 as i64 - goal.1 as i64).pow(2)
+    };
+    valid.sort_by_key(|v| (d(v), v.1, v.0));
+    let near: Vec<String> = valid
+        .iter()
+        .take(4)
+        .map(|v| format!("{},{}", v.0, v.1))
+        .collect();
+    msg.push_str(&format!(
+        "; its {} corner vertices lie in columns {c0}..={c1}, rows {r0}..={r1}; the nearest: {}",
+        valid.len(),
+        near.join(" ")
+    ));
+    msg
 }
 
 /// Parses `--fail ROBOT@ITERATION`.

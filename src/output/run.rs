@@ -51,11 +51,19 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Most bytes the streamed `trajectories.csv` may take (an estimate is checked first).
     pub max_output_bytes: u64,
+    /// The middle panel of Fig. 1: the map after this many iterations (default 35, or half
+    /// the run when it is shorter).
+    pub fig1_iteration: Option<usize>,
+    /// Write `search.gif`: `Some(true)` always, `Some(false)` never, `None` on maps of at
+    /// most 256 x 256 cells.
+    pub animate: Option<bool>,
+    /// The POD maps' colour scale (Fig. 1 and the animation).
+    pub pod_scale: figures::ScaleMode,
 }
 
 impl RunOptions {
     /// Options for `out` with figures, 16 navigation figures, no progress bar, no periodic
-    /// checkpoint, a 16 GiB output bound.
+    /// checkpoint, a 16 GiB output bound, the default Fig. 1, animation and colour scale.
     pub fn new(out: impl Into<PathBuf>) -> Self {
         RunOptions {
             out: out.into(),
@@ -66,6 +74,9 @@ impl RunOptions {
             resume: false,
             stop: Arc::new(AtomicBool::new(false)),
             max_output_bytes: 16 << 30,
+            fig1_iteration: None,
+            animate: None,
+            pod_scale: figures::ScaleMode::Auto,
         }
     }
 }
@@ -88,6 +99,15 @@ pub struct RunManifest {
     pub no_figures: bool,
     /// `--navfn-figures`.
     pub navfn_figures: usize,
+    /// `--fig1-iteration`.
+    #[serde(default)]
+    pub fig1_iteration: Option<usize>,
+    /// `--animate` / `--no-animate`.
+    #[serde(default)]
+    pub animate: Option<bool>,
+    /// `--log-scale` / `--linear-scale`.
+    #[serde(default)]
+    pub pod_scale: figures::ScaleMode,
 }
 
 impl RunManifest {
@@ -129,6 +149,8 @@ pub struct RunSummary {
     pub medians: StageSeconds,
     /// The backend that ran it.
     pub backend: crate::backend::BackendInfo,
+    /// The files written, in the order written.
+    pub files: Vec<PathBuf>,
 }
 
 /// The run's manifest file.
@@ -334,18 +356,23 @@ struct CheckpointHeader {
     /// Byte lengths of metrics.jsonl and trajectories.csv at this point.
     jsonl_len: u64,
     trajectories_len: u64,
-    /// The halfway map of Fig. 1 when it was taken already.
+    /// The middle map of Fig. 1 when it was taken already, and the robots then (bits).
     mid: bool,
+    #[serde(default)]
+    mid_robots: Vec<[u64; 2]>,
 }
 
 const MAGIC: &[u8; 8] = b"PODSCKP1";
+
+/// Fig. 1's middle panel: the map and the robots' positions.
+type Mid = (Vec<f32>, Vec<[f64; 2]>);
 
 fn write_checkpoint(
     dir: &Path,
     ck: &Checkpoint,
     jsonl: u64,
     traj: u64,
-    mid: Option<&[f32]>,
+    mid: Option<&Mid>,
 ) -> Result<()> {
     let head = CheckpointHeader {
         version: 1,
@@ -365,6 +392,13 @@ fn write_checkpoint(
         jsonl_len: jsonl,
         trajectories_len: traj,
         mid: mid.is_some(),
+        mid_robots: mid
+            .map(|m| {
+                m.1.iter()
+                    .map(|p| [p[0].to_bits(), p[1].to_bits()])
+                    .collect()
+            })
+            .unwrap_or_default(),
     };
     let json = serde_json::to_vec(&head).expect("serialisable");
     let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
@@ -375,7 +409,7 @@ fn write_checkpoint(
         bytes.extend_from_slice(&v.to_bits().to_le_bytes());
     }
     if let Some(m) = mid {
-        for v in m {
+        for v in &m.0 {
             bytes.extend_from_slice(&v.to_bits().to_le_bytes());
         }
     }
@@ -385,7 +419,7 @@ fn write_checkpoint(
 fn read_checkpoint(
     dir: &Path,
     cells: usize,
-) -> Result<(CheckpointHeader, Checkpoint, Option<Vec<f32>>)> {
+) -> Result<(CheckpointHeader, Checkpoint, Option<Mid>)> {
     let p = dir.join(CHECKPOINT);
     let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
     let bad = |m: &str| Error::format(&p, format!("not a podsearch checkpoint: {m}"));
@@ -410,7 +444,14 @@ fn read_checkpoint(
         .chunks_exact(4)
         .map(|c| f32::from_bits(u32::from_le_bytes(c.try_into().expect("4 bytes"))))
         .collect();
-    let mid = head.mid.then(|| floats[cells..].to_vec());
+    let mid = head.mid.then(|| {
+        let pos = head
+            .mid_robots
+            .iter()
+            .map(|b| [f64::from_bits(b[0]), f64::from_bits(b[1])])
+            .collect();
+        (floats[cells..].to_vec(), pos)
+    });
     let ck = Checkpoint {
         iteration: head.iteration,
         time: f64::from_bits(head.time),
@@ -502,8 +543,39 @@ pub fn run(
     let start = Instant::now();
     let iterations = sc.params.iterations;
     let (w, h) = (sc.grid.width, sc.grid.height);
-    // the paper's Fig. 1 shows the map part-way through the search as well
-    let mid_at = iterations.div_ceil(2);
+    // Fig. 1 shows the map part-way through the search as well (the paper: after 35)
+    let mid_at = opts.fig1_iteration.unwrap_or(if iterations > 35 {
+        35
+    } else {
+        iterations.div_ceil(2)
+    });
+    let animate = opts.figures
+        && opts
+            .animate
+            .unwrap_or(sc.grid.width <= 256 && sc.grid.height <= 256);
+    let initial_max = sc
+        .pod
+        .iter()
+        .zip(&sc.grid.blocked)
+        .filter(|(_, &b)| !b)
+        .map(|(&v, _)| v as f64)
+        .fold(0.0, f64::max);
+    // about 360 pixels on the long side, 480 on large maps
+    let long_side = if sc.grid.width.max(sc.grid.height) > 500 {
+        480
+    } else {
+        360
+    };
+    // (a resumed run animates from where it resumed: frames are not checkpointed)
+    let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, long_side));
+    let frame_at = super::anim::frame_iterations(iterations, 200);
+    let frame_text = |k: usize, f: f64| {
+        format!(
+            "{}  iteration {k}/{iterations}  detected {:.1}%",
+            sc.name,
+            f * 100.0
+        )
+    };
     let (mut sim, mut jsonl, mut trajectories, mut curve, mut mid) = if opts.resume {
         let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
         let sim = Simulation::resume(sc, backend, &ck)?;
@@ -527,6 +599,7 @@ pub fn run(
         (sim, jsonl, trajectories, Curve::default(), None)
     };
     sim.keep_history(Some(1));
+    let mut files: Vec<PathBuf> = Vec::new();
     let bar = progress_bar(iterations, opts.progress, sim.iteration() as u64);
     let mut line = Vec::new();
     let mut interrupted = false;
@@ -558,16 +631,39 @@ pub fn run(
         jsonl.flush()?;
         trajectories.flush()?;
         curve.add(&rec);
-        bar.inc(1);
         bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
-        if opts.figures && sim.iteration() == 1 {
+        bar.set_position(sim.iteration() as u64);
+        let done = sim.iteration() as usize;
+        if opts.figures && done == 1 {
             // the iteration-0 figures need nothing from later iterations: draw them now
-            draw_first(sc, out, &FirstIteration::capture(&sim, opts.navfn_figures))?;
+            let first = FirstIteration::capture(&sim, opts.navfn_figures);
+            draw_first(sc, out, &first, &mut files)?;
         }
-        if opts.figures && iterations >= 4 && sim.iteration() as usize == mid_at {
-            mid = Some(sim.pod()?);
+        if opts.figures && done == mid_at && mid_at < iterations {
+            let pos = sim.robots().iter().map(|r| r.position).collect();
+            mid = Some((sim.pod()?, pos));
         }
-        let done = sim.iteration();
+        if let Some(a) = anim.as_mut() {
+            if done == 1 {
+                // frame 0: the initial map and positions, with the partition they make
+                let text = frame_text(0, 0.0);
+                a.capture(&sc.grid, &sc.pod, &sim.labels().label, &sc.robots, text);
+            }
+            let tracks: Vec<(u32, &[[f64; 2]])> = sim
+                .robots()
+                .iter()
+                .zip(sim.tracks())
+                .map(|(r, t)| (r.id, t.as_slice()))
+                .collect();
+            a.push_tracks(&tracks);
+            if frame_at.binary_search(&done).is_ok() {
+                let pod = sim.pod()?;
+                let pos: Vec<[f64; 2]> = sim.robots().iter().map(|r| r.position).collect();
+                let text = frame_text(done, rec.detected_fraction);
+                a.capture(&sc.grid, &pod, &sim.labels().label, &pos, text);
+            }
+        }
+        let done = done as u32;
         let stop = opts.stop.load(Ordering::SeqCst) && (done as usize) < iterations;
         if stop
             || opts
@@ -575,7 +671,7 @@ pub fn run(
                 .is_some_and(|k| k > 0 && done % k == 0)
         {
             let ck = sim.checkpoint()?;
-            write_checkpoint(out, &ck, jsonl.len, trajectories.len, mid.as_deref())?;
+            write_checkpoint(out, &ck, jsonl.len, trajectories.len, mid.as_ref())?;
         }
         if stop {
             interrupted = true;
@@ -585,6 +681,9 @@ pub fn run(
     bar.finish_and_clear();
     let final_pod = sim.pod()?;
     write_npy(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
+    files.push(out.join("final_pod.npy"));
+    files.push(out.join(TRAJECTORIES));
+    files.push(out.join(JSONL));
     let medians = super::medians_of(&curve.seconds);
     let fraction = curve.points.last().map(|p| p.fraction).unwrap_or(0.0);
     let metrics = super::Metrics {
@@ -608,18 +707,38 @@ pub fn run(
         records: JSONL,
     };
     write_json(&out.join("metrics.json"), &metrics)?;
+    files.push(out.join("metrics.json"));
     if opts.figures {
-        let initial = &sc.pod;
-        let mid = mid.as_deref().map(|m| (mid_at, m));
+        let scale = {
+            let mut maps: Vec<&[f32]> = vec![&sc.pod];
+            if let Some((m, _)) = &mid {
+                maps.push(m);
+            }
+            maps.push(&final_pod);
+            figures::pod_scale(&maps, &sc.grid.blocked, opts.pod_scale)
+        };
+        let moments = Moments {
+            initial: &sc.pod,
+            mid: mid
+                .as_ref()
+                .map(|(m, p)| (mid_at, m.as_slice(), p.as_slice())),
+            final_pod: &final_pod,
+            final_robots: sim.robots().iter().map(|r| r.position).collect(),
+            scale,
+        };
         draw_last(
             sc,
             out,
-            initial,
-            mid,
-            &final_pod,
+            &moments,
             &curve,
             sim.iteration() as usize,
+            &mut files,
         )?;
+        if let Some(a) = anim.as_ref().filter(|a| a.frames() > 0) {
+            let p = out.join("search.gif");
+            with_atomic_path(&p, |t| a.write(t, &scale, 8))?;
+            files.push(p);
+        }
     }
     if interrupted {
         return Err(Error::Interrupted {
@@ -634,7 +753,20 @@ pub fn run(
         detected_fraction: fraction,
         medians,
         backend: sim.backend_info(),
+        files,
     })
+}
+
+/// Fig. 1's middle panel: the iteration, the map and the robots' positions then.
+type MidPanel<'a> = (usize, &'a [f32], &'a [[f64; 2]]);
+
+/// The POD maps Fig. 1 shows and their scale.
+struct Moments<'a> {
+    initial: &'a [f32],
+    mid: Option<MidPanel<'a>>,
+    final_pod: &'a [f32],
+    final_robots: Vec<[f64; 2]>,
+    scale: figures::Scale,
 }
 
 fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::ProgressBar {
@@ -655,39 +787,59 @@ fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::Progress
 }
 
 /// Fig. 2 and the navigation-function figures of iteration 0.
-fn draw_first(sc: &Scenario, out: &Path, f: &FirstIteration) -> Result<()> {
+fn draw_first(
+    sc: &Scenario,
+    out: &Path,
+    f: &FirstIteration,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
     let grid = &sc.grid;
+    let units = figures::Units::for_scenario(sc);
+    let n = f.ids.len();
+    let colours: Vec<[u8; 3]> = figures::partition_colours(&f.labels, grid.width, n)
+        .into_iter()
+        .map(|k| figures::PALETTE[k])
+        .collect();
     let marks: Vec<figures::PathMark> = f
         .paths
         .iter()
         .zip(&f.goals)
         .zip(&f.ids)
-        .map(|((p, g), &id)| figures::PathMark {
+        .enumerate()
+        .map(|(i, ((p, g), &id))| figures::PathMark {
             id,
             points: p,
             goal: *g,
+            colour: colours[i],
         })
         .collect();
-    with_atomic_path(&out.join("fig2_partition.png"), |p| {
+    let p = out.join("fig2_partition.png");
+    with_atomic_path(&p, |t| {
         figures::partition(
-            p,
+            t,
             grid,
+            &units,
             &f.labels,
+            &colours,
             &marks,
             "Voronoi partition and iteration-0 trajectories",
         )
     })?;
+    files.push(p);
     for (i, field) in &f.fields {
         let mark = &marks[*i];
-        with_atomic_path(&out.join(format!("fig3_navfn_robot{}.png", mark.id)), |p| {
+        let p = out.join(format!("fig3_navfn_robot{}.png", mark.id));
+        with_atomic_path(&p, |t| {
             figures::navigation_function(
-                p,
+                t,
                 grid,
+                &units,
                 field,
                 mark,
                 &format!("navigation function of robot {}, iteration 0", mark.id),
             )
         })?;
+        files.push(p);
     }
     Ok(())
 }
@@ -696,23 +848,38 @@ fn draw_first(sc: &Scenario, out: &Path, f: &FirstIteration) -> Result<()> {
 fn draw_last(
     sc: &Scenario,
     out: &Path,
-    initial: &[f32],
-    mid: Option<(usize, &[f32])>,
-    final_pod: &[f32],
+    m: &Moments,
     curve: &Curve,
     done: usize,
+    files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let mut panels: Vec<(&[f32], String)> = vec![(initial, "POD map M(q), initial".into())];
-    if let Some((at, m)) = mid {
-        panels.push((m, format!("after {at} iterations")));
+    let units = figures::Units::for_scenario(sc);
+    let mut panels = vec![figures::PodPanel {
+        pod: m.initial,
+        title: "POD map M(q), initial".into(),
+        robots: sc.robots.clone(),
+    }];
+    if let Some((at, pod, pos)) = m.mid {
+        panels.push(figures::PodPanel {
+            pod,
+            title: format!("after {at} iterations"),
+            robots: pos.to_vec(),
+        });
     }
-    panels.push((final_pod, format!("after {done} iterations")));
-    with_atomic_path(&out.join("fig1_pod.png"), |p| {
-        figures::pod_panels(p, &sc.grid, &panels)
+    panels.push(figures::PodPanel {
+        pod: m.final_pod,
+        title: format!("after {done} iterations"),
+        robots: m.final_robots.clone(),
+    });
+    let p = out.join("fig1_pod.png");
+    with_atomic_path(&p, |t| {
+        figures::pod_panels(t, &sc.grid, &units, &panels, &m.scale)
     })?;
-    with_atomic_path(&out.join("detected_fraction.png"), |p| {
+    files.push(p);
+    let p = out.join("detected_fraction.png");
+    with_atomic_path(&p, |t| {
         figures::detected_fraction(
-            p,
+            t,
             &curve.points,
             &curve.failures,
             &format!(
@@ -722,5 +889,7 @@ fn draw_last(
                 done
             ),
         )
-    })
+    })?;
+    files.push(p);
+    Ok(())
 }
