@@ -1,0 +1,286 @@
+"""Prioritized multi-robot search on occupancy grids (Python bindings of the podsearch Rust crate).
+
+Voronoi partition + Monte Carlo goals + Ogren-Leonard navigation functions, on the CPU or the
+GPU (wgpu), both computing bit-identical numbers. Coordinates: ``x`` is the column, ``y`` the
+row; cell ``(r, c)`` covers ``[c, c+1) x [r, r+1)``; row 0 is the first array row.
+
+Errors of the library are raised with the CLI's message (what ``podsearch`` prints after
+``error:``): ``ValueError`` for invalid values and misuse, ``OSError`` for unreadable files,
+``RuntimeError`` for the GPU backend (e.g. no adapter).
+"""
+
+from os import PathLike
+from typing import Any, Callable, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+#: The planning strategies ``Simulation`` accepts.
+STRATEGIES: Tuple[str, ...]
+
+ArrayLike = npt.ArrayLike
+Points = Union[npt.NDArray[np.floating[Any]], Sequence[Tuple[float, float]]]
+
+class Goal(TypedDict):
+    """One robot's goal for the planned iteration (an entry of ``Simulation.plan()``)."""
+
+    #: Robot id (its index in the scenario).
+    id: int
+    #: The goal corner vertex ``(col, row)`` its navigation function leads to.
+    vertex: Tuple[int, int]
+    #: The sampled cell ``(row, col)`` (``vertex`` is one of its corners).
+    cell: Tuple[int, int]
+    #: The sampled cell's centre ``(x, y)``: where the robot's iteration should end.
+    target: Tuple[float, float]
+
+class RobotRecord(TypedDict):
+    """What one robot did in one iteration."""
+
+    id: int
+    #: Position ``[x, y]`` at the start of the iteration.
+    start: List[float]
+    #: Goal vertex ``[col, row]``, or None when nothing reachable was sampled.
+    goal: Optional[List[float]]
+    #: The sampled cell's centre ``[x, y]``, or None.
+    target: Optional[List[float]]
+    #: True when it ended within ``goal_tolerance`` of the target.
+    reached: bool
+    #: Position ``[x, y]`` at the end.
+    end: List[float]
+    #: Control steps (built-in control law) or path segments (observed paths).
+    steps: int
+    #: Length of the path driven, in cells.
+    distance: float
+    #: An observed path left the robot's region (never with the built-in control law).
+    left_region: bool
+    #: An observed path entered an obstacle cell.
+    in_obstacle: bool
+
+class StageSeconds(TypedDict):
+    """Wall-clock seconds per stage of one iteration."""
+
+    labels: float
+    sampling: float
+    navfn: float
+    control: float
+    sensing: float
+    total: float
+
+class IterationRecord(TypedDict):
+    """The metrics of one iteration (as in ``metrics.json``)."""
+
+    iteration: int
+    #: Duration: most control steps times ``dt`` (observed paths: longest length / u_max).
+    time: float
+    cumulative_time: float
+    #: Robot ids that failed before this iteration.
+    failed: List[int]
+    #: POD mass left after the iteration's sensing.
+    mass: float
+    #: ``1 - mass / initial mass``.
+    detected_fraction: float
+    robots: List[RobotRecord]
+    seconds: StageSeconds
+
+class Scenario:
+    """A search scenario: grid with obstacles, initial POD map, robot start positions, parameters.
+
+    ``Scenario(free, pod, robots, **params)`` builds one from arrays:
+
+    * ``free``: bool ``(H, W)``, True where a cell is free;
+    * ``pod``: float32 or float64 ``(H, W)``, finite and >= 0 (zeroed on obstacles);
+    * ``robots``: float ``(n, 2)`` of ``(x, y)`` start positions, on free, distinct cells;
+    * ``params``: the ``[search]`` keys of a scenario file — ``beta``, ``sensing_radius``,
+      ``u_max`` (a number, or one per robot for a heterogeneous team), ``samples`` (or ``alpha``
+      and ``confidence``), ``iterations``, ``seed``, ``dt``, ``max_control_steps``,
+      ``goal_tolerance``, ``sample_attempts``, ``candidates``, ``sensing`` (``"swept"`` or
+      ``"at_goal"``) — plus ``failures`` (``[(robot, iteration), ...]``) and ``name``.
+
+    Invalid values raise ``ValueError`` with the CLI's message, e.g.
+    ``<scenario>: field `robots.positions[1]`: (3.5, 2.5) is inside an obstacle (cell row 2, col 3)``;
+    an unknown keyword raises ``TypeError``.
+    """
+
+    def __init__(
+        self,
+        free: ArrayLike,
+        pod: ArrayLike,
+        robots: Points,
+        *,
+        beta: Union[float, Sequence[float]] = 0.2,
+        sensing_radius: Union[float, Sequence[float]] = 1.0,
+        u_max: Union[float, Sequence[float]] = 1.0,
+        samples: int = 390,
+        alpha: float = ...,
+        confidence: float = ...,
+        iterations: int = 75,
+        seed: int = 1,
+        dt: float = 0.5,
+        max_control_steps: int = 40,
+        goal_tolerance: float = 0.05,
+        sample_attempts: int = 64,
+        candidates: int = 16,
+        sensing: Literal["swept", "at_goal"] = "swept",
+        failures: Sequence[Tuple[int, int]] = (),
+        name: str = "scenario",
+    ) -> None: ...
+    @staticmethod
+    def load(path: Union[str, "PathLike[str]"]) -> "Scenario":
+        """Loads a TOML scenario file (the CLI's format; paths inside are relative to its folder).
+
+        Raises ``ValueError`` with the CLI's message for invalid content, ``OSError`` when the
+        file cannot be read.
+        """
+    def replace(self, **params: Any) -> "Scenario":
+        """A copy with some parameters replaced (the constructor's keywords): what the CLI's
+        ``--seed``, ``--iterations``, ``--sensing`` and ``--fail`` do."""
+    @property
+    def name(self) -> str:
+        """The scenario's name (a loaded file's stem)."""
+    @property
+    def width(self) -> int:
+        """Grid width W (columns)."""
+    @property
+    def height(self) -> int:
+        """Grid height H (rows)."""
+    @property
+    def free(self) -> npt.NDArray[np.bool_]:
+        """The free cells, bool ``(H, W)``."""
+    @property
+    def pod(self) -> npt.NDArray[np.float32]:
+        """The initial POD map, float32 ``(H, W)``, zero on obstacles."""
+    @property
+    def robots(self) -> npt.NDArray[np.float64]:
+        """Robot start positions, float64 ``(n, 2)`` of ``(x, y)``."""
+    @property
+    def params(self) -> Dict[str, Any]:
+        """The ``[search]`` values."""
+    @property
+    def team(self) -> Dict[str, Optional[List[float]]]:
+        """Per-robot ``beta``, ``sensing_radius``, ``u_max`` (None: the ``[search]`` value for all)."""
+    @property
+    def failures(self) -> List[Tuple[int, int]]:
+        """Robot failures ``(robot, iteration)``."""
+
+class Simulation:
+    """A search in progress on one backend.
+
+    ``backend``: ``"auto"`` (a GPU when there is an adapter, else the CPU; the choice is logged
+    on the ``podsearch`` logger), ``"cpu"`` or ``"gpu"`` (``RuntimeError`` without an adapter).
+    Both compute the same numbers. ``strategy``: the planner; ``"voronoi-mc"`` (the only one)
+    — others raise ``ValueError``.
+
+    ``step()`` runs one iteration. A planner that moves its robots itself calls ``plan()``,
+    drives them (or asks ``drive()`` for the built-in control law's paths), then
+    ``observe(paths)``; ``observe(drive())`` equals ``step()``. The GIL is released while the
+    library works.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        backend: Literal["auto", "cpu", "gpu"] = "auto",
+        strategy: Literal["voronoi-mc"] = "voronoi-mc",
+    ) -> None: ...
+    def step(self) -> IterationRecord:
+        """Runs one iteration (plan, built-in control law, sensing); returns its record."""
+    def run(
+        self,
+        iterations: Optional[int] = None,
+        callback: Optional[Callable[[IterationRecord], Any]] = None,
+    ) -> List[IterationRecord]:
+        """Runs ``iterations`` iterations (default: the scenario's), calling ``callback(record)``
+        after each; returns their records. Ctrl-C stops it between iterations."""
+    def plan(self) -> List[Optional[Goal]]:
+        """Plans the current iteration (failures due now, partition, samples, feasibility,
+        navigation functions) without moving anybody: per active robot its goal, or None when
+        nothing reachable was sampled. Planning again before ``observe`` gives the same plan."""
+    def drive(self) -> List[npt.NDArray[np.float64]]:
+        """The built-in control law's paths for the planned iteration (planning it if needed):
+        per active robot a float64 ``(k, 2)`` array, its start then every straight segment's
+        end. Moves nobody."""
+    def observe(self, paths: Sequence[Points]) -> IterationRecord:
+        """Finishes the planned iteration with the robots' actual paths (one ``(k, 2)`` array of
+        ``(x, y)`` per active robot): senses along them, moves the robots to their ends and
+        returns the record. Paths leaving the robot's region or entering obstacles are accepted
+        and flagged; a wrong number of paths or a point off the grid / not finite raises
+        ``ValueError`` and changes nothing."""
+    def remove_robot(self, id: int) -> None:
+        """Removes robot ``id`` (scenario index) from the next iteration on (not between
+        ``plan()`` and ``observe()``)."""
+    def navigation_field(self, i: int) -> Optional[npt.NDArray[np.float32]]:
+        """Active robot ``i``'s whole navigation function for its planned goal: float32
+        ``(H + 1, W + 1)`` over the corner vertices, +inf off its graph (what ``podsearch navfn``
+        writes); None without a goal. ``IndexError`` for a robot that does not exist."""
+    @property
+    def labels(self) -> npt.NDArray[np.int32]:
+        """The partition, int32 ``(H, W)``: owning robot (index among the active robots), -1 on
+        obstacles; of the last planned iteration (before that: of the start positions)."""
+    @property
+    def pod(self) -> npt.NDArray[np.float32]:
+        """The current POD map, float32 ``(H, W)``."""
+    @property
+    def positions(self) -> npt.NDArray[np.float64]:
+        """Active robots' positions, float64 ``(n, 2)`` of ``(x, y)``."""
+    @property
+    def ids(self) -> List[int]:
+        """Active robots' ids (scenario indices), in partition order."""
+    @property
+    def goals(self) -> npt.NDArray[np.float64]:
+        """Goal vertices ``(col, row)`` of the last planned iteration, float64 ``(n, 2)``; NaN
+        rows where a robot has none."""
+    @property
+    def targets(self) -> npt.NDArray[np.float64]:
+        """Sampled cells' centres ``(x, y)`` of the last planned iteration, float64 ``(n, 2)``;
+        NaN rows where a robot has none."""
+    @property
+    def records(self) -> List[IterationRecord]:
+        """The records of every iteration so far."""
+    @property
+    def iteration(self) -> int:
+        """Iterations done."""
+    @property
+    def time(self) -> float:
+        """Time since the start (sum of iteration durations)."""
+    @property
+    def mass(self) -> float:
+        """POD mass now."""
+    @property
+    def initial_mass(self) -> float:
+        """POD mass at the start."""
+    @property
+    def detected_fraction(self) -> float:
+        """``1 - mass / initial_mass``."""
+    @property
+    def backend(self) -> str:
+        """``"cpu"`` or ``"gpu"``."""
+    @property
+    def device(self) -> str:
+        """The GPU adapter and driver, or the CPU thread count."""
+    @property
+    def strategy(self) -> str:
+        """The planning strategy (``"voronoi-mc"``)."""
+    @property
+    def params(self) -> Dict[str, Any]:
+        """The ``[search]`` values."""
+    @property
+    def width(self) -> int:
+        """Grid width W."""
+    @property
+    def height(self) -> int:
+        """Grid height H."""
+
+def voronoi_labels(free: ArrayLike, robots: Points) -> npt.NDArray[np.int32]:
+    """The Voronoi partition for robots at ``robots`` (float ``(n, 2)`` of ``(x, y)``) on the
+    bool ``(H, W)`` grid ``free``: int32 ``(H, W)``, the owning robot's index, -1 on obstacles
+    (what ``podsearch voronoi`` writes). Robots off the grid, on obstacles or sharing a cell
+    raise ``ValueError`` with the CLI's message."""
+
+def navigation_function(
+    free: ArrayLike, labels: ArrayLike, robot: int, goal: Tuple[int, int]
+) -> npt.NDArray[np.float32]:
+    """Robot ``robot``'s navigation function for the goal vertex ``goal = (col, row)`` over its
+    region in ``labels`` (as ``voronoi_labels`` returns it): float32 ``(H + 1, W + 1)``, the
+    breadth-first distance to the goal, +inf off its graph (what ``podsearch navfn`` writes).
+    A goal that is not a corner of the robot's region raises ``ValueError``."""
