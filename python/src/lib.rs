@@ -7,11 +7,11 @@
 //! from the Rust vectors (no per-element Python objects); the GIL is released while Rust works.
 
 use numpy::ndarray::Array2;
-use podsearch_rs as ps;
 use numpy::{
     IntoPyArray, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray,
     PyUntypedArrayMethods,
 };
+use podsearch_rs as ps;
 use ps::backend::{self, BackendChoice};
 use ps::grid::{to_fixed, Grid};
 use ps::navfn::{is_region_corner, NavField, Stop};
@@ -93,7 +93,7 @@ fn read_free(free: &Bound<'_, PyAny>) -> PyResult<Grid> {
     })
 }
 
-/// A float32/float64 `(H, W)` POD map, checked as the CLI checks a `pod.file` (every cell,
+/// A float32/float64 (or other float) `(H, W)` POD map, checked as the CLI checks a `pod.file` (every cell,
 /// obstacles included: finite and >= 0), as float32.
 fn read_pod(pod: &Bound<'_, PyAny>, grid: &Grid) -> PyResult<Vec<f32>> {
     let a = asarray(pod, None)?;
@@ -114,7 +114,9 @@ fn read_pod(pod: &Bound<'_, PyAny>, grid: &Grid) -> PyResult<Vec<f32>> {
             .iter()
             .copied()
             .collect()
-    } else if a.dtype().is_equiv_to(&numpy::dtype::<f64>(a.py())) {
+    } else if a.dtype().kind() == b'f' {
+        // float64, or another float layout (byte order, float16) converted to it
+        let a = asarray(a.as_any(), Some("float64"))?;
         a.cast::<PyArray2<f64>>()?
             .readonly()
             .as_array()
@@ -124,7 +126,10 @@ fn read_pod(pod: &Bound<'_, PyAny>, grid: &Grid) -> PyResult<Vec<f32>> {
     } else {
         return Err(invalid(
             "pod",
-            format!("must be a float32 or float64 array, got dtype {}", dtype_name(&a)),
+            format!(
+                "must be a float32 or float64 array, got dtype {}",
+                dtype_name(&a)
+            ),
         ));
     };
     if let Some((i, v)) = vals
@@ -269,13 +274,14 @@ fn apply_params(
             "samples" => p.samples = int_param(&v, "search.samples", 1, 1 << 20)? as usize,
             "alpha" => alpha = Some(float_param(&v, "search.alpha")?),
             "confidence" => confidence = Some(float_param(&v, "search.confidence")?),
-            "iterations" => {
-                p.iterations = int_param(&v, "search.iterations", 0, 1 << 24)? as usize
-            }
+            "iterations" => p.iterations = int_param(&v, "search.iterations", 0, 1 << 24)? as usize,
             "seed" => {
-                p.seed = v
-                    .extract()
-                    .map_err(|_| invalid("search.seed", format!("must be an integer in 0..2^64, got {v}")))?
+                p.seed = v.extract().map_err(|_| {
+                    invalid(
+                        "search.seed",
+                        format!("must be an integer in 0..2^64, got {v}"),
+                    )
+                })?
             }
             "dt" => p.dt = float_param(&v, "search.dt")?,
             "max_control_steps" => {
@@ -288,7 +294,10 @@ fn apply_params(
             "candidates" => p.candidates = int_param(&v, "search.candidates", 1, 1024)? as usize,
             "sensing" => {
                 let s: String = v.extract().map_err(|_| {
-                    invalid("search.sensing", format!("`{v}`: expected \"swept\" or \"at_goal\""))
+                    invalid(
+                        "search.sensing",
+                        format!("`{v}`: expected \"swept\" or \"at_goal\""),
+                    )
                 })?;
                 p.sensing = match s.as_str() {
                     "swept" => SensingMode::Swept,
@@ -332,7 +341,10 @@ fn apply_params(
                 ));
             }
             if !(a > 0.0 && a < 1.0) {
-                return Err(invalid("search.alpha", format!("must be in (0, 1), got {a}")));
+                return Err(invalid(
+                    "search.alpha",
+                    format!("must be in (0, 1), got {a}"),
+                ));
             }
             if !(c > 0.0 && c < 1.0) {
                 return Err(invalid(
@@ -424,9 +436,7 @@ impl PyScenario {
     /// read.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let sc = py
-            .detach(|| ps::Scenario::load(&path))
-            .map_err(err)?;
+        let sc = py.detach(|| ps::Scenario::load(&path)).map_err(err)?;
         Ok(PyScenario { inner: sc })
     }
 
@@ -462,7 +472,12 @@ impl PyScenario {
     #[getter]
     fn free<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<bool>> {
         let g = &self.inner.grid;
-        array2(py, g.height, g.width, g.blocked.iter().map(|b| !b).collect())
+        array2(
+            py,
+            g.height,
+            g.width,
+            g.blocked.iter().map(|b| !b).collect(),
+        )
     }
 
     /// The initial POD map, float32 (H, W), zero on obstacles.
@@ -536,11 +551,7 @@ struct PySimulation {
 impl PySimulation {
     /// Runs `f` on the simulation with the GIL released (the lock is only ever taken there,
     /// so a thread waiting for it never holds the GIL).
-    fn with<R: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut ps::Simulation) -> R + Send,
-    ) -> R {
+    fn with<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut ps::Simulation) -> R + Send) -> R {
         py.detach(|| {
             let mut g: MutexGuard<'_, ps::Simulation> =
                 self.inner.lock().unwrap_or_else(|e| e.into_inner());
@@ -573,12 +584,7 @@ fn label_boxes(label: &[i32], width: usize, n: usize) -> Vec<CellBox> {
 impl PySimulation {
     #[new]
     #[pyo3(signature = (scenario, backend = "auto", strategy = "voronoi-mc"))]
-    fn new(
-        py: Python<'_>,
-        scenario: &PyScenario,
-        backend: &str,
-        strategy: &str,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, scenario: &PyScenario, backend: &str, strategy: &str) -> PyResult<Self> {
         if !STRATEGIES.contains(&strategy) {
             return Err(PyValueError::new_err(format!(
                 "strategy `{strategy}`: expected one of {}",
@@ -601,12 +607,13 @@ impl PySimulation {
         };
         let sc = scenario.inner.clone();
         sc.validate().map_err(err)?;
-        let (sim, logs) = py.detach(|| {
-            let mut logs = Vec::new();
-            let b = backend::create(choice, &mut |m| logs.push(m.to_string()))?;
-            ps::Simulation::with_backend(&sc, b).map(|s| (s, logs))
-        })
-        .map_err(err)?;
+        let (sim, logs) = py
+            .detach(|| {
+                let mut logs = Vec::new();
+                let b = backend::create(choice, &mut |m| logs.push(m.to_string()))?;
+                ps::Simulation::with_backend(&sc, b).map(|s| (s, logs))
+            })
+            .map_err(err)?;
         let logger = py
             .import("logging")?
             .call_method1("getLogger", ("podsearch",))?;
@@ -694,8 +701,8 @@ impl PySimulation {
         let mut rust_paths = Vec::new();
         for (i, p) in paths.try_iter()?.enumerate() {
             let p = p?;
-            let pts = read_points(&p, &format!("observe: path {i}"))?
-                .map_err(PyValueError::new_err)?;
+            let pts =
+                read_points(&p, &format!("observe: path {i}"))?.map_err(PyValueError::new_err)?;
             rust_paths.push(pts);
         }
         let rec = self
@@ -717,7 +724,8 @@ impl PySimulation {
     fn labels<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
         let label = self.with(py, |s| {
             if s.labels().label.is_empty() {
-                let sites: Vec<[i32; 2]> = s.robots().iter().map(|r| to_fixed(r.position)).collect();
+                let sites: Vec<[i32; 2]> =
+                    s.robots().iter().map(|r| to_fixed(r.position)).collect();
                 let homes: Vec<u32> = s.robots().iter().map(|r| r.home).collect();
                 let mut lf = LabelField::default();
                 compute_labels(s.grid(), &sites, &homes, &mut lf);
@@ -739,7 +747,9 @@ impl PySimulation {
     /// The active robots' positions, float64 (n, 2) of (x, y).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let p = self.with(py, |s| s.robots().iter().map(|r| r.position).collect::<Vec<_>>());
+        let p = self.with(py, |s| {
+            s.robots().iter().map(|r| r.position).collect::<Vec<_>>()
+        });
         points(py, &p)
     }
 
@@ -757,10 +767,12 @@ impl PySimulation {
             let n = s.robots().len();
             let goals = s.goals();
             (0..n)
-                .map(|i| match goals.get(i).copied().flatten().filter(|_| goals.len() == n) {
-                    Some((c, r)) => [c as f64, r as f64],
-                    None => [f64::NAN; 2],
-                })
+                .map(
+                    |i| match goals.get(i).copied().flatten().filter(|_| goals.len() == n) {
+                        Some((c, r)) => [c as f64, r as f64],
+                        None => [f64::NAN; 2],
+                    },
+                )
                 .collect::<Vec<_>>()
         });
         points(py, &g)
@@ -775,9 +787,16 @@ impl PySimulation {
             let n = s.robots().len();
             let targets = s.targets();
             (0..n)
-                .map(|i| match targets.get(i).copied().flatten().filter(|_| targets.len() == n) {
-                    Some(c) => [(c as usize % w) as f64 + 0.5, (c as usize / w) as f64 + 0.5],
-                    None => [f64::NAN; 2],
+                .map(|i| {
+                    match targets
+                        .get(i)
+                        .copied()
+                        .flatten()
+                        .filter(|_| targets.len() == n)
+                    {
+                        Some(c) => [(c as usize % w) as f64 + 0.5, (c as usize / w) as f64 + 0.5],
+                        None => [f64::NAN; 2],
+                    }
                 })
                 .collect::<Vec<_>>()
         });
@@ -896,7 +915,9 @@ impl PySimulation {
     }
 
     fn __repr__(&self, py: Python<'_>) -> String {
-        let (it, n, kind) = self.with(py, |s| (s.iteration(), s.robots().len(), s.backend_info().kind));
+        let (it, n, kind) = self.with(py, |s| {
+            (s.iteration(), s.robots().len(), s.backend_info().kind)
+        });
         format!(
             "Simulation({} x {} grid, {n} active robots, {it} iterations done, backend {kind:?})",
             self.width, self.height
@@ -965,7 +986,9 @@ fn navigation_function<'py>(
         .iter()
         .copied()
         .collect();
-    if let Some(i) = (0..w * h).find(|&i| label[i] < OBSTACLE || (grid.blocked[i] && label[i] != OBSTACLE)) {
+    if let Some(i) =
+        (0..w * h).find(|&i| label[i] < OBSTACLE || (grid.blocked[i] && label[i] != OBSTACLE))
+    {
         return Err(PyValueError::new_err(format!(
             "labels: value {} at [{}, {}]: expected -1 on obstacles and a robot index >= 0 on free cells",
             label[i],
