@@ -26,10 +26,11 @@ def test_run_final_pod_and_metrics_equal_cli(cli, tmp_path, iterations):
     assert sim.pod.dtype == np.float32
     np.testing.assert_array_equal(bits(sim.pod), bits(cli_pod))
 
-    # the records are metrics.json's `iterations`, value for value (the stage timings aside)
+    # the records are the lines of metrics.jsonl, value for value (the stage timings aside)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert len(metrics["iterations"]) == iterations
-    for ours, theirs in zip(records, metrics["iterations"]):
+    lines = [json.loads(l) for l in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert len(lines) == iterations == metrics["iterations_done"]
+    for ours, theirs in zip(records, lines):
         ours, theirs = dict(ours), dict(theirs)
         ours.pop("seconds"), theirs.pop("seconds")
         assert ours == theirs
