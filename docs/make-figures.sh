@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates the figures under docs/figures/ (see docs/FIGURES.md): runs three scenarios on
+# Regenerates the figures under docs/figures/ (shown in README.md, "Figures"): runs three scenarios on
 # the CPU backend (the GPU computes the same numbers) and copies their PNG figures, and the
 # paper scenario's animation, into docs/figures/<scenario>/.
 #
@@ -11,7 +11,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-cargo build --release --no-default-features --quiet
+cargo build --release --bin podsearch --quiet
 bin="${CARGO_TARGET_DIR:-$root/target}/release/podsearch"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT

@@ -468,13 +468,16 @@ fn philox_eight_lanes_equal_single_calls() {
     use podsearch::rng::{philox4x32_10_x8, seed_key};
     for seed in [0u64, 1, 0xdead_beef_0123_4567, u64::MAX] {
         let key = seed_key(seed);
-        let mut ctr = [[0u32; 8]; 4];
-        for l in 0..8 {
-            ctr[0][l] = (l as u32).wrapping_mul(0x9E37_79B9);
-            ctr[1][l] = u32::MAX - l as u32;
-            ctr[2][l] = 0x8000_0000 ^ (l as u32 * 31);
-            ctr[3][l] = seed as u32 ^ l as u32;
-        }
+        let lane = |l: u32| {
+            [
+                l.wrapping_mul(0x9E37_79B9),
+                u32::MAX - l,
+                0x8000_0000 ^ (l * 31),
+                seed as u32 ^ l,
+            ]
+        };
+        let mut ctr: [[u32; 8]; 4] =
+            std::array::from_fn(|w| std::array::from_fn(|l| lane(l as u32)[w]));
         let input = ctr;
         philox4x32_10_x8(&mut ctr, key);
         for l in 0..8 {

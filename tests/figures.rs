@@ -138,7 +138,13 @@ fn run_all(sc: &Scenario, out: &Path) -> podsearch::output::run::RunSummary {
         animate: Some(true),
         ..RunOptions::new(out)
     };
-    run(sc, Box::new(podsearch::backend::CpuBackend::new()), &opts, &Default::default()).unwrap()
+    run(
+        sc,
+        Box::new(podsearch::backend::CpuBackend::new()),
+        &opts,
+        &Default::default(),
+    )
+    .unwrap()
 }
 
 fn assert_png(path: &Path) -> (u32, u32) {
@@ -196,7 +202,13 @@ fn the_animation_has_one_frame_per_sampled_iteration() {
             navfn_figures: 0,
             ..RunOptions::new(dir.path())
         };
-        run(&sc, Box::new(podsearch::backend::CpuBackend::new()), &opts, &Default::default()).unwrap();
+        run(
+            &sc,
+            Box::new(podsearch::backend::CpuBackend::new()),
+            &opts,
+            &Default::default(),
+        )
+        .unwrap();
         let (w, h, n) = gif_frames(&dir.path().join("search.gif"));
         assert_eq!((w as u32, h as u32), expected_size);
         let want = frame_iterations(iterations, 200);

@@ -80,7 +80,7 @@ fn scenario_with(dir: &Path, map: Option<&str>, pod: Option<&str>) -> PathBuf {
 
 fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
     let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({shape}), }}");
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');
@@ -876,7 +876,7 @@ fn fuzz_npy_nested_braces_in_the_header() {
     assert_has(&e, &["deep.npy", "header"]);
     // and a good header in another key order, with a trailing comma in the shape, loads
     let mut h = "{'shape': (2, 3,), 'fortran_order': False, 'descr': '<f4'}".to_string();
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');

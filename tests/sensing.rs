@@ -42,7 +42,7 @@ fn swept_cells_equal_the_brute_force_distance_to_every_segment() {
     let (w, h) = (48, 37);
     let mut rng = rand::rngs::StdRng::seed_from_u64(7);
     for case in 0..300 {
-        let r = [0.3, 0.5, 0.7071, 1.0, 1.5, 2.5, 7.0][case % 7];
+        let r = [0.3, 0.5, 0.7, 1.0, 1.5, 2.5, 7.0][case % 7];
         let r2 = sensing::radius2_fixed(r);
         let n = 1 + case % 23;
         let path = random_polyline(&mut rng, w, h, n, [0.2, 1.0, 3.0][case % 3]);
@@ -367,7 +367,7 @@ fn a_failed_robot_stops_and_the_others_cover_its_area() {
         let rec = sim.step().unwrap().clone();
         let ids: Vec<u32> = rec.robots.iter().map(|r| r.id).collect();
         let expect: Vec<u32> = (0..4)
-            .filter(|&id| !(id == 2 && it >= 5) && !(id == 0 && it >= 9))
+            .filter(|&id| !((id == 2 && it >= 5) || (id == 0 && it >= 9)))
             .collect();
         assert_eq!(ids, expect, "iteration {it}");
         match it {

@@ -39,29 +39,16 @@ fn err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::format(path, format!("drawing the figure failed: {e}"))
 }
 
-/// Viridis-like colour for `t` in `[0, 1]`.
+/// The viridis colour map (plotters' `ViridisRGB`) at `t` in `[0, 1]` (non-finite: 0).
 pub fn viridis(t: f64) -> [u8; 3] {
-    const STOPS: [[f64; 3]; 6] = [
-        [68.0, 1.0, 84.0],
-        [65.0, 68.0, 135.0],
-        [42.0, 120.0, 142.0],
-        [34.0, 168.0, 132.0],
-        [122.0, 209.0, 81.0],
-        [253.0, 231.0, 37.0],
-    ];
+    use plotters::style::colors::colormaps::{ColorMap, ViridisRGB};
     let t = if t.is_finite() {
         t.clamp(0.0, 1.0)
     } else {
         0.0
     };
-    let x = t * (STOPS.len() - 1) as f64;
-    let i = (x.floor() as usize).min(STOPS.len() - 2);
-    let f = x - i as f64;
-    let mut out = [0u8; 3];
-    for k in 0..3 {
-        out[k] = (STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f).round() as u8;
-    }
-    out
+    let c: RGBColor = ViridisRGB.get_color(t as f32);
+    [c.0, c.1, c.2]
 }
 
 /// Nine well-separated colours (Tableau 10 without its grey, which obstacles use).

@@ -668,7 +668,7 @@ pub fn run(
         if stop
             || opts
                 .checkpoint_every
-                .is_some_and(|k| k > 0 && done % k == 0)
+                .is_some_and(|k| k > 0 && done.is_multiple_of(k))
         {
             let ck = sim.checkpoint()?;
             write_checkpoint(out, &ck, jsonl.len, trajectories.len, mid.as_ref())?;

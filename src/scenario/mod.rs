@@ -394,260 +394,11 @@ impl Scenario {
             Error::format(path, lines.join("\n"))
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let mut ros = None;
-        let mut grid = match (&f.grid.map, f.grid.width, f.grid.height) {
-            (Some(m), None, None) => {
-                let mp = dir.join(m);
-                if !mp.exists() {
-                    return Err(Error::invalid(
-                        path,
-                        "grid.map",
-                        format!("file `{}` not found", input::quote(&mp.to_string_lossy())),
-                    ));
-                }
-                match mp.extension().and_then(|e| e.to_str()) {
-                    Some("map") => maps::read_movingai(&mp)?,
-                    Some("yaml") | Some("yml") => {
-                        let (g, info) = maps::read_ros(&mp, f.grid.unknown_free)?;
-                        ros = Some(info);
-                        g
-                    }
-                    _ => {
-                        return Err(Error::invalid(
-                            path,
-                            "grid.map",
-                            format!(
-                                "`{}`: expected a MovingAI .map or a ROS .yaml",
-                                input::quote(m)
-                            ),
-                        ))
-                    }
-                }
-            }
-            (None, Some(w), Some(h)) => {
-                let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
-                let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
-                let cells = (w * h) as u64;
-                crate::admission::check(path, "grid", crate::admission::estimate(cells, 0, 0))?;
-                Grid::new(w as usize, h as usize)
-            }
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "grid",
-                    "give either `map` or both `width` and `height`",
-                ))
-            }
-        };
-        let vertices: usize = f.obstacles.iter().map(|p| p.points.len()).sum();
-        if vertices > polygon::MAX_POLYGON_VERTICES {
-            return Err(Error::invalid(
-                path,
-                "obstacles",
-                format!(
-                    "{vertices} polygon vertices in total; at most {} are accepted",
-                    polygon::MAX_POLYGON_VERTICES
-                ),
-            ));
-        }
-        let mut crossings = 0u64;
-        for (k, poly) in f.obstacles.iter().enumerate() {
-            polygon::check_polygon(&poly.points).map_err(|e| match e {
-                polygon::PolygonError::Point(i, m) => {
-                    Error::invalid(path, format!("obstacles[{k}].points[{i}]"), m)
-                }
-                polygon::PolygonError::Shape(m) => {
-                    Error::invalid(path, format!("obstacles[{k}].points"), m)
-                }
-            })?;
-            crossings += polygon::row_crossings(&poly.points, grid.height);
-            if crossings > polygon::MAX_ROW_CROSSINGS {
-                return Err(Error::invalid(
-                    path,
-                    format!("obstacles[{k}].points"),
-                    format!(
-                        "the polygons up to this one cross {crossings} cell-centre rows in total \
-                         (edges x rows spanned); at most {} are rasterised: simplify them",
-                        polygon::MAX_ROW_CROSSINGS
-                    ),
-                ));
-            }
-        }
-        for poly in &f.obstacles {
-            rasterize_polygon(&mut grid, &poly.points);
-        }
-        let (w, h) = (grid.width, grid.height);
-        let pod: Vec<f32> = match (&f.pod.file, &f.pod.gaussians) {
-            (Some(file), None) => {
-                let pp = dir.join(file);
-                if !pp.exists() {
-                    return Err(Error::invalid(
-                        path,
-                        "pod.file",
-                        format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
-                    ));
-                }
-                let (shape, vals) = npy::read_f64_2d(&pp)?;
-                if shape != [h, w] {
-                    return Err(Error::invalid(
-                        &pp,
-                        "pod.file",
-                        format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
-                    ));
-                }
-                if let Some((i, v)) = vals
-                    .iter()
-                    .enumerate()
-                    .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-                {
-                    return Err(Error::invalid(
-                        &pp,
-                        "pod.file",
-                        format!(
-                            "value {v} at [{}, {}] is negative or not finite",
-                            i / w,
-                            i % w
-                        ),
-                    ));
-                }
-                vals.iter().map(|&v| (v + f.pod.floor) as f32).collect()
-            }
-            (None, Some(gs)) => {
-                for (k, g) in gs.iter().enumerate() {
-                    let bad = |field: &str, v: f64| {
-                        Error::invalid(
-                            path,
-                            format!("pod.gaussians[{k}].{field}"),
-                            format!("must be finite and > 0, got {v}"),
-                        )
-                    };
-                    if !(g.sigma > 0.0 && g.sigma.is_finite()) {
-                        return Err(bad("sigma", g.sigma));
-                    }
-                    if !(g.weight >= 0.0 && g.weight.is_finite()) {
-                        return Err(Error::invalid(
-                            path,
-                            format!("pod.gaussians[{k}].weight"),
-                            format!("must be finite and >= 0, got {}", g.weight),
-                        ));
-                    }
-                    if !(g.x.is_finite() && g.y.is_finite()) {
-                        return Err(bad("x/y", if g.x.is_finite() { g.y } else { g.x }));
-                    }
-                }
-                gaussian_pod(&grid, gs, f.pod.floor)
-            }
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "pod",
-                    "give either `file` or `gaussians`",
-                ))
-            }
-        };
-        if !(f.pod.floor >= 0.0 && f.pod.floor.is_finite()) {
-            return Err(Error::invalid(
-                path,
-                "pod.floor",
-                format!("must be finite and >= 0, got {}", f.pod.floor),
-            ));
-        }
-        let s = &f.search;
-        let samples = match (s.samples, s.alpha, s.confidence) {
-            (Some(n), None, None) => int_field(path, "search.samples", n, 1, 1 << 20)? as usize,
-            (None, Some(a), Some(c)) => {
-                if !(a > 0.0 && a < 1.0) {
-                    return Err(Error::invalid(
-                        path,
-                        "search.alpha",
-                        format!("must be in (0, 1), got {a}"),
-                    ));
-                }
-                if !(c > 0.0 && c < 1.0) {
-                    return Err(Error::invalid(
-                        path,
-                        "search.confidence",
-                        format!("must be in (0, 1), got {c}"),
-                    ));
-                }
-                let n = crate::sampling::sample_count(a, c);
-                int_field(
-                    path,
-                    "search.samples (from alpha, confidence)",
-                    n as i64,
-                    1,
-                    1 << 20,
-                )? as usize
-            }
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "search.samples",
-                    "give either `samples` or both `alpha` and `confidence`",
-                ))
-            }
-        };
-        let d = SearchParams::default();
-        let params = SearchParams {
-            beta: s.beta,
-            sensing_radius: s.sensing_radius,
-            u_max: s.u_max,
-            samples,
-            iterations: int_field(path, "search.iterations", s.iterations, 0, 1 << 24)? as usize,
-            seed: s.seed,
-            dt: s.dt.unwrap_or(d.dt),
-            max_control_steps: match s.max_control_steps {
-                Some(v) => int_field(path, "search.max_control_steps", v, 0, 1 << 16)? as u32,
-                None => d.max_control_steps,
-            },
-            goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
-            sample_attempts: match s.sample_attempts {
-                Some(v) => int_field(path, "search.sample_attempts", v, 1, 1 << 16)? as u32,
-                None => d.sample_attempts,
-            },
-            candidates: match s.candidates {
-                Some(v) => int_field(path, "search.candidates", v, 1, 1024)? as usize,
-                None => d.candidates,
-            },
-            sensing: match s.sensing.as_deref() {
-                None => d.sensing,
-                Some("swept") => SensingMode::Swept,
-                Some("at_goal") => SensingMode::AtGoal,
-                Some(other) => {
-                    return Err(Error::invalid(
-                        path,
-                        "search.sensing",
-                        format!("`{}`: expected \"swept\" or \"at_goal\"", clip(other)),
-                    ))
-                }
-            },
-        };
-        let robots = match (&f.robots.positions, f.robots.random) {
-            (Some(p), None) => p.clone(),
-            (None, Some(n)) => {
-                let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
-                random_positions(&grid, n, params.seed).ok_or_else(|| {
-                    Error::invalid(
-                        path,
-                        "robots.random",
-                        format!("{n} robots but only {} free cells", grid.free_cells()),
-                    )
-                })?
-            }
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "robots",
-                    "give either `positions` or `random`",
-                ))
-            }
-        };
-        let n = robots.len();
-        let team = TeamParams {
-            sensing_radius: f.robots.sensing_radius.map(|v| v.expand(n)),
-            u_max: f.robots.u_max.map(|v| v.expand(n)),
-            beta: f.robots.beta.map(|v| v.expand(n)),
-        };
+        let (mut grid, ros) = parse_grid(&f.grid, path, dir)?;
+        parse_obstacles(&f.obstacles, path, &mut grid)?;
+        let pod = parse_pod(&f.pod, path, dir, &grid)?;
+        let params = parse_search(&f.search, path)?;
+        let (robots, team) = parse_robots(f.robots, path, &grid, params.seed)?;
         let mut sc = Scenario::new(grid, pod, robots, params);
         sc.team = team;
         sc.failures = f.failures;
@@ -839,6 +590,289 @@ impl Scenario {
         }
         Ok(())
     }
+}
+
+/// The `[grid]` table: a map file (MovingAI or ROS) or `width` x `height`.
+fn parse_grid(g: &FileGrid, path: &Path, dir: &Path) -> Result<(Grid, Option<maps::RosMapInfo>)> {
+    let mut ros = None;
+    let grid = match (&g.map, g.width, g.height) {
+        (Some(m), None, None) => {
+            let mp = dir.join(m);
+            if !mp.exists() {
+                return Err(Error::invalid(
+                    path,
+                    "grid.map",
+                    format!("file `{}` not found", input::quote(&mp.to_string_lossy())),
+                ));
+            }
+            match mp.extension().and_then(|e| e.to_str()) {
+                Some("map") => maps::read_movingai(&mp)?,
+                Some("yaml") | Some("yml") => {
+                    let (g, info) = maps::read_ros(&mp, g.unknown_free)?;
+                    ros = Some(info);
+                    g
+                }
+                _ => {
+                    return Err(Error::invalid(
+                        path,
+                        "grid.map",
+                        format!(
+                            "`{}`: expected a MovingAI .map or a ROS .yaml",
+                            input::quote(m)
+                        ),
+                    ))
+                }
+            }
+        }
+        (None, Some(w), Some(h)) => {
+            let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
+            let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
+            let cells = (w * h) as u64;
+            crate::admission::check(path, "grid", crate::admission::estimate(cells, 0, 0))?;
+            Grid::new(w as usize, h as usize)
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "grid",
+                "give either `map` or both `width` and `height`",
+            ))
+        }
+    };
+    Ok((grid, ros))
+}
+
+/// The `[[obstacles]]` tables: each polygon checked, then rasterised into `grid`.
+fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> Result<()> {
+    let vertices: usize = obstacles.iter().map(|p| p.points.len()).sum();
+    if vertices > polygon::MAX_POLYGON_VERTICES {
+        return Err(Error::invalid(
+            path,
+            "obstacles",
+            format!(
+                "{vertices} polygon vertices in total; at most {} are accepted",
+                polygon::MAX_POLYGON_VERTICES
+            ),
+        ));
+    }
+    let mut crossings = 0u64;
+    for (k, poly) in obstacles.iter().enumerate() {
+        polygon::check_polygon(&poly.points).map_err(|e| match e {
+            polygon::PolygonError::Point(i, m) => {
+                Error::invalid(path, format!("obstacles[{k}].points[{i}]"), m)
+            }
+            polygon::PolygonError::Shape(m) => {
+                Error::invalid(path, format!("obstacles[{k}].points"), m)
+            }
+        })?;
+        crossings += polygon::row_crossings(&poly.points, grid.height);
+        if crossings > polygon::MAX_ROW_CROSSINGS {
+            return Err(Error::invalid(
+                path,
+                format!("obstacles[{k}].points"),
+                format!(
+                    "the polygons up to this one cross {crossings} cell-centre rows in total \
+                     (edges x rows spanned); at most {} are rasterised: simplify them",
+                    polygon::MAX_ROW_CROSSINGS
+                ),
+            ));
+        }
+    }
+    for poly in obstacles {
+        rasterize_polygon(grid, &poly.points);
+    }
+    Ok(())
+}
+
+/// The `[pod]` table: an `.npy` file or a Gaussian mixture, plus the floor.
+fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f32>> {
+    let (w, h) = (grid.width, grid.height);
+    let pod: Vec<f32> = match (&p.file, &p.gaussians) {
+        (Some(file), None) => {
+            let pp = dir.join(file);
+            if !pp.exists() {
+                return Err(Error::invalid(
+                    path,
+                    "pod.file",
+                    format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
+                ));
+            }
+            let (shape, vals) = npy::read_f64_2d(&pp)?;
+            if shape != [h, w] {
+                return Err(Error::invalid(
+                    &pp,
+                    "pod.file",
+                    format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
+                ));
+            }
+            if let Some((i, v)) = vals
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+            {
+                return Err(Error::invalid(
+                    &pp,
+                    "pod.file",
+                    format!(
+                        "value {v} at [{}, {}] is negative or not finite",
+                        i / w,
+                        i % w
+                    ),
+                ));
+            }
+            vals.iter().map(|&v| (v + p.floor) as f32).collect()
+        }
+        (None, Some(gs)) => {
+            for (k, g) in gs.iter().enumerate() {
+                let bad = |field: &str, v: f64| {
+                    Error::invalid(
+                        path,
+                        format!("pod.gaussians[{k}].{field}"),
+                        format!("must be finite and > 0, got {v}"),
+                    )
+                };
+                if !(g.sigma > 0.0 && g.sigma.is_finite()) {
+                    return Err(bad("sigma", g.sigma));
+                }
+                if !(g.weight >= 0.0 && g.weight.is_finite()) {
+                    return Err(Error::invalid(
+                        path,
+                        format!("pod.gaussians[{k}].weight"),
+                        format!("must be finite and >= 0, got {}", g.weight),
+                    ));
+                }
+                if !(g.x.is_finite() && g.y.is_finite()) {
+                    return Err(bad("x/y", if g.x.is_finite() { g.y } else { g.x }));
+                }
+            }
+            gaussian_pod(grid, gs, p.floor)
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "pod",
+                "give either `file` or `gaussians`",
+            ))
+        }
+    };
+    if !(p.floor >= 0.0 && p.floor.is_finite()) {
+        return Err(Error::invalid(
+            path,
+            "pod.floor",
+            format!("must be finite and >= 0, got {}", p.floor),
+        ));
+    }
+    Ok(pod)
+}
+
+/// The `[search]` table.
+fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
+    let samples = match (s.samples, s.alpha, s.confidence) {
+        (Some(n), None, None) => int_field(path, "search.samples", n, 1, 1 << 20)? as usize,
+        (None, Some(a), Some(c)) => {
+            if !(a > 0.0 && a < 1.0) {
+                return Err(Error::invalid(
+                    path,
+                    "search.alpha",
+                    format!("must be in (0, 1), got {a}"),
+                ));
+            }
+            if !(c > 0.0 && c < 1.0) {
+                return Err(Error::invalid(
+                    path,
+                    "search.confidence",
+                    format!("must be in (0, 1), got {c}"),
+                ));
+            }
+            let n = crate::sampling::sample_count(a, c);
+            int_field(
+                path,
+                "search.samples (from alpha, confidence)",
+                n as i64,
+                1,
+                1 << 20,
+            )? as usize
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "search.samples",
+                "give either `samples` or both `alpha` and `confidence`",
+            ))
+        }
+    };
+    let d = SearchParams::default();
+    let params = SearchParams {
+        beta: s.beta,
+        sensing_radius: s.sensing_radius,
+        u_max: s.u_max,
+        samples,
+        iterations: int_field(path, "search.iterations", s.iterations, 0, 1 << 24)? as usize,
+        seed: s.seed,
+        dt: s.dt.unwrap_or(d.dt),
+        max_control_steps: match s.max_control_steps {
+            Some(v) => int_field(path, "search.max_control_steps", v, 0, 1 << 16)? as u32,
+            None => d.max_control_steps,
+        },
+        goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
+        sample_attempts: match s.sample_attempts {
+            Some(v) => int_field(path, "search.sample_attempts", v, 1, 1 << 16)? as u32,
+            None => d.sample_attempts,
+        },
+        candidates: match s.candidates {
+            Some(v) => int_field(path, "search.candidates", v, 1, 1024)? as usize,
+            None => d.candidates,
+        },
+        sensing: match s.sensing.as_deref() {
+            None => d.sensing,
+            Some("swept") => SensingMode::Swept,
+            Some("at_goal") => SensingMode::AtGoal,
+            Some(other) => {
+                return Err(Error::invalid(
+                    path,
+                    "search.sensing",
+                    format!("`{}`: expected \"swept\" or \"at_goal\"", clip(other)),
+                ))
+            }
+        },
+    };
+    Ok(params)
+}
+
+/// The `[robots]` table: positions (or random ones, seeded) and the per-robot values.
+fn parse_robots(
+    r: FileRobots,
+    path: &Path,
+    grid: &Grid,
+    seed: u64,
+) -> Result<(Vec<[f64; 2]>, TeamParams)> {
+    let robots = match (&r.positions, r.random) {
+        (Some(p), None) => p.clone(),
+        (None, Some(n)) => {
+            let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
+            random_positions(grid, n, seed).ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    "robots.random",
+                    format!("{n} robots but only {} free cells", grid.free_cells()),
+                )
+            })?
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "robots",
+                "give either `positions` or `random`",
+            ))
+        }
+    };
+    let n = robots.len();
+    let team = TeamParams {
+        sensing_radius: r.sensing_radius.map(|v| v.expand(n)),
+        u_max: r.u_max.map(|v| v.expand(n)),
+        beta: r.beta.map(|v| v.expand(n)),
+    };
+    Ok((robots, team))
 }
 
 fn check_beta(file: &Path, field: &str, v: f64) -> Result<()> {
