@@ -115,8 +115,10 @@ def iteration(blocked, pod, robots, sr, n_samples, rng, t):
     #    polyline (distance from every cell centre of the path's box to every segment)
     counts = np.zeros(h * w, np.int32)
     for pts in paths:
-        lo = np.maximum(np.floor(pts.min(0) - R).astype(int), 0)
-        hi = np.minimum(np.ceil(pts.max(0) + R).astype(int), [w, h])
+        lo = np.clip(np.floor(pts.min(0) - R).astype(int), 0, [w, h])
+        hi = np.clip(np.ceil(pts.max(0) + R).astype(int), 0, [w, h])
+        if (hi <= lo).any():  # the loose control can leave the grid
+            continue
         yy, xx = np.mgrid[lo[1]:hi[1], lo[0]:hi[0]]
         q = np.stack([xx.ravel() + 0.5, yy.ravel() + 0.5], 1)
         a, b = pts[:-1], pts[1:]
