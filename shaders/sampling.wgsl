@@ -1,5 +1,5 @@
 // Stage 2: Monte Carlo samples of D_i and the best K of them. CPU twin: src/sampling.rs
-// (`draw_samples`, `select_top`). Needs rng.wgsl and the shared constants (ROBOT_GROUP).
+// (`draw_samples`, `top_k`). Needs rng.wgsl and the shared constants (ROBOT_GROUP).
 
 // Layout: `SamplingParams` in src/backend/gpu/sampling.rs.
 struct Params {
@@ -63,7 +63,7 @@ var<workgroup> red: array<vec2<u32>, ROBOT_GROUP>;
 // One workgroup per robot (y): K rounds of "smallest order key above the last one", where the
 // order key of a valid sample s is (~key, s) as a 64-bit number (best first, ties by index).
 @compute @workgroup_size(ROBOT_GROUP)
-fn select_top(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn top_k(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let robot = wg.y;
     let base = robot * params.samples;
     var prev = vec2<u32>(0u, 0u);

@@ -1,5 +1,5 @@
 // Stage 6: sensing decay, and the per-block sums of the map. CPU twin: src/sensing.rs
-// (`scatter`, `near_segment`, `apply`, `block_sums`). Needs rng.wgsl (64-bit helpers) and the
+// (`scatter`, `near_segment`, `apply`, `block_sum`). Needs rng.wgsl (64-bit helpers) and the
 // shared constants (SWEEP_GROUP, CELL_GROUP, MASS_BLOCK, FIXED_ONE/HALF: src/shaders.rs).
 
 // Layout: `SensingParams` in src/backend/gpu/sensing.rs.
@@ -14,7 +14,7 @@ struct Params {
     _pad1: u32,
 }
 
-// The block_sums pass's own parameters. Layout: `MassParams` in src/backend/gpu/sensing.rs.
+// The block_sum pass's own parameters. Layout: `MassParams` in src/backend/gpu/sensing.rs.
 struct MassParams {
     cells: u32,
     groups_x: u32,
@@ -129,7 +129,7 @@ var<workgroup> part: array<f32, MASS_BLOCK>;
 
 // The sum of each block of MASS_BLOCK cells, as the same pairwise tree the CPU uses.
 @compute @workgroup_size(MASS_BLOCK)
-fn block_sums(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn block_sum(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let block = wg.y * mass.groups_x + wg.x;
     let cell = block * MASS_BLOCK + lid;
     let total = mass.cells;

@@ -23,6 +23,12 @@ pub const FIXED_SCALE: f64 = 256.0;
 /// Largest grid side accepted (the fixed-point arithmetic needs `256 * side < 2^31`).
 pub const MAX_SIDE: usize = 1 << 16;
 
+/// The centre `(x, y)` of the cell with row-major index `cell` on a grid `width` wide.
+#[inline]
+pub fn cell_centre(cell: usize, width: usize) -> [f64; 2] {
+    [(cell % width) as f64 + 0.5, (cell / width) as f64 + 0.5]
+}
+
 /// A rectangular grid of square cells, some of them blocked.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Grid {

@@ -4,7 +4,7 @@ use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
 use podsearch::output;
-use podsearch::scenario::{npy, SensingMode};
+use podsearch::scenario::SensingMode;
 use podsearch::{Error, Result, Scenario};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -384,7 +384,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let sc = Scenario::load(&scenario)?;
             let (labels, _) = initial_labels(&sc, backend.into())?;
             create_parent(&out)?;
-            npy::write_i32(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
+            output::write_npy(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }
@@ -427,7 +427,7 @@ fn real_main(cli: Cli) -> Result<()> {
             field.prepare(&labels, robot, labels.boxes[robot]);
             field.search((gc, gr), Stop::Never);
             create_parent(&out)?;
-            npy::write_f32(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
+            output::write_npy(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }

@@ -218,10 +218,14 @@ pub fn draw_samples(
     }
 }
 
-/// CPU mirror of the `select_top` kernel: the sample indices of the best `k` samples (void ones
+/// CPU mirror of the `top_k` kernel: the sample indices of the best `k` samples (void ones
 /// excluded), best first. One pass that keeps the best `k` order keys sorted (insertion), so
 /// the usual case costs one comparison per sample.
 pub fn top_k(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
+    if k == 0 {
+        out.clear();
+        return;
+    }
     let mut best: Vec<u64> = Vec::with_capacity(k.min(samples.len()) + 1);
     for (i, s) in samples.iter().enumerate() {
         if s.is_void() {

@@ -384,7 +384,7 @@ pub fn apply(pod: &mut [f32], counts: &mut [u32], touched: &mut [u32], beta: f32
 /// Cells per block of the remaining-mass reduction (the GPU workgroup size).
 pub const MASS_BLOCK: usize = 256;
 
-/// CPU mirror of the `block_sums` kernel: the sum of one block of `MASS_BLOCK` cells as a
+/// CPU mirror of the `block_sum` kernel: the sum of one block of `MASS_BLOCK` cells as a
 /// pairwise tree in `f32` (stride 128, 64, ..., 1), the order the GPU's workgroup uses.
 pub fn block_sum(values: &[f32]) -> f32 {
     let mut s = [0.0f32; MASS_BLOCK];

@@ -14,7 +14,7 @@ pub const SAMPLING: &str = include_str!("../shaders/sampling.wgsl");
 pub const SENSING: &str = include_str!("../shaders/sensing.wgsl");
 
 /// Threads of the one-dimensional workgroups that loop over robots or samples
-/// (`apply_homes`, `draw_samples`, `select_top`).
+/// (`apply_homes`, `draw_samples`, `top_k`).
 pub const ROBOT_GROUP: u32 = 64;
 /// Threads of the `scatter` workgroup, which strides over one sweep's box of cells.
 pub const SWEEP_GROUP: u32 = 64;
@@ -75,7 +75,7 @@ pub fn sampling() -> ShaderModule {
     ShaderModule {
         name: "sampling",
         source: format!("{}\n{RNG}\n{SAMPLING}", constants()),
-        entry_points: &["draw_samples", "select_top"],
+        entry_points: &["draw_samples", "top_k"],
     }
 }
 
@@ -84,7 +84,7 @@ pub fn sensing() -> ShaderModule {
     ShaderModule {
         name: "sensing",
         source: format!("{}\n{RNG}\n{SENSING}", constants()),
-        entry_points: &["scatter", "apply", "block_sums"],
+        entry_points: &["scatter", "apply", "block_sum"],
     }
 }
 

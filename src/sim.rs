@@ -5,7 +5,7 @@
 use crate::backend::{Backend, BackendInfo, CpuBackend};
 use crate::control::{self, ControlParams};
 use crate::error::{Error, Result};
-use crate::grid::{to_fixed, Grid};
+use crate::grid::{cell_centre, to_fixed, Grid};
 use crate::navfn::{nearest_corner, NavField, Stop};
 use crate::sampling::{self, Candidates, SampleParams};
 use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
@@ -586,16 +586,7 @@ impl Simulation {
     pub fn stage_control(&mut self) {
         let n = self.robots.len();
         let w = self.grid.width;
-        self.paths.resize_with(n, Vec::new);
-        self.tracks.resize_with(n, Vec::new);
-        self.outcomes.resize(
-            n,
-            control::DriveOutcome {
-                steps: 0,
-                reached: false,
-            },
-        );
-        self.next_homes.resize(n, 0);
+        self.size_path_buffers(n);
         let (fields, targets, controls) = (&self.fields, &self.targets, &self.controls);
         self.robots
             .par_iter()
@@ -614,7 +605,7 @@ impl Simulation {
                 match targets[i] {
                     Some(cell) => {
                         let c = cell as usize;
-                        let centre = [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5];
+                        let centre = cell_centre(c, w);
                         let ctl = &controls[robot.id as usize];
                         *outcome = control::drive(field, robot.position, centre, ctl, path, track);
                         let end = *path.last().expect("one step at least");
@@ -632,6 +623,18 @@ impl Simulation {
                     }
                 }
             });
+    }
+
+    /// Sizes the per-robot path, track, outcome and home buffers for `n` robots.
+    fn size_path_buffers(&mut self, n: usize) {
+        self.paths.resize_with(n, Vec::new);
+        self.tracks.resize_with(n, Vec::new);
+        let none = control::DriveOutcome {
+            steps: 0,
+            reached: false,
+        };
+        self.outcomes.resize(n, none);
+        self.next_homes.resize(n, 0);
     }
 
     /// Stages 6-7: every robot senses ([`crate::sensing`]): along its whole trajectory
@@ -726,10 +729,7 @@ impl Simulation {
                     id: r.id,
                     vertex: *v,
                     cell: *c,
-                    target: [
-                        (*c as usize % w) as f64 + 0.5,
-                        (*c as usize / w) as f64 + 0.5,
-                    ],
+                    target: cell_centre(*c as usize, w),
                 }),
                 _ => None,
             })
@@ -781,16 +781,7 @@ impl Simulation {
         }
         let t3 = Instant::now();
         let width = self.grid.width;
-        self.paths.resize_with(n, Vec::new);
-        self.tracks.resize_with(n, Vec::new);
-        self.outcomes.resize(
-            n,
-            control::DriveOutcome {
-                steps: 0,
-                reached: false,
-            },
-        );
-        self.next_homes.resize(n, 0);
+        self.size_path_buffers(n);
         self.flags.clear();
         let mut elapsed: f64 = 0.0;
         for (i, path) in paths.iter().enumerate() {
@@ -804,12 +795,7 @@ impl Simulation {
             }
             self.paths[i].clone_from(track);
             let end = *track.last().expect("two points");
-            let target = self.targets[i].map(|c| {
-                [
-                    (c as usize % width) as f64 + 0.5,
-                    (c as usize / width) as f64 + 0.5,
-                ]
-            });
+            let target = self.targets[i].map(|c| cell_centre(c as usize, width));
             let reached = target.is_some_and(|t| {
                 ((t[0] - end[0]).powi(2) + (t[1] - end[1]).powi(2)).sqrt()
                     <= self.params.goal_tolerance
@@ -872,10 +858,7 @@ impl Simulation {
                     id: self.robots[i].id,
                     start: self.paths[i][0],
                     goal: self.goals[i].map(|g| [g.0 as f64, g.1 as f64]),
-                    target: self.targets[i].map(|c| {
-                        let c = c as usize;
-                        [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5]
-                    }),
+                    target: self.targets[i].map(|c| cell_centre(c as usize, w)),
                     reached: self.outcomes[i].reached,
                     end: self.robots[i].position,
                     steps: self.paths[i].len() - 1,

@@ -297,3 +297,66 @@ fn a_scenario_that_does_not_fit_in_memory_is_refused_before_allocating() {
         1000 * BYTES_PER_CELL + 21 * BYTES_PER_SAMPLE + 3 * BYTES_PER_ROBOT
     );
 }
+
+#[test]
+fn pod_totals_that_would_overflow_and_command_line_caps_are_refused() {
+    use podsearch::scenario::{gaussian_pod, Gaussian, MAX_ITERATIONS};
+    let grid = podsearch::grid::Grid::new(40, 40);
+    let mut pod = gaussian_pod(
+        &grid,
+        &[Gaussian {
+            x: 5.0,
+            y: 5.0,
+            sigma: 3.0,
+            weight: 1.0,
+        }],
+        0.1,
+    );
+    let params = podsearch::SearchParams::default();
+    // values near f32::MAX: each is finite, their sum is not
+    for v in pod.iter_mut() {
+        *v *= 3.0e38;
+        *v = v.min(f32::MAX);
+    }
+    let sc = podsearch::Scenario::new(
+        grid.clone(),
+        pod.clone(),
+        vec![[20.5, 20.5]],
+        params.clone(),
+    );
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("`pod`") && e.contains("scale the map down"),
+        "{e}"
+    );
+    // scaled down it runs, and the detected fraction is a number
+    for v in pod.iter_mut() {
+        *v /= 3.0e38;
+    }
+    let sc = podsearch::Scenario::new(grid.clone(), pod, vec![[20.5, 20.5]], params.clone());
+    let mut sim = podsearch::Simulation::new(&sc).unwrap();
+    assert!(sim.step().unwrap().detected_fraction.is_finite());
+    // --iterations beyond the scenario file's cap is refused by name
+    let dir = tempfile::tempdir().unwrap();
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
+        .args([
+            "run",
+            paper.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .args([
+            "--iterations",
+            &(MAX_ITERATIONS + 1).to_string(),
+            "--no-figures",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        err.contains("search.iterations") && err.contains(&(MAX_ITERATIONS + 1).to_string()),
+        "{err}"
+    );
+}

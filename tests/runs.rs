@@ -26,19 +26,12 @@ fn lines(p: &Path) -> usize {
         .unwrap_or(0)
 }
 
-/// Starts a run and waits until `metrics.jsonl` has at least `at` lines.
-fn start_and_wait(sc: &Path, out: &Path, extra: &[&str], at: usize) -> std::process::Child {
+/// Starts `podsearch ARGS` (CPU backend, no figures for a new run) and waits until the run's
+/// `metrics.jsonl` in `out` has at least `at` lines.
+fn start_and_wait(args: &[&str], out: &Path, at: usize) -> std::process::Child {
     let mut child = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--no-figures",
-        ])
-        .args(extra)
+        .args(args)
+        .args(["--backend", "cpu"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -94,28 +87,13 @@ fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
     // SIGINT, resume; SIGTERM, resume again; then SIGKILL after a periodic checkpoint
     let part = dir.path().join("part");
     for (sig, at) in [("-INT", 100), ("-TERM", 500)] {
-        let child = if at == 100 {
-            start_and_wait(&sc, &part, &[], at)
+        let (scs, parts) = (sc.to_str().unwrap(), part.to_str().unwrap());
+        let args: &[&str] = if at == 100 {
+            &["run", scs, "--out", parts, "--no-figures"]
         } else {
-            let c = bin()
-                .args([
-                    "run",
-                    "--resume",
-                    part.to_str().unwrap(),
-                    "--backend",
-                    "cpu",
-                ])
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
-            let t0 = Instant::now();
-            while lines(&part.join("metrics.jsonl")) < at {
-                assert!(t0.elapsed() < Duration::from_secs(120));
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            c
+            &["run", "--resume", parts]
         };
+        let child = start_and_wait(args, &part, at);
         signal(&child, sig);
         let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
@@ -135,25 +113,14 @@ fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
         assert!(!part.join("podsearch.lock").exists());
     }
     // SIGKILL: nothing is written at the kill, the periodic checkpoint and the streams survive
-    let c = bin()
-        .args([
-            "run",
-            "--resume",
-            part.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--checkpoint-every",
-            "50",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while lines(&part.join("metrics.jsonl")) < 900 {
-        assert!(t0.elapsed() < Duration::from_secs(120));
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let resume = [
+        "run",
+        "--resume",
+        part.to_str().unwrap(),
+        "--checkpoint-every",
+        "50",
+    ];
+    let c = start_and_wait(&resume, &part, 900);
     signal(&c, "-KILL");
     let _ = c.wait_with_output();
     assert!(

@@ -8,7 +8,6 @@ pub mod run;
 
 use crate::backend::BackendInfo;
 use crate::error::{Error, Result};
-use crate::scenario::maps::RosMapInfo;
 use crate::scenario::{Failure, SearchParams, TeamParams};
 use crate::sim::{IterationRecord, StageSeconds};
 use std::io::Write;
@@ -161,35 +160,4 @@ pub fn write_npy<T: npyz::AutoSerialize + Copy>(
     data: &[T],
 ) -> Result<()> {
     write_atomic(path, &npy_bytes(shape, data))
-}
-
-/// One row of `trajectories.csv`: iteration, step, robot id, position, time.
-pub type TrajectoryRow = (u32, usize, u32, [f64; 2], f64);
-
-/// Writes `iteration,step,robot,x,y,time` rows (step 0 is the start of the iteration; `x`,
-/// `y` in cells; `time` is the search time at that step, `dt` per step). With `ros` (a ROS
-/// map's placement and the grid's height) two more columns `x_m,y_m` give the position in the
-/// map's world frame, metres.
-pub fn write_trajectories(
-    path: &Path,
-    rows: &[TrajectoryRow],
-    ros: Option<(&RosMapInfo, usize)>,
-) -> Result<()> {
-    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut w = std::io::BufWriter::new(f);
-    let io = |e| Error::io(path, e);
-    if ros.is_some() {
-        writeln!(w, "iteration,step,robot,x,y,time,x_m,y_m").map_err(io)?;
-    } else {
-        writeln!(w, "iteration,step,robot,x,y,time").map_err(io)?;
-    }
-    for (it, step, robot, p, t) in rows {
-        write!(w, "{it},{step},{robot},{},{},{t}", p[0], p[1]).map_err(io)?;
-        if let Some((r, h)) = ros {
-            let m = r.to_world(h, p[0], p[1]);
-            write!(w, ",{},{}", m[0], m[1]).map_err(io)?;
-        }
-        writeln!(w).map_err(io)?;
-    }
-    w.flush().map_err(io)
 }

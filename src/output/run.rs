@@ -508,12 +508,16 @@ impl Curve {
 /// An estimate of `trajectories.csv`'s size: one row of about 64 bytes per robot, step and
 /// iteration (with `max_control_steps = 0`, 64 steps an iteration are assumed).
 pub fn trajectory_bytes(sc: &Scenario) -> u64 {
-    let steps = if sc.params.max_control_steps == 0 {
+    sc.robots.len() as u64 * (trajectory_steps(sc) + 1) * sc.params.iterations as u64 * 64
+}
+
+/// The control steps per iteration the estimate assumes.
+fn trajectory_steps(sc: &Scenario) -> u64 {
+    if sc.params.max_control_steps == 0 {
         64
     } else {
         sc.params.max_control_steps as u64
-    };
-    sc.robots.len() as u64 * (steps + 1) * sc.params.iterations as u64 * 64
+    }
 }
 
 /// Runs `sc` on `backend` for `sc.params.iterations` iterations (from the checkpoint in
@@ -533,7 +537,7 @@ pub fn run(
             "trajectories.csv would take about {} ({} robots x {} steps x {} iterations); lower search.iterations or search.max_control_steps, raise search.dt, or allow it with --max-output {}",
             crate::admission::human(traj),
             sc.robots.len(),
-            sc.params.max_control_steps,
+            trajectory_steps(sc),
             sc.params.iterations,
             traj
         )));

@@ -49,6 +49,12 @@ pub use crate::sensing::SensingMode;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+/// Most iterations a scenario (or `--iterations`) may ask for.
+pub const MAX_ITERATIONS: u64 = 1 << 24;
+
+/// Largest total of a POD map: every partial sum of the `f32` mass reduction stays finite.
+pub const MAX_POD_MASS: f64 = 1e37;
+
 /// The search parameters (the `[search]` table).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SearchParams {
@@ -483,6 +489,33 @@ impl Scenario {
                     i % g.width
                 ),
             );
+        }
+        // the remaining-mass reduction adds cells in f32 (the same tree on every backend): keep
+        // every partial sum finite, so the detected fraction is never NaN
+        let total: f64 = self.pod.iter().map(|&v| v as f64).sum();
+        if total > MAX_POD_MASS {
+            return inv(
+                "pod",
+                format!(
+                    "the map's total {total:e} exceeds {MAX_POD_MASS:e} (sums in f32 would overflow); only relative values matter: scale the map down"
+                ),
+            );
+        }
+        for (field, v, hi) in [
+            ("search.iterations", p.iterations as u64, MAX_ITERATIONS),
+            ("search.samples", p.samples as u64, 1 << 20),
+            (
+                "search.max_control_steps",
+                p.max_control_steps as u64,
+                1 << 16,
+            ),
+            ("search.candidates", p.candidates as u64, 1024),
+            ("search.sample_attempts", p.sample_attempts as u64, 1 << 16),
+            ("robots", self.robots.len() as u64, 1 << 20),
+        ] {
+            if v > hi {
+                return inv(field, format!("{v} is more than the {hi} allowed"));
+            }
         }
         check_beta(&file, "search.beta", p.beta)?;
         check_radius(&file, "search.sensing_radius", p.sensing_radius)?;

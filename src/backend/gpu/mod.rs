@@ -142,7 +142,9 @@ impl GpuBackend {
 
 /// The resident buffers, with room for `robots` robots.
 fn resident(r: &Option<Resident>, robots: usize) -> Result<&Resident> {
-    let r = r.as_ref().expect("prepare() first");
+    let r = r
+        .as_ref()
+        .ok_or_else(|| Error::Usage("GPU backend: call prepare() first".into()))?;
     if robots > r.max_robots {
         return Err(Error::Usage(format!(
             "{robots} robots but the GPU backend was prepared for {}",
@@ -258,7 +260,7 @@ impl Backend for GpuBackend {
             .staging
             .submit_and_read(&self.ctx, enc, &[(&res.pod, 0, bytes)])?;
         out.clear();
-        out.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        out.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&data[0]));
         Ok(())
     }
 }

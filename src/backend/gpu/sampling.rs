@@ -1,5 +1,5 @@
-//! Stage 2 on the GPU: `shaders/sampling.wgsl` (entry points `draw_samples`, `select_top`).
-//! CPU reference: [`crate::sampling`] (`draw_samples`, `top_k`).
+//! Stage 2 on the GPU: `shaders/sampling.wgsl` (entry points `draw_samples`, `top_k`).
+//! CPU reference: [`crate::sampling`] (`draw_samples`, `top_k`): the same names.
 
 use super::program::{pass, struct_layout, Binding, Program, Staging, StructLayout};
 use super::{GpuContext, Resident};
@@ -62,13 +62,13 @@ pub fn layouts() -> Vec<StructLayout> {
 /// Stage 2: `N` samples per robot and the best `k`.
 pub struct SamplingKernel {
     draw_samples: wgpu::ComputePipeline,
-    select_top: wgpu::ComputePipeline,
+    top_k: wgpu::ComputePipeline,
     program: Program,
     params: wgpu::Buffer,
     ids: Option<wgpu::Buffer>,
     samples: Option<wgpu::Buffer>,
     top: Option<wgpu::Buffer>,
-    top_k: usize,
+    top_cap: usize,
     samples_per_robot: usize,
     width: usize,
     max_robots: usize,
@@ -83,13 +83,13 @@ impl SamplingKernel {
         let program = Program::new(&ctx.device, crate::shaders::sampling(), BINDINGS)?;
         Ok(SamplingKernel {
             draw_samples: program.pipeline("draw_samples"),
-            select_top: program.pipeline("select_top"),
+            top_k: program.pipeline("top_k"),
             program,
             params: ctx.uniform::<SamplingParams>("sampling params")?,
             ids: None,
             samples: None,
             top: None,
-            top_k: 0,
+            top_cap: 0,
             samples_per_robot: 0,
             width: 0,
             max_robots: 0,
@@ -133,7 +133,7 @@ impl SamplingKernel {
             ],
         ));
         self.top = Some(top);
-        self.top_k = k;
+        self.top_cap = k;
         Ok(())
     }
 
@@ -148,7 +148,7 @@ impl SamplingKernel {
                     &self.draw_samples,
                     ((samples as u32).div_ceil(ROBOT_GROUP), n as u32),
                 ),
-                (&self.select_top, (1, n as u32)),
+                (&self.top_k, (1, n as u32)),
             ],
         );
     }
@@ -164,7 +164,7 @@ impl SamplingKernel {
         out: &mut Candidates,
     ) -> Result<()> {
         let n = ids.len();
-        if k > self.top_k {
+        if k > self.top_cap {
             self.resize_top(ctx, k)?;
         }
         if params.samples as usize != self.samples_per_robot {
@@ -194,14 +194,14 @@ impl SamplingKernel {
         self.dispatch(&mut enc, n, params.samples as usize);
         let top = self.top.as_ref().expect("prepared");
         let data = staging.submit_and_read(ctx, enc, &[(top, 0, (n * k * 8) as u64)])?;
-        let pairs: &[[u32; 2]] = bytemuck::cast_slice(&data[0]);
+        let pairs: Vec<[u32; 2]> = bytemuck::pod_collect_to_vec(&data[0]);
         out.k = k;
         out.params = *params;
         out.ids.clear();
         out.ids.extend_from_slice(ids);
         out.cells.clear();
         out.values.clear();
-        for p in pairs {
+        for p in &pairs {
             out.cells.push(p[0]);
             out.values.push(if p[0] == u32::MAX {
                 f32::NAN
@@ -225,7 +225,7 @@ impl SamplingKernel {
         let data =
             staging.submit_and_read(ctx, ctx.encoder(), &[(sb, robot as u64 * ns * 8, ns * 8)])?;
         out.clear();
-        out.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        out.extend(bytemuck::pod_collect_to_vec::<u8, Sample>(&data[0]));
         Ok(())
     }
 }

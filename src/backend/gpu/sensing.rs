@@ -1,5 +1,5 @@
 //! Stage 6 on the GPU: `shaders/sensing.wgsl` (entry points `scatter`, `apply`,
-//! `block_sums`). CPU reference: [`crate::sensing`] (`scatter`, `apply`, `block_sum`).
+//! `block_sum`). CPU reference: [`crate::sensing`] (`scatter`, `apply`, `block_sum`).
 
 use super::program::{grid2d, pass, struct_layout, Binding, Program, Staging, StructLayout};
 use super::{GpuContext, Resident};
@@ -30,7 +30,7 @@ pub struct SensingParams {
     pub _pad1: u32,
 }
 
-/// The uniform of the `block_sums` pass (`struct MassParams`).
+/// The uniform of the `block_sum` pass (`struct MassParams`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct MassParams {
@@ -103,7 +103,7 @@ pub fn layouts() -> Vec<StructLayout> {
 pub struct SensingKernel {
     scatter: wgpu::ComputePipeline,
     apply: wgpu::ComputePipeline,
-    block_sums: wgpu::ComputePipeline,
+    block_sum: wgpu::ComputePipeline,
     program: Program,
     params: wgpu::Buffer,
     mass: wgpu::Buffer,
@@ -122,7 +122,7 @@ impl SensingKernel {
         Ok(SensingKernel {
             scatter: program.pipeline("scatter"),
             apply: program.pipeline("apply"),
-            block_sums: program.pipeline("block_sums"),
+            block_sum: program.pipeline("block_sum"),
             program,
             params: ctx.uniform::<SensingParams>("sensing params")?,
             mass: ctx.uniform::<MassParams>("mass params")?,
@@ -191,7 +191,7 @@ impl SensingKernel {
             enc,
             "mass",
             self.bind.as_ref().expect("prepared"),
-            &[(&self.block_sums, block_groups)],
+            &[(&self.block_sum, block_groups)],
         );
     }
 
@@ -274,7 +274,7 @@ impl SensingKernel {
         let blocks = self.blocks.as_ref().expect("prepared");
         let data = staging.submit_and_read(ctx, enc, &[(blocks, 0, nb as u64 * 4)])?;
         out.clear();
-        out.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        out.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&data[0]));
         Ok(())
     }
 }

@@ -153,9 +153,11 @@ impl VoronoiKernel {
         out.width = w;
         out.height = h;
         out.label.clear();
-        out.label.extend_from_slice(bytemuck::cast_slice(&data[0]));
+        out.label
+            .extend(bytemuck::pod_collect_to_vec::<u8, i32>(&data[0]));
         out.boxes.clear();
-        out.boxes.extend_from_slice(bytemuck::cast_slice(&data[1]));
+        out.boxes
+            .extend(bytemuck::pod_collect_to_vec::<u8, CellBox>(&data[1]));
         Ok(())
     }
 }
