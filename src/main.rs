@@ -24,63 +24,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Run the search and write metrics, trajectories, the final map and figures.
-    Run {
-        /// Scenario file (TOML); not with --resume.
-        #[arg(required_unless_present = "resume", conflicts_with = "resume")]
-        scenario: Option<PathBuf>,
-        /// Output directory.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-        /// Continue the interrupted run in DIR from its checkpoint (same scenario and options).
-        #[arg(long, value_name = "DIR")]
-        resume: Option<PathBuf>,
-        /// Write a checkpoint every K iterations (a run stopped by SIGINT/SIGTERM writes one
-        /// anyway).
-        #[arg(long, value_name = "K")]
-        checkpoint_every: Option<u32>,
-        /// Most bytes `trajectories.csv` may take (checked against an estimate before running).
-        #[arg(long, value_name = "BYTES", default_value_t = 16u64 << 30)]
-        max_output: u64,
-        /// Iterations (default: the scenario's `search.iterations`).
-        #[arg(long)]
-        iterations: Option<usize>,
-        /// Seed (default: the scenario's `search.seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendArg,
-        /// At most this many navigation-function figures (one per robot, lowest ids first).
-        #[arg(long, default_value_t = 16)]
-        navfn_figures: usize,
-        /// Skip the PNG figures.
-        #[arg(long)]
-        no_figures: bool,
-        /// Sensing mode (default: the scenario's `search.sensing`).
-        #[arg(long, value_enum)]
-        sensing: Option<SensingArg>,
-        /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
-        /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
-        #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
-        fail: Vec<String>,
-        /// The middle panel of Fig. 1: the map after K iterations (default 35, or half the run
-        /// when it is shorter).
-        #[arg(long, value_name = "K")]
-        fig1_iteration: Option<usize>,
-        /// Write the animation `search.gif` (default: on maps of at most 256 x 256 cells).
-        #[arg(long, conflicts_with = "no_animate")]
-        animate: bool,
-        /// Do not write `search.gif`.
-        #[arg(long)]
-        no_animate: bool,
-        /// POD maps on a logarithmic colour scale (default: logarithmic when the final map's
-        /// maximum is below a tenth of the initial one).
-        #[arg(long, conflicts_with = "linear_scale")]
-        log_scale: bool,
-        /// POD maps on a linear colour scale.
-        #[arg(long)]
-        linear_scale: bool,
-    },
+    Run(RunArgs),
     /// Write a synthetic scenario (square grid, random polygon obstacles, Gaussian POD, random
     /// robots), all drawn from `--seed`.
     Generate {
@@ -115,22 +59,7 @@ enum Cmd {
     },
     /// Write robot I's navigation function for a goal vertex, float32 (H+1, W+1), +inf where
     /// a vertex is not in its graph or not reachable.
-    Navfn {
-        /// Scenario file (TOML).
-        scenario: PathBuf,
-        /// Robot index (0-based, scenario order).
-        #[arg(long)]
-        robot: usize,
-        /// Goal corner vertex `COL,ROW`.
-        #[arg(long)]
-        goal: String,
-        /// Output `.npy`.
-        #[arg(long)]
-        out: PathBuf,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendArg,
-    },
+    Navfn(NavfnArgs),
 }
 
 /// `--sensing` values (the scenario spelling).
@@ -245,6 +174,236 @@ fn make_backend(choice: BackendChoice, sc: &Scenario) -> Result<Box<dyn backend:
     backend::create_for(choice, Some(work), &mut |msg| eprintln!("{msg}"))
 }
 
+/// The arguments of `podsearch run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML); not with --resume.
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Continue the interrupted run in DIR from its checkpoint (same scenario and options).
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Write a checkpoint every K iterations (a run stopped by SIGINT/SIGTERM writes one
+    /// anyway).
+    #[arg(long, value_name = "K")]
+    checkpoint_every: Option<u32>,
+    /// Most bytes `trajectories.csv` may take (checked against an estimate before running).
+    #[arg(long, value_name = "BYTES", default_value_t = 16u64 << 30)]
+    max_output: u64,
+    /// Iterations (default: the scenario's `search.iterations`).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Seed (default: the scenario's `search.seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Backend.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
+    /// At most this many navigation-function figures (one per robot, lowest ids first).
+    #[arg(long, default_value_t = 16)]
+    navfn_figures: usize,
+    /// Skip the PNG figures.
+    #[arg(long)]
+    no_figures: bool,
+    /// Sensing mode (default: the scenario's `search.sensing`).
+    #[arg(long, value_enum)]
+    sensing: Option<SensingArg>,
+    /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
+    /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
+    #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
+    fail: Vec<String>,
+    /// The middle panel of Fig. 1: the map after K iterations (default 35, or half the run
+    /// when it is shorter).
+    #[arg(long, value_name = "K")]
+    fig1_iteration: Option<usize>,
+    /// Write the animation `search.gif` (default: on maps of at most 256 x 256 cells).
+    #[arg(long, conflicts_with = "no_animate")]
+    animate: bool,
+    /// Do not write `search.gif`.
+    #[arg(long)]
+    no_animate: bool,
+    /// POD maps on a logarithmic colour scale (default: logarithmic when the final map's
+    /// maximum is below a tenth of the initial one).
+    #[arg(long, conflicts_with = "linear_scale")]
+    log_scale: bool,
+    /// POD maps on a linear colour scale.
+    #[arg(long)]
+    linear_scale: bool,
+}
+
+fn cmd_run(a: RunArgs) -> Result<()> {
+    let RunArgs {
+        scenario,
+        out,
+        resume,
+        checkpoint_every,
+        max_output,
+        iterations,
+        seed,
+        backend,
+        navfn_figures,
+        no_figures,
+        sensing,
+        fail,
+        fig1_iteration,
+        animate,
+        no_animate,
+        log_scale,
+        linear_scale,
+    } = a;
+    let (manifest, out) = match (&resume, scenario) {
+        (Some(dir), _) => (output::run::RunManifest::read(dir)?, dir.clone()),
+        (None, Some(path)) => {
+            let mut failures = Vec::new();
+            for f in &fail {
+                failures.push(parse_failure(f)?);
+            }
+            let abs = std::fs::canonicalize(&path).map_err(|e| Error::io(&path, e))?;
+            let m = output::run::RunManifest {
+                scenario: abs,
+                seed,
+                iterations,
+                sensing: sensing.map(|m| match m {
+                    SensingArg::Swept => SensingMode::Swept,
+                    SensingArg::AtGoal => SensingMode::AtGoal,
+                }),
+                failures,
+                no_figures,
+                navfn_figures,
+                fig1_iteration,
+                animate: match (animate, no_animate) {
+                    (true, _) => Some(true),
+                    (_, true) => Some(false),
+                    _ => None,
+                },
+                pod_scale: match (log_scale, linear_scale) {
+                    (true, _) => output::figures::ScaleMode::Log,
+                    (_, true) => output::figures::ScaleMode::Linear,
+                    _ => output::figures::ScaleMode::Auto,
+                },
+            };
+            (m, out)
+        }
+        (None, None) => unreachable!("clap requires a scenario or --resume"),
+    };
+    let sc = manifest.scenario()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
+    }
+    let opts = output::run::RunOptions {
+        figures: !manifest.no_figures,
+        navfn_figures: manifest.navfn_figures,
+        progress: true,
+        checkpoint_every,
+        resume: resume.is_some(),
+        stop,
+        max_output_bytes: max_output,
+        fig1_iteration: manifest.fig1_iteration,
+        animate: manifest.animate,
+        pod_scale: manifest.pod_scale,
+        ..output::run::RunOptions::new(out)
+    };
+    let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
+    let m = &sum.medians;
+    say!(
+        "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
+        sc.name,
+        sum.detected_fraction * 100.0,
+        sum.search_time,
+        sum.iterations,
+        sc.robots.len(),
+        sc.grid.width,
+        sc.grid.height,
+        sum.backend.kind,
+        sum.backend.device,
+    );
+    say!(
+        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
+        m.labels * 1e3,
+        m.sampling * 1e3,
+        m.navfn * 1e3,
+        m.control * 1e3,
+        m.sensing * 1e3,
+        m.total * 1e3
+    );
+    let names: Vec<String> = sum
+        .files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    say!("wrote into {}: {}", opts.out.display(), names.join(", "));
+    Ok(())
+}
+
+/// The arguments of `podsearch navfn`.
+#[derive(clap::Args)]
+struct NavfnArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Robot index (0-based, scenario order).
+    #[arg(long)]
+    robot: usize,
+    /// Goal corner vertex `COL,ROW`.
+    #[arg(long)]
+    goal: String,
+    /// Output `.npy`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Backend.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
+}
+
+fn cmd_navfn(a: NavfnArgs) -> Result<()> {
+    let NavfnArgs {
+        scenario,
+        robot,
+        goal,
+        out,
+        backend,
+    } = a;
+    let sc = Scenario::load(&scenario)?;
+    let n = sc.robots.len();
+    if robot >= n {
+        return Err(Error::Usage(format!(
+            "--robot {robot}: the scenario has {n} robot{}, numbered 0 to {}",
+            if n == 1 { "" } else { "s" },
+            n.saturating_sub(1)
+        )));
+    }
+    let parse = || -> Option<(usize, usize)> {
+        let (a, b) = goal.split_once(',')?;
+        Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
+    };
+    let (gc, gr) = parse().ok_or_else(|| {
+        Error::Usage(format!(
+            "--goal `{goal}`: expected COL,ROW (two non-negative integers)"
+        ))
+    })?;
+    let (w, h) = (sc.grid.width, sc.grid.height);
+    if gc > w || gr > h {
+        return Err(Error::Usage(format!(
+            "--goal {gc},{gr}: vertices run 0..={w}, 0..={h}"
+        )));
+    }
+    let (labels, _) = initial_labels(&sc, backend.into())?;
+    if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
+        return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
+    }
+    let mut field = NavField::default();
+    field.prepare(&labels, robot, labels.boxes[robot]);
+    field.search((gc, gr), Stop::Never);
+    create_parent(&out)?;
+    output::write_npy(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}
+
 fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
         Cmd::Generate {
@@ -272,110 +431,7 @@ fn real_main(cli: Cli) -> Result<()> {
             say!("{}", b.info().device);
             Ok(())
         }
-        Cmd::Run {
-            scenario,
-            out,
-            resume,
-            checkpoint_every,
-            max_output,
-            iterations,
-            seed,
-            backend,
-            navfn_figures,
-            no_figures,
-            sensing,
-            fail,
-            fig1_iteration,
-            animate,
-            no_animate,
-            log_scale,
-            linear_scale,
-        } => {
-            let (manifest, out) = match (&resume, scenario) {
-                (Some(dir), _) => (output::run::RunManifest::read(dir)?, dir.clone()),
-                (None, Some(path)) => {
-                    let mut failures = Vec::new();
-                    for f in &fail {
-                        failures.push(parse_failure(f)?);
-                    }
-                    let abs = std::fs::canonicalize(&path).map_err(|e| Error::io(&path, e))?;
-                    let m = output::run::RunManifest {
-                        scenario: abs,
-                        seed,
-                        iterations,
-                        sensing: sensing.map(|m| match m {
-                            SensingArg::Swept => SensingMode::Swept,
-                            SensingArg::AtGoal => SensingMode::AtGoal,
-                        }),
-                        failures,
-                        no_figures,
-                        navfn_figures,
-                        fig1_iteration,
-                        animate: match (animate, no_animate) {
-                            (true, _) => Some(true),
-                            (_, true) => Some(false),
-                            _ => None,
-                        },
-                        pod_scale: match (log_scale, linear_scale) {
-                            (true, _) => output::figures::ScaleMode::Log,
-                            (_, true) => output::figures::ScaleMode::Linear,
-                            _ => output::figures::ScaleMode::Auto,
-                        },
-                    };
-                    (m, out)
-                }
-                (None, None) => unreachable!("clap requires a scenario or --resume"),
-            };
-            let sc = manifest.scenario()?;
-            let stop = Arc::new(AtomicBool::new(false));
-            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-                signal_hook::flag::register(sig, Arc::clone(&stop))
-                    .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
-            }
-            let opts = output::run::RunOptions {
-                figures: !manifest.no_figures,
-                navfn_figures: manifest.navfn_figures,
-                progress: true,
-                checkpoint_every,
-                resume: resume.is_some(),
-                stop,
-                max_output_bytes: max_output,
-                fig1_iteration: manifest.fig1_iteration,
-                animate: manifest.animate,
-                pod_scale: manifest.pod_scale,
-                ..output::run::RunOptions::new(out)
-            };
-            let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
-            let m = &sum.medians;
-            say!(
-                "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
-                sc.name,
-                sum.detected_fraction * 100.0,
-                sum.search_time,
-                sum.iterations,
-                sc.robots.len(),
-                sc.grid.width,
-                sc.grid.height,
-                sum.backend.kind,
-                sum.backend.device,
-            );
-            say!(
-                "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
-                m.labels * 1e3,
-                m.sampling * 1e3,
-                m.navfn * 1e3,
-                m.control * 1e3,
-                m.sensing * 1e3,
-                m.total * 1e3
-            );
-            let names: Vec<String> = sum
-                .files
-                .iter()
-                .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-                .collect();
-            say!("wrote into {}: {}", opts.out.display(), names.join(", "));
-            Ok(())
-        }
+        Cmd::Run(a) => cmd_run(a),
         Cmd::Voronoi {
             scenario,
             out,
@@ -388,49 +444,7 @@ fn real_main(cli: Cli) -> Result<()> {
             eprintln!("wrote {}", out.display());
             Ok(())
         }
-        Cmd::Navfn {
-            scenario,
-            robot,
-            goal,
-            out,
-            backend,
-        } => {
-            let sc = Scenario::load(&scenario)?;
-            let n = sc.robots.len();
-            if robot >= n {
-                return Err(Error::Usage(format!(
-                    "--robot {robot}: the scenario has {n} robot{}, numbered 0 to {}",
-                    if n == 1 { "" } else { "s" },
-                    n.saturating_sub(1)
-                )));
-            }
-            let parse = || -> Option<(usize, usize)> {
-                let (a, b) = goal.split_once(',')?;
-                Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
-            };
-            let (gc, gr) = parse().ok_or_else(|| {
-                Error::Usage(format!(
-                    "--goal `{goal}`: expected COL,ROW (two non-negative integers)"
-                ))
-            })?;
-            let (w, h) = (sc.grid.width, sc.grid.height);
-            if gc > w || gr > h {
-                return Err(Error::Usage(format!(
-                    "--goal {gc},{gr}: vertices run 0..={w}, 0..={h}"
-                )));
-            }
-            let (labels, _) = initial_labels(&sc, backend.into())?;
-            if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
-                return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
-            }
-            let mut field = NavField::default();
-            field.prepare(&labels, robot, labels.boxes[robot]);
-            field.search((gc, gr), Stop::Never);
-            create_parent(&out)?;
-            output::write_npy(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
-            eprintln!("wrote {}", out.display());
-            Ok(())
-        }
+        Cmd::Navfn(a) => cmd_navfn(a),
     }
 }
 

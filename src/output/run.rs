@@ -573,14 +573,7 @@ pub fn run(
     // (a resumed run animates from where it resumed: frames are not checkpointed)
     let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, long_side));
     let frame_at = super::anim::frame_iterations(iterations, 200);
-    let frame_text = |k: usize, f: f64| {
-        format!(
-            "{}  iteration {k}/{iterations}  detected {:.1}%",
-            sc.name,
-            f * 100.0
-        )
-    };
-    let (mut sim, mut jsonl, mut trajectories, mut curve, mut mid) = if opts.resume {
+    let (mut sim, jsonl, trajectories, mut curve, mut mid) = if opts.resume {
         let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
         let sim = Simulation::resume(sc, backend, &ck)?;
         let curve = Curve::from_jsonl(&out.join(JSONL), head.jsonl_len)?;
@@ -607,33 +600,10 @@ pub fn run(
     let bar = progress_bar(iterations, opts.progress, sim.iteration() as u64);
     let mut line = Vec::new();
     let mut interrupted = false;
+    let (mut jsonl, mut trajectories) = (jsonl, trajectories);
     while (sim.iteration() as usize) < iterations {
         let rec = sim.step()?.clone();
-        // stream the iteration: its record and every robot's step positions
-        line.clear();
-        serde_json::to_writer(&mut line, &rec).expect("serialisable");
-        line.push(b'\n');
-        jsonl.write(&line)?;
-        line.clear();
-        let t0 = rec.cumulative_time - rec.time;
-        for (robot, path) in sim.robots().iter().zip(sim.paths()) {
-            for (s, p) in path.iter().enumerate() {
-                let t = t0 + s as f64 * sc.params.dt;
-                let _ = write!(
-                    line,
-                    "{},{s},{},{},{},{t}",
-                    rec.iteration, robot.id, p[0], p[1]
-                );
-                if let Some(ros) = &sc.ros {
-                    let m = ros.to_world(h, p[0], p[1]);
-                    let _ = write!(line, ",{},{}", m[0], m[1]);
-                }
-                line.push(b'\n');
-            }
-        }
-        trajectories.write(&line)?;
-        jsonl.flush()?;
-        trajectories.flush()?;
+        stream_iteration(sc, &sim, &rec, &mut jsonl, &mut trajectories, &mut line)?;
         curve.add(&rec);
         bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
         bar.set_position(sim.iteration() as u64);
@@ -648,24 +618,7 @@ pub fn run(
             mid = Some((sim.pod()?, pos));
         }
         if let Some(a) = anim.as_mut() {
-            if done == 1 {
-                // frame 0: the initial map and positions, with the partition they make
-                let text = frame_text(0, 0.0);
-                a.capture(&sc.grid, &sc.pod, &sim.labels().label, &sc.robots, text);
-            }
-            let tracks: Vec<(u32, &[[f64; 2]])> = sim
-                .robots()
-                .iter()
-                .zip(sim.tracks())
-                .map(|(r, t)| (r.id, t.as_slice()))
-                .collect();
-            a.push_tracks(&tracks);
-            if frame_at.binary_search(&done).is_ok() {
-                let pod = sim.pod()?;
-                let pos: Vec<[f64; 2]> = sim.robots().iter().map(|r| r.position).collect();
-                let text = frame_text(done, rec.detected_fraction);
-                a.capture(&sc.grid, &pod, &sim.labels().label, &pos, text);
-            }
+            animate_iteration(a, sc, &mut sim, &rec, frame_at.binary_search(&done).is_ok())?;
         }
         let done = done as u32;
         let stop = opts.stop.load(Ordering::SeqCst) && (done as usize) < iterations;
@@ -771,6 +724,91 @@ struct Moments<'a> {
     final_pod: &'a [f32],
     final_robots: Vec<[f64; 2]>,
     scale: figures::Scale,
+}
+
+/// Appends iteration `rec`'s record to `metrics.jsonl` and every robot's step positions to
+/// `trajectories.csv`, and flushes both.
+fn stream_iteration(
+    sc: &Scenario,
+    sim: &Simulation,
+    rec: &IterationRecord,
+    jsonl: &mut Stream,
+    trajectories: &mut Stream,
+    line: &mut Vec<u8>,
+) -> Result<()> {
+    line.clear();
+    serde_json::to_writer(&mut *line, rec).expect("serialisable");
+    line.push(b'\n');
+    jsonl.write(line)?;
+    line.clear();
+    let t0 = rec.cumulative_time - rec.time;
+    for (robot, path) in sim.robots().iter().zip(sim.paths()) {
+        for (s, p) in path.iter().enumerate() {
+            let t = t0 + s as f64 * sc.params.dt;
+            let _ = write!(
+                line,
+                "{},{s},{},{},{},{t}",
+                rec.iteration, robot.id, p[0], p[1]
+            );
+            if let Some(ros) = &sc.ros {
+                let m = ros.to_world(sc.grid.height, p[0], p[1]);
+                let _ = write!(line, ",{},{}", m[0], m[1]);
+            }
+            line.push(b'\n');
+        }
+    }
+    trajectories.write(line)?;
+    jsonl.flush()?;
+    trajectories.flush()
+}
+
+/// Adds iteration `rec` to the animation: the robots' tracks, and a frame when `frame` (frame
+/// 0, the start, with the first iteration).
+fn animate_iteration(
+    a: &mut super::anim::Animation,
+    sc: &Scenario,
+    sim: &mut Simulation,
+    rec: &IterationRecord,
+    frame: bool,
+) -> Result<()> {
+    let iterations = sc.params.iterations;
+    let text = |k: usize, f: f64| {
+        format!(
+            "{}  iteration {k}/{iterations}  detected {:.1}%",
+            sc.name,
+            f * 100.0
+        )
+    };
+    let done = sim.iteration() as usize;
+    if done == 1 {
+        // frame 0: the initial map and positions, with the partition they make
+        a.capture(
+            &sc.grid,
+            &sc.pod,
+            &sim.labels().label,
+            &sc.robots,
+            text(0, 0.0),
+        );
+    }
+    let tracks: Vec<(u32, &[[f64; 2]])> = sim
+        .robots()
+        .iter()
+        .zip(sim.tracks())
+        .map(|(r, t)| (r.id, t.as_slice()))
+        .collect();
+    a.push_tracks(&tracks);
+    if frame {
+        let pod = sim.pod()?;
+        let pos: Vec<[f64; 2]> = sim.robots().iter().map(|r| r.position).collect();
+        a.capture(
+            &sc.grid,
+            &pod,
+            &sim.labels().label,
+            &pos,
+            text(done, rec.detected_fraction),
+        );
+    }
+    Ok(())
 }
 
 fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::ProgressBar {
