@@ -183,8 +183,16 @@ struct RunArgs {
     /// Output directory.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Continue the interrupted run in DIR from its checkpoint (same scenario and options).
-    #[arg(long, value_name = "DIR")]
+    /// Continue the interrupted run in DIR from its checkpoint (same scenario and options; only
+    /// --backend, --checkpoint-every and --max-output may be given with it).
+    #[arg(
+        long,
+        value_name = "DIR",
+        conflicts_with_all = [
+            "out", "iterations", "seed", "navfn_figures", "no_figures", "sensing", "fail",
+            "fig1_iteration", "animate", "no_animate", "log_scale", "linear_scale",
+        ]
+    )]
     resume: Option<PathBuf>,
     /// Write a checkpoint every K iterations (a run stopped by SIGINT/SIGTERM writes one
     /// anyway).
@@ -205,7 +213,7 @@ struct RunArgs {
     /// At most this many navigation-function figures (one per robot, lowest ids first).
     #[arg(long, default_value_t = 16)]
     navfn_figures: usize,
-    /// Skip the PNG figures.
+    /// Skip the PNG figures and the animation.
     #[arg(long)]
     no_figures: bool,
     /// Sensing mode (default: the scenario's `search.sensing`).
@@ -226,7 +234,7 @@ struct RunArgs {
     #[arg(long)]
     no_animate: bool,
     /// POD maps on a logarithmic colour scale (default: logarithmic when the final map's
-    /// maximum is below a tenth of the initial one).
+    /// median cell is below a tenth of the initial maximum).
     #[arg(long, conflicts_with = "linear_scale")]
     log_scale: bool,
     /// POD maps on a linear colour scale.
@@ -284,6 +292,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
                     (_, true) => output::figures::ScaleMode::Linear,
                     _ => output::figures::ScaleMode::Auto,
                 },
+                scenario_sha256: String::new(),
             };
             (m, out)
         }

@@ -360,3 +360,41 @@ fn pod_totals_that_would_overflow_and_command_line_caps_are_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn toml_type_errors_are_one_line_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml"),
+    )
+    .unwrap();
+    for (from, to, field) in [
+        ("beta = 0.2", "beta = \"x\"", "search.beta"),
+        ("width = 30", "width = \"30\"", "grid.width"),
+        ("iterations = 75", "iterations = 7.5", "search.iterations"),
+    ] {
+        let p = write(dir.path(), "t.toml", &good.replace(from, to));
+        let e = podsearch::Scenario::load(&p).unwrap_err().to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(
+            e.contains("t.toml") && e.contains(field) && e.contains("line"),
+            "{e}"
+        );
+    }
+    for (v, field) in [("dt = 1e308", "search.dt"), ("dt = 1e-320", "search.dt")] {
+        let p = write(
+            dir.path(),
+            "d.toml",
+            &good.replace("seed = 1\n", &format!("seed = 1\n{v}\n")),
+        );
+        let e = podsearch::Scenario::load(&p).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+    let p = write(
+        dir.path(),
+        "u.toml",
+        &good.replace("u_max = 1.0", "u_max = 1e308"),
+    );
+    let e = podsearch::Scenario::load(&p).unwrap_err().to_string();
+    assert!(e.contains("search.u_max") && e.contains("1e308"), "{e}");
+}

@@ -276,3 +276,29 @@ fn a_ros_map_gets_metres_on_its_figures_and_in_its_trajectories() {
         assert!((v[6] - (-1.0 + 0.05 * v[3])).abs() < 1e-9);
     }
 }
+
+#[test]
+fn the_benchmark_plot_is_written_with_readable_ticks() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = std::env::var("PODSEARCH_LOGLOG_OUT")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| dir.path().join("loglog.png"));
+    let pts: Vec<(f64, f64)> = [
+        (4.0, 4.6),
+        (16.0, 3.2),
+        (64.0, 5.3),
+        (256.0, 10.2),
+        (1024.0, 22.4),
+        (4096.0, 68.1),
+    ]
+    .to_vec();
+    podsearch::output::figures::loglog(
+        &p,
+        "iteration time vs robots",
+        "robots",
+        "ms",
+        &[("cpu".into(), pts)],
+    )
+    .unwrap();
+    assert!(std::fs::metadata(&p).unwrap().len() > 1000);
+}

@@ -335,3 +335,114 @@ fn output_beyond_the_bound_is_refused_before_running() {
     );
     assert!(!dir.path().join("o").exists(), "nothing written");
 }
+
+#[test]
+fn resume_refuses_what_would_mix_or_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scenario(dir.path(), 400);
+    let out = dir.path().join("o");
+    let (scs, outs) = (sc.to_str().unwrap(), out.to_str().unwrap());
+    let child = start_and_wait(&["run", scs, "--out", outs, "--no-figures"], &out, 20);
+    signal(&child, "-INT");
+    assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
+    let resume = |extra: &[&str]| {
+        bin()
+            .args(["run", "--resume", outs, "--backend", "cpu"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // options that would change the run are refused with --resume
+    let o = resume(&["--seed", "5"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // a checkpoint that is a FIFO or a device is refused at once, not waited on or read
+    let ck = out.join("checkpoint.bin");
+    let saved = std::fs::read(&ck).unwrap();
+    std::fs::remove_file(&ck).unwrap();
+    assert!(Command::new("mkfifo").arg(&ck).status().unwrap().success());
+    let t0 = Instant::now();
+    let o = resume(&[]);
+    assert!(t0.elapsed() < Duration::from_secs(20));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        err.contains("checkpoint.bin") && err.contains("FIFO"),
+        "{err}"
+    );
+    std::fs::remove_file(&ck).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &ck).unwrap();
+    let o = resume(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("character device"));
+    std::fs::remove_file(&ck).unwrap();
+    std::fs::write(&ck, &saved).unwrap();
+    // the scenario file changed since: refused, nothing mixed
+    let text = std::fs::read_to_string(&sc).unwrap();
+    std::fs::write(&sc, text.replace("seed = 5", "seed = 6")).unwrap();
+    let o = resume(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("scenario file changed"), "{err}");
+    std::fs::write(&sc, text).unwrap();
+    // back as it was: the run completes, drops its checkpoint, and a second resume says so
+    let o = resume(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!ck.exists(), "a complete run keeps no checkpoint");
+    let o = resume(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        err.contains("the run is complete") && err.contains("400 of 400"),
+        "{err}"
+    );
+}
+
+#[test]
+fn output_that_outgrows_its_bound_during_the_run_stops_it() {
+    // "until the goal" with a tiny dt: far more steps than the estimate assumed
+    let dir = tempfile::tempdir().unwrap();
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
+    let text = std::fs::read_to_string(paper).unwrap().replace(
+        "sensing = \"at_goal\"",
+        "sensing = \"at_goal\"\nmax_control_steps = 0\ndt = 0.0001",
+    );
+    let sc = dir.path().join("tiny-dt.toml");
+    std::fs::write(&sc, text).unwrap();
+    let out = dir.path().join("o");
+    let o = bin()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ])
+        .args([
+            "--no-figures",
+            "--iterations",
+            "20",
+            "--max-output",
+            "3000000",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("trajectories.csv") && err.contains("beyond --max-output 3000000"),
+        "{err}"
+    );
+    let len = std::fs::metadata(out.join("trajectories.csv"))
+        .unwrap()
+        .len();
+    assert!(
+        len < 3_000_000 * 20,
+        "stopped after the iteration that crossed it: {len} bytes"
+    );
+}

@@ -328,7 +328,7 @@ impl Scale {
             } else {
                 low
             };
-            out.insert(0, (self.lo, format!("≤ {low}")));
+            out.insert(0, (self.lo, format!("<= {low}")));
             out
         } else {
             let step = nice_step((self.hi - self.lo) / 5.0);
@@ -1315,13 +1315,20 @@ pub fn loglog(
         .y_label_area_size(60)
         .build_cartesian_2d(
             (x0 * 0.8..x1 * 1.25).log_scale(),
-            (y0 * 0.7..y1 * 1.4).log_scale(),
+            // whole decades, so that every decade is labelled
+            (10f64.powf((y0 * 0.9).log10().floor())..10f64.powf((y1 * 1.1).log10().ceil()))
+                .log_scale(),
         )
         .map_err(|e| err(path, e))?;
     chart
         .configure_mesh()
         .x_desc(xdesc)
         .y_desc(ydesc)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .x_labels(10)
+        .y_labels(10)
+        .light_line_style(WHITE)
         .label_style(("sans-serif", 12))
         .draw()
         .map_err(|e| err(path, e))?;
@@ -1340,6 +1347,21 @@ pub fn loglog(
                 s.iter()
                     .map(|&p| Circle::new(p, 3, ShapeStyle::from(&c).filled())),
             )
+            .map_err(|e| err(path, e))?;
+        // each point's value beside it, so that it reads without the grid
+        chart
+            .draw_series(s.iter().map(|&(x, y)| {
+                let label = if y >= 10.0 {
+                    format!("{y:.0}")
+                } else {
+                    format!("{y:.1}")
+                };
+                Text::new(
+                    label,
+                    (x * 1.1, y * 0.97),
+                    ("sans-serif", 11).into_font().color(&c),
+                )
+            }))
             .map_err(|e| err(path, e))?;
     }
     chart

@@ -108,6 +108,10 @@ pub struct RunManifest {
     /// `--log-scale` / `--linear-scale`.
     #[serde(default)]
     pub pod_scale: figures::ScaleMode,
+    /// The SHA-256 of the scenario file when the run started ([`RunManifest::scenario_digest`]);
+    /// a resumed run refuses a changed file.
+    #[serde(default)]
+    pub scenario_sha256: String,
 }
 
 impl RunManifest {
@@ -130,9 +134,18 @@ impl RunManifest {
 
     /// Reads `DIR/run.json`.
     pub fn read(dir: &Path) -> Result<Self> {
+        use crate::scenario::input::{read_input, text, InputKind};
         let p = dir.join(MANIFEST);
-        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-        serde_json::from_str(&text).map_err(|e| Error::format(&p, e.to_string()))
+        let bytes = read_input(&p, InputKind::Toml)?;
+        serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
+    }
+
+    /// The SHA-256 of the scenario file as it is now (hex).
+    pub fn scenario_digest(&self) -> Result<String> {
+        use crate::scenario::input::{read_input, InputKind};
+        use sha2::Digest;
+        let bytes = read_input(&self.scenario, InputKind::Toml)?;
+        Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
     }
 }
 
@@ -421,7 +434,17 @@ fn read_checkpoint(
     cells: usize,
 ) -> Result<(CheckpointHeader, Checkpoint, Option<Mid>)> {
     let p = dir.join(CHECKPOINT);
-    let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+    use crate::scenario::input::{admit, read_input, InputKind};
+    // a regular file, and no larger than a header plus two maps: checked before reading
+    let len = admit(&p, InputKind::RunState)?;
+    let most = (1 << 20) + 8 * cells as u64 + 16 * (1 << 20);
+    if len > most {
+        return Err(Error::format(
+            &p,
+            format!("is {len} bytes; a checkpoint of a {cells}-cell grid is at most {most}"),
+        ));
+    }
+    let bytes = read_input(&p, InputKind::RunState)?;
     let bad = |m: &str| Error::format(&p, format!("not a podsearch checkpoint: {m}"));
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
         return Err(bad("wrong magic"));
@@ -574,6 +597,28 @@ pub fn run(
     let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, long_side));
     let frame_at = super::anim::frame_iterations(iterations, 200);
     let (mut sim, jsonl, trajectories, mut curve, mut mid) = if opts.resume {
+        let now = manifest.scenario_digest()?;
+        if !manifest.scenario_sha256.is_empty() && now != manifest.scenario_sha256 {
+            return Err(Error::Usage(format!(
+                "{}: the scenario file changed since the run in {} started; resuming would mix two scenarios (start a new run instead)",
+                manifest.scenario.display(),
+                out.display()
+            )));
+        }
+        if !out.join(CHECKPOINT).exists() {
+            let done = std::fs::read(out.join("metrics.json"))
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .filter(|m| m["interrupted"] == false);
+            if let Some(m) = done {
+                return Err(Error::Usage(format!(
+                    "{}: the run is complete ({} of {} iterations); nothing to resume",
+                    out.display(),
+                    m["iterations_done"],
+                    m["iterations_planned"]
+                )));
+            }
+        }
         let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
         let sim = Simulation::resume(sc, backend, &ck)?;
         let curve = Curve::from_jsonl(&out.join(JSONL), head.jsonl_len)?;
@@ -582,7 +627,11 @@ pub fn run(
         (sim, jsonl, trajectories, curve, mid)
     } else {
         clean_dir(out)?;
-        let mut m = serde_json::to_vec_pretty(manifest).expect("serialisable");
+        let mut manifest = manifest.clone();
+        if manifest.scenario.is_file() {
+            manifest.scenario_sha256 = manifest.scenario_digest()?;
+        }
+        let mut m = serde_json::to_vec_pretty(&manifest).expect("serialisable");
         m.push(b'\n');
         write_atomic(&out.join(MANIFEST), &m)?;
         let sim = Simulation::with_backend(sc, backend)?;
@@ -604,6 +653,15 @@ pub fn run(
     while (sim.iteration() as usize) < iterations {
         let rec = sim.step()?.clone();
         stream_iteration(sc, &sim, &rec, &mut jsonl, &mut trajectories, &mut line)?;
+        if trajectories.len > opts.max_output_bytes {
+            return Err(Error::Usage(format!(
+                "{}: {} bytes after iteration {}, beyond --max-output {}; lower search.iterations or search.max_control_steps, raise search.dt, or allow more with --max-output",
+                trajectories.path.display(),
+                trajectories.len,
+                rec.iteration,
+                opts.max_output_bytes
+            )));
+        }
         curve.add(&rec);
         bar.set_message(format!("detected {:.1}%", rec.detected_fraction * 100.0));
         bar.set_position(sim.iteration() as u64);
@@ -665,6 +723,7 @@ pub fn run(
     };
     write_json(&out.join("metrics.json"), &metrics)?;
     files.push(out.join("metrics.json"));
+    files.push(out.join(MANIFEST));
     if opts.figures {
         let scale = {
             let mut maps: Vec<&[f32]> = vec![&sc.pod];
@@ -695,6 +754,13 @@ pub fn run(
             let p = out.join("search.gif");
             with_atomic_path(&p, |t| a.write(t, &scale, 8))?;
             files.push(p);
+        }
+    }
+    if !interrupted {
+        // the run is complete: its checkpoint would only invite a pointless resume
+        let ck = out.join(CHECKPOINT);
+        if ck.exists() {
+            std::fs::remove_file(&ck).map_err(|e| Error::io(&ck, e))?;
         }
     }
     if interrupted {

@@ -36,6 +36,9 @@ pub enum InputKind {
     Image,
     /// A `.npy` array: at most 4 GiB (and the size its header implies, checked by the reader).
     Npy,
+    /// A run's `checkpoint.bin` or `run.json`: at most 8 GiB (the reader checks the size the
+    /// scenario implies).
+    RunState,
 }
 
 impl InputKind {
@@ -46,6 +49,7 @@ impl InputKind {
             InputKind::Yaml => 1 << 20,
             InputKind::MovingAi | InputKind::Image => 1 << 30,
             InputKind::Npy => 4 << 30,
+            InputKind::RunState => 8 << 30,
         }
     }
     fn name(self) -> &'static str {
@@ -55,6 +59,7 @@ impl InputKind {
             InputKind::MovingAi => "MovingAI map",
             InputKind::Image => "map image",
             InputKind::Npy => ".npy array",
+            InputKind::RunState => "run's state file",
         }
     }
 }

@@ -49,6 +49,13 @@ pub use crate::sensing::SensingMode;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+/// Smallest control step `dt` (smaller ones only multiply the steps).
+pub const MIN_DT: f64 = 1e-4;
+/// Largest control step `dt` (time stays finite).
+pub const MAX_DT: f64 = 1e4;
+/// Largest speed limit `u_max` (cells per time unit).
+pub const MAX_SPEED: f64 = 1e6;
+
 /// Most iterations a scenario (or `--iterations`) may ask for.
 pub const MAX_ITERATIONS: u64 = 1 << 24;
 
@@ -395,10 +402,7 @@ impl Scenario {
     /// ignored. Touches the filesystem only for the map and POD files the text names.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let f: FileScenario = toml::from_str(text).map_err(|e| {
-            let lines: Vec<String> = e.to_string().lines().map(input::quote).collect();
-            Error::format(path, lines.join("\n"))
-        })?;
+        let f: FileScenario = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let (mut grid, ros) = parse_grid(&f.grid, path, dir)?;
         parse_obstacles(&f.obstacles, path, &mut grid)?;
@@ -569,8 +573,11 @@ impl Scenario {
                 format!("all {n} robots fail; at least one must keep searching"),
             );
         }
-        if !(p.dt > 0.0 && p.dt.is_finite()) {
-            return inv("search.dt", format!("must be finite and > 0, got {}", p.dt));
+        if !(p.dt >= MIN_DT && p.dt <= MAX_DT) {
+            return inv(
+                "search.dt",
+                format!("must be in [{MIN_DT:e}, {MAX_DT:e}], got {}", num(p.dt)),
+            );
         }
         if !(p.goal_tolerance >= 0.0 && p.goal_tolerance < 1.0) {
             return inv(
@@ -913,7 +920,7 @@ fn check_beta(file: &Path, field: &str, v: f64) -> Result<()> {
         return Err(Error::invalid(
             file,
             field,
-            format!("must be in (0, 1], got {v}"),
+            format!("must be in (0, 1], got {}", num(v)),
         ));
     }
     Ok(())
@@ -924,21 +931,74 @@ fn check_radius(file: &Path, field: &str, v: f64) -> Result<()> {
         return Err(Error::invalid(
             file,
             field,
-            format!("must be in (0, {}], got {v}", crate::sensing::MAX_RADIUS),
+            format!(
+                "must be in (0, {}], got {}",
+                crate::sensing::MAX_RADIUS,
+                num(v)
+            ),
         ));
     }
     Ok(())
 }
 
 fn check_speed(file: &Path, field: &str, v: f64) -> Result<()> {
-    if !(v > 0.0 && v.is_finite()) {
+    if !(v > 0.0 && v <= MAX_SPEED) {
         return Err(Error::invalid(
             file,
             field,
-            format!("must be finite and > 0, got {v}"),
+            format!("must be in (0, {MAX_SPEED:e}], got {}", num(v)),
         ));
     }
     Ok(())
+}
+
+/// `v` for a message: plain, or in exponent form when it is very large or very small.
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// One line for a TOML syntax or type error: the field (the key on the error's line, inside
+/// the table above it), the parser's message and the position.
+fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
+    let msg = input::quote(e.message().lines().next().unwrap_or("invalid TOML"));
+    let Some(span) = e.span() else {
+        return Error::format(path, msg);
+    };
+    let mut start = span.start.min(text.len());
+    while !text.is_char_boundary(start) {
+        start -= 1;
+    }
+    let before = &text[..start];
+    let line_no = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let col = before[line_start..].chars().count() + 1;
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let table = before
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().trim_matches('"').to_string())
+        .filter(|k| !k.is_empty() && !k.starts_with('['));
+    let field = match (table, key) {
+        (Some(t), Some(k)) => format!("{t}.{k}"),
+        (None, Some(k)) => k,
+        (Some(t), None) => t,
+        (None, None) => String::new(),
+    };
+    let at = format!("line {line_no}, column {col}");
+    if field.is_empty() {
+        Error::format(path, format!("{msg} ({at})"))
+    } else {
+        Error::invalid(path, input::quote(&field), format!("{msg} ({at})"))
+    }
 }
 
 /// At most 60 characters of `s` (with `…` when cut), for messages that quote input.
