@@ -86,7 +86,7 @@ def _set(a, idx, v):
         (dict(sensing_radius=0), "<scenario>: field `search.sensing_radius`: must be in (0, "),
         (dict(u_max=[1.0]), "<scenario>: field `robots.u_max`: 1 values for 2 robots: give one per robot, or one for all"),
         (dict(samples=0), "<scenario>: field `search.samples`: must be in 1..=1048576, got 0"),
-        (dict(dt=-1.0), "<scenario>: field `search.dt`: must be finite and > 0, got -1"),
+        (dict(dt=-1.0), "<scenario>: field `search.dt`: must be in [1e-4, 1e4], got -1"),
         (dict(sensing="everywhere"), '<scenario>: field `search.sensing`: `everywhere`: expected "swept" or "at_goal"'),
         (dict(failures=[(5, 1)]), "<scenario>: field `failures[0].robot`: robot 5 does not exist: the scenario has 2 robots (0..=1)"),
         (dict(alpha=0.01), "<scenario>: field `search.samples`: give either `samples` or both `alpha` and `confidence`"),
