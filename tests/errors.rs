@@ -398,3 +398,34 @@ fn toml_type_errors_are_one_line_naming_the_field() {
     let e = podsearch::Scenario::load(&p).unwrap_err().to_string();
     assert!(e.contains("search.u_max") && e.contains("1e308"), "{e}");
 }
+
+#[test]
+fn a_point_is_exactly_two_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml"),
+    )
+    .unwrap();
+    for (from, to, field) in [
+        (
+            "[13.6, 14.2], [16.3, 13.8]",
+            "[13.6, 14.2, 1.0], [16.3, 13.8]",
+            "robots.positions",
+        ),
+        (
+            "[4.0, 18.0], [12.0, 18.0]",
+            "[4.0, 18.0, 5.0], [12.0, 18.0]",
+            "obstacles.points",
+        ),
+        (
+            "[13.6, 14.2], [16.3, 13.8]",
+            "[13.6], [16.3, 13.8]",
+            "robots.positions",
+        ),
+    ] {
+        assert!(good.contains(from));
+        let p = write(dir.path(), "p.toml", &good.replace(from, to));
+        let e = podsearch::Scenario::load(&p).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("two numbers"), "{e}");
+    }
+}

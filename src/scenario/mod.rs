@@ -216,7 +216,29 @@ struct FileGrid {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FilePolygon {
-    points: Vec<[f64; 2]>,
+    points: Vec<Pair>,
+}
+
+/// A point `[x, y]` in a scenario file: exactly two numbers (serde's `[f64; 2]` would ignore a
+/// third).
+#[derive(Clone, Copy)]
+struct Pair([f64; 2]);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let v: Vec<f64> = Vec::deserialize(d)?;
+        match v[..] {
+            [x, y] => Ok(Pair([x, y])),
+            _ => Err(serde::de::Error::custom(format!(
+                "a point is [x, y]: two numbers, got {}",
+                v.len()
+            ))),
+        }
+    }
+}
+
+fn pairs(v: &[Pair]) -> Vec<[f64; 2]> {
+    v.iter().map(|p| p.0).collect()
 }
 
 #[derive(Deserialize)]
@@ -231,7 +253,7 @@ struct FilePod {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileRobots {
-    positions: Option<Vec<[f64; 2]>>,
+    positions: Option<Vec<Pair>>,
     random: Option<i64>,
     sensing_radius: Option<OneOrMany>,
     u_max: Option<OneOrMany>,
@@ -697,7 +719,7 @@ fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> R
     }
     let mut crossings = 0u64;
     for (k, poly) in obstacles.iter().enumerate() {
-        polygon::check_polygon(&poly.points).map_err(|e| match e {
+        polygon::check_polygon(&pairs(&poly.points)).map_err(|e| match e {
             polygon::PolygonError::Point(i, m) => {
                 Error::invalid(path, format!("obstacles[{k}].points[{i}]"), m)
             }
@@ -705,7 +727,7 @@ fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> R
                 Error::invalid(path, format!("obstacles[{k}].points"), m)
             }
         })?;
-        crossings += polygon::row_crossings(&poly.points, grid.height);
+        crossings += polygon::row_crossings(&pairs(&poly.points), grid.height);
         if crossings > polygon::MAX_ROW_CROSSINGS {
             return Err(Error::invalid(
                 path,
@@ -719,7 +741,7 @@ fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> R
         }
     }
     for poly in obstacles {
-        rasterize_polygon(grid, &poly.points);
+        rasterize_polygon(grid, &pairs(&poly.points));
     }
     Ok(())
 }
@@ -887,7 +909,7 @@ fn parse_robots(
     seed: u64,
 ) -> Result<(Vec<[f64; 2]>, TeamParams)> {
     let robots = match (&r.positions, r.random) {
-        (Some(p), None) => p.clone(),
+        (Some(p), None) => pairs(p),
         (None, Some(n)) => {
             let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
             random_positions(grid, n, seed).ok_or_else(|| {

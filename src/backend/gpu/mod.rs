@@ -233,12 +233,12 @@ impl Backend for GpuBackend {
     fn all_samples(
         &mut self,
         _labels: &LabelField,
-        _cands: &Candidates,
+        cands: &Candidates,
         robot: usize,
         out: &mut Vec<Sample>,
     ) -> Result<()> {
         self.sampling
-            .read_samples(&self.ctx, &mut self.staging, robot, out)
+            .read_samples(&self.ctx, &mut self.staging, cands, robot, out)
     }
 
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {

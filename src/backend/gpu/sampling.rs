@@ -74,6 +74,8 @@ pub struct SamplingKernel {
     max_robots: usize,
     /// The resident labels, boxes and map it reads (kept for re-binding).
     resident: Option<[wgpu::Buffer; 3]>,
+    /// What the samples in the buffer were drawn for (the last `run`).
+    last: Option<(Vec<u32>, SampleParams)>,
     bind: Option<wgpu::BindGroup>,
 }
 
@@ -94,6 +96,7 @@ impl SamplingKernel {
             width: 0,
             max_robots: 0,
             resident: None,
+            last: None,
             bind: None,
         })
     }
@@ -192,6 +195,7 @@ impl SamplingKernel {
         q.write_buffer(&self.params, 0, bytemuck::bytes_of(&sp));
         let mut enc = ctx.encoder();
         self.dispatch(&mut enc, n, params.samples as usize);
+        self.last = Some((ids.to_vec(), *params));
         let top = self.top.as_ref().expect("prepared");
         let data = staging.submit_and_read(ctx, enc, &[(top, 0, (n * k * 8) as u64)])?;
         let pairs: Vec<[u32; 2]> = bytemuck::pod_collect_to_vec(&data[0]);
@@ -212,14 +216,26 @@ impl SamplingKernel {
         Ok(())
     }
 
-    /// All samples of robot `robot` from the last [`SamplingKernel::run`], in sample order.
+    /// All samples of robot `robot` behind `cands`, in sample order: they are in the buffer
+    /// only when `cands` came from the last [`SamplingKernel::run`] (else an error).
     pub fn read_samples(
         &self,
         ctx: &GpuContext,
         staging: &mut Staging,
+        cands: &Candidates,
         robot: usize,
         out: &mut Vec<Sample>,
     ) -> Result<()> {
+        let fresh = self
+            .last
+            .as_ref()
+            .is_some_and(|(ids, p)| *ids == cands.ids && *p == cands.params);
+        if !fresh || robot >= cands.ids.len() {
+            return Err(Error::Usage(format!(
+                "all_samples of robot {robot}: the GPU holds the samples of the last candidates() call only, for its {} robots",
+                self.last.as_ref().map_or(0, |l| l.0.len())
+            )));
+        }
         let ns = self.samples_per_robot as u64;
         let sb = self.samples.as_ref().expect("prepared");
         let data =
