@@ -262,6 +262,15 @@ pub struct Candidates {
 }
 
 impl Candidates {
+    /// Starts a fill for `ids` drawn with `params`, `k` per robot (the cells and values are
+    /// the caller's to write).
+    pub fn start(&mut self, ids: &[u32], params: &SampleParams, k: usize) {
+        self.k = k;
+        self.params = *params;
+        self.ids.clear();
+        self.ids.extend_from_slice(ids);
+    }
+
     /// The valid candidate cells of robot `i`, best first.
     pub fn of(&self, i: usize) -> impl Iterator<Item = u32> + '_ {
         self.cells[i * self.k..(i + 1) * self.k]

@@ -87,10 +87,7 @@ impl Backend for CpuBackend {
         out: &mut Candidates,
     ) -> Result<()> {
         let n = ids.len();
-        out.k = k;
-        out.params = *params;
-        out.ids.clear();
-        out.ids.extend_from_slice(ids);
+        out.start(ids, params, k);
         out.cells.resize(n * k, u32::MAX);
         out.values.resize(n * k, f32::NAN);
         let pod = &self.pod;

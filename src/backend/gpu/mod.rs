@@ -112,7 +112,6 @@ impl GpuBackend {
     pub fn fits(ctx: &GpuContext, work: super::Workload) -> std::result::Result<(), String> {
         let l = ctx.device.limits();
         let binding = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-        let groups = l.max_compute_workgroups_per_dimension as usize;
         let buffers = [
             ("map", work.cells as u64 * 4),
             ("samples", (work.robots * work.samples) as u64 * 8),
@@ -124,16 +123,25 @@ impl GpuBackend {
                 ));
             }
         }
-        if work.robots > groups {
+        Self::dispatch_fits(ctx, work.robots, work.samples)
+    }
+
+    /// Whether `robots` robots of `samples` samples each fit the adapter's workgroup counts
+    /// (one workgroup row per robot, [`ROBOT_GROUP`] samples per workgroup).
+    fn dispatch_fits(
+        ctx: &GpuContext,
+        robots: usize,
+        samples: usize,
+    ) -> std::result::Result<(), String> {
+        let groups = ctx.max_groups() as usize;
+        if robots > groups {
             return Err(format!(
-                "{} robots, the adapter dispatches at most {groups} workgroups per dimension",
-                work.robots
+                "{robots} robots exceed the adapter's max_compute_workgroups_per_dimension ({groups})"
             ));
         }
-        if work.samples.div_ceil(ROBOT_GROUP as usize) > groups {
+        if samples.div_ceil(ROBOT_GROUP as usize) > groups {
             return Err(format!(
-                "{} samples per robot exceed the workgroup limit",
-                work.samples
+                "{samples} samples per robot exceed {ROBOT_GROUP} x max_compute_workgroups_per_dimension ({groups})"
             ));
         }
         Ok(())
@@ -170,17 +178,7 @@ impl Backend for GpuBackend {
         max_points: usize,
         samples: usize,
     ) -> Result<()> {
-        let max_groups = self.ctx.max_groups() as usize;
-        if max_robots > max_groups {
-            return Err(Error::Gpu(format!(
-                "{max_robots} robots exceed the adapter's max_compute_workgroups_per_dimension ({max_groups})"
-            )));
-        }
-        if samples.div_ceil(ROBOT_GROUP as usize) > max_groups {
-            return Err(Error::Gpu(format!(
-                "{samples} samples exceed {ROBOT_GROUP} x max_compute_workgroups_per_dimension ({max_groups})"
-            )));
-        }
+        Self::dispatch_fits(&self.ctx, max_robots, samples).map_err(Error::Gpu)?;
         let cells = grid.cells();
         let n = max_robots.max(1);
         let mut bits = vec![0u32; cells.div_ceil(32)];

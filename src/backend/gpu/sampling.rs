@@ -199,10 +199,7 @@ impl SamplingKernel {
         let top = self.top.as_ref().expect("prepared");
         let data = staging.submit_and_read(ctx, enc, &[(top, 0, (n * k * 8) as u64)])?;
         let pairs: Vec<[u32; 2]> = bytemuck::pod_collect_to_vec(&data[0]);
-        out.k = k;
-        out.params = *params;
-        out.ids.clear();
-        out.ids.extend_from_slice(ids);
+        out.start(ids, params, k);
         out.cells.clear();
         out.values.clear();
         for p in &pairs {
