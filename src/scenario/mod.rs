@@ -58,6 +58,16 @@ pub const MAX_SPEED: f64 = 1e6;
 
 /// Most iterations a scenario (or `--iterations`) may ask for.
 pub const MAX_ITERATIONS: u64 = 1 << 24;
+/// Most Monte Carlo samples per robot.
+pub const MAX_SAMPLES: u64 = 1 << 20;
+/// Most control steps per iteration.
+pub const MAX_CONTROL_STEPS: u64 = 1 << 16;
+/// Most rejection tries per sample.
+pub const MAX_SAMPLE_ATTEMPTS: u64 = 1 << 16;
+/// Most candidates a backend returns per robot.
+pub const MAX_CANDIDATES: u64 = 1024;
+/// Most robots.
+pub const MAX_ROBOTS: u64 = 1 << 20;
 
 /// Largest total of a POD map: every partial sum of the `f32` mass reduction stays finite.
 pub const MAX_POD_MASS: f64 = 1e37;
@@ -529,15 +539,19 @@ impl Scenario {
         }
         for (field, v, hi) in [
             ("search.iterations", p.iterations as u64, MAX_ITERATIONS),
-            ("search.samples", p.samples as u64, 1 << 20),
+            ("search.samples", p.samples as u64, MAX_SAMPLES),
             (
                 "search.max_control_steps",
                 p.max_control_steps as u64,
-                1 << 16,
+                MAX_CONTROL_STEPS,
             ),
-            ("search.candidates", p.candidates as u64, 1024),
-            ("search.sample_attempts", p.sample_attempts as u64, 1 << 16),
-            ("robots", self.robots.len() as u64, 1 << 20),
+            ("search.candidates", p.candidates as u64, MAX_CANDIDATES),
+            (
+                "search.sample_attempts",
+                p.sample_attempts as u64,
+                MAX_SAMPLE_ATTEMPTS,
+            ),
+            ("robots", self.robots.len() as u64, MAX_ROBOTS),
         ] {
             if v > hi {
                 return inv(field, format!("{v} is more than the {hi} allowed"));
@@ -830,7 +844,9 @@ fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f3
 /// The `[search]` table.
 fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
     let samples = match (s.samples, s.alpha, s.confidence) {
-        (Some(n), None, None) => int_field(path, "search.samples", n, 1, 1 << 20)? as usize,
+        (Some(n), None, None) => {
+            int_field(path, "search.samples", n, 1, MAX_SAMPLES as i64)? as usize
+        }
         (None, Some(a), Some(c)) => {
             if !(a > 0.0 && a < 1.0) {
                 return Err(Error::invalid(
@@ -852,7 +868,7 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
                 "search.samples (from alpha, confidence)",
                 n as i64,
                 1,
-                1 << 20,
+                MAX_SAMPLES as i64,
             )? as usize
         }
         _ => {
@@ -869,20 +885,38 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
         sensing_radius: s.sensing_radius,
         u_max: s.u_max,
         samples,
-        iterations: int_field(path, "search.iterations", s.iterations, 0, 1 << 24)? as usize,
+        iterations: int_field(
+            path,
+            "search.iterations",
+            s.iterations,
+            0,
+            MAX_ITERATIONS as i64,
+        )? as usize,
         seed: s.seed,
         dt: s.dt.unwrap_or(d.dt),
         max_control_steps: match s.max_control_steps {
-            Some(v) => int_field(path, "search.max_control_steps", v, 0, 1 << 16)? as u32,
+            Some(v) => int_field(
+                path,
+                "search.max_control_steps",
+                v,
+                0,
+                MAX_CONTROL_STEPS as i64,
+            )? as u32,
             None => d.max_control_steps,
         },
         goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
         sample_attempts: match s.sample_attempts {
-            Some(v) => int_field(path, "search.sample_attempts", v, 1, 1 << 16)? as u32,
+            Some(v) => int_field(
+                path,
+                "search.sample_attempts",
+                v,
+                1,
+                MAX_SAMPLE_ATTEMPTS as i64,
+            )? as u32,
             None => d.sample_attempts,
         },
         candidates: match s.candidates {
-            Some(v) => int_field(path, "search.candidates", v, 1, 1024)? as usize,
+            Some(v) => int_field(path, "search.candidates", v, 1, MAX_CANDIDATES as i64)? as usize,
             None => d.candidates,
         },
         sensing: match s.sensing.as_deref() {
@@ -911,7 +945,7 @@ fn parse_robots(
     let robots = match (&r.positions, r.random) {
         (Some(p), None) => pairs(p),
         (None, Some(n)) => {
-            let n = int_field(path, "robots.random", n, 1, 1 << 20)? as usize;
+            let n = int_field(path, "robots.random", n, 1, MAX_ROBOTS as i64)? as usize;
             random_positions(grid, n, seed).ok_or_else(|| {
                 Error::invalid(
                     path,
