@@ -896,22 +896,23 @@ impl Simulation {
     }
 }
 
+/// The cells (row-major indices) whose closed squares hold `p`, within 1e-9 of their sides:
+/// one to four cells, in row, column order (a cell may repeat where `p` is mid-edge).
+fn closed_cells(grid: &Grid, p: [f64; 2]) -> impl Iterator<Item = usize> + '_ {
+    let eps = 1e-9;
+    let ys = [(p[1] - eps).floor(), (p[1] + eps).floor()];
+    let xs = [(p[0] - eps).floor(), (p[0] + eps).floor()];
+    ys.into_iter()
+        .flat_map(move |y| xs.into_iter().map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            x >= 0.0 && y >= 0.0 && (x as usize) < grid.width && (y as usize) < grid.height
+        })
+        .map(|(x, y)| y as usize * grid.width + x as usize)
+}
+
 /// True when `p` lies in the closed square of a cell `c` with `own(c)`.
 fn in_closed_cells(grid: &Grid, p: [f64; 2], own: impl Fn(usize) -> bool) -> bool {
-    let eps = 1e-9;
-    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
-        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
-            if x >= 0.0
-                && y >= 0.0
-                && (x as usize) < grid.width
-                && (y as usize) < grid.height
-                && own(y as usize * grid.width + x as usize)
-            {
-                return true;
-            }
-        }
-    }
-    false
+    closed_cells(grid, p).any(own)
 }
 
 /// True when `p` is strictly inside a blocked cell.
@@ -927,27 +928,15 @@ fn strictly_in_obstacle(grid: &Grid, p: [f64; 2]) -> bool {
 /// The home cell of a robot that ended at `p`: its old home if that holds `p`, else a free
 /// cell of its own region holding `p`, else any free cell holding `p`, else the old home.
 fn home_cell(grid: &Grid, labels: &[i32], me: i32, p: [f64; 2], old: u32) -> u32 {
-    let mut own = None;
-    let mut free = None;
-    let eps = 1e-9;
-    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
-        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
-            if x < 0.0 || y < 0.0 || x as usize >= grid.width || y as usize >= grid.height {
-                continue;
-            }
-            let c = y as usize * grid.width + x as usize;
-            if c as u32 == old {
-                return old;
-            }
-            if !grid.blocked[c] {
-                if labels[c] == me {
-                    own.get_or_insert(c as u32);
-                }
-                free.get_or_insert(c as u32);
-            }
-        }
+    let cells: Vec<usize> = closed_cells(grid, p).collect();
+    if cells.contains(&(old as usize)) {
+        return old;
     }
-    own.or(free).unwrap_or(old)
+    let free = || cells.iter().copied().filter(|&c| !grid.blocked[c]);
+    free()
+        .find(|&c| labels[c] == me)
+        .or_else(|| free().next())
+        .map_or(old, |c| c as u32)
 }
 
 /// The length of a polyline.
