@@ -9,18 +9,12 @@ pub mod run;
 use crate::backend::BackendInfo;
 use crate::error::{Error, Result};
 use crate::scenario::{Failure, SearchParams, TeamParams};
-use crate::sim::{IterationRecord, StageSeconds};
+use crate::sim::StageSeconds;
 use std::io::Write;
 use std::path::Path;
 
-/// The median of each stage's wall time over `records` (seconds).
-pub fn stage_medians(records: &[IterationRecord]) -> StageSeconds {
-    let secs: Vec<StageSeconds> = records.iter().map(|r| r.seconds).collect();
-    medians_of(&secs)
-}
-
-/// The median of each stage's wall time over `seconds`.
-pub fn medians_of(seconds: &[StageSeconds]) -> StageSeconds {
+/// The median of each stage's wall time over `seconds` (one entry per iteration).
+pub fn stage_medians(seconds: &[StageSeconds]) -> StageSeconds {
     let med = |f: fn(&StageSeconds) -> f64| -> f64 {
         let mut v: Vec<f64> = seconds.iter().map(f).collect();
         if v.is_empty() {

@@ -699,7 +699,7 @@ pub fn run(
     files.push(out.join("final_pod.npy"));
     files.push(out.join(TRAJECTORIES));
     files.push(out.join(JSONL));
-    let medians = super::medians_of(&curve.seconds);
+    let medians = super::stage_medians(&curve.seconds);
     let fraction = curve.points.last().map(|p| p.fraction).unwrap_or(0.0);
     let metrics = super::Metrics {
         scenario: &sc.name,

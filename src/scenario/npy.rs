@@ -1,9 +1,8 @@
-//! `.npy` arrays in (a strict reader of our own: the header dictionary is parsed by hand,
-//! see [`f64_2d_from_bytes`]) and out (via `npyz`).
+//! `.npy` arrays in: a strict reader of our own (the header dictionary is parsed by hand, see
+//! [`f64_2d_from_bytes`]). Arrays are written, atomically, by [`crate::output::write_npy`].
 
 use super::input::{quote, read_input, InputKind};
 use crate::error::{Error, Result};
-use npyz::WriterBuilder;
 use std::path::Path;
 
 /// Reads a 2-D `float32` or `float64` C-order array, returning `(shape, values as f64)`.
@@ -261,28 +260,4 @@ pub fn f64_2d_from_bytes(bytes: &[u8], path: &Path) -> Result<([usize; 2], Vec<f
             .collect()
     };
     Ok(([shape[0] as usize, shape[1] as usize], values))
-}
-
-/// Writes a C-order array of `f32` with `shape`.
-pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
-    write(path, shape, data)
-}
-
-/// Writes a C-order array of `i32` with `shape`.
-pub fn write_i32(path: &Path, shape: &[usize], data: &[i32]) -> Result<()> {
-    write(path, shape, data)
-}
-
-fn write<T: npyz::AutoSerialize + Copy>(path: &Path, shape: &[usize], data: &[T]) -> Result<()> {
-    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
-    let mut w = npyz::WriteOptions::new()
-        .default_dtype()
-        .shape(&shape)
-        .writer(std::io::BufWriter::new(f))
-        .begin_nd()
-        .map_err(|e| Error::io(path, e))?;
-    w.extend(data.iter().copied())
-        .map_err(|e| Error::io(path, e))?;
-    w.finish().map_err(|e| Error::io(path, e))
 }
