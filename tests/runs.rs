@@ -20,6 +20,16 @@ fn scenario(dir: &Path, iterations: usize) -> PathBuf {
     p
 }
 
+/// `podsearch run SCENARIO --out OUT --backend cpu EXTRA...`, to completion.
+fn run_cpu(sc: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--backend", "cpu"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn lines(p: &Path) -> usize {
     std::fs::read_to_string(p)
         .map(|t| t.lines().count())
@@ -69,18 +79,7 @@ fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
     let sc = scenario(dir.path(), n);
     // the reference: one uninterrupted run
     let full = dir.path().join("full");
-    let o = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            full.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--no-figures",
-        ])
-        .output()
-        .unwrap();
+    let o = run_cpu(&sc, &full, &["--no-figures"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(lines(&full.join("metrics.jsonl")), n);
 
@@ -180,22 +179,7 @@ fn a_run_owns_its_directory() {
     let dir = tempfile::tempdir().unwrap();
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
     let out = dir.path().join("o");
-    let run = |extra: &[&str]| {
-        bin()
-            .args([
-                "run",
-                sc.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--backend",
-                "cpu",
-                "--iterations",
-                "4",
-            ])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = |extra: &[&str]| run_cpu(&sc, &out, &[&["--iterations", "4"], extra].concat());
     let o = run(&[]);
     assert!(o.status.success());
     assert!(out.join("fig1_pod.png").is_file());
@@ -224,17 +208,7 @@ fn a_run_owns_its_directory() {
     let other = dir.path().join("mine");
     std::fs::create_dir(&other).unwrap();
     std::fs::write(other.join("thesis.tex"), "x").unwrap();
-    let o = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            other.to_str().unwrap(),
-            "--backend",
-            "cpu",
-        ])
-        .output()
-        .unwrap();
+    let o = run_cpu(&sc, &other, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
     assert!(err.contains("not a podsearch run directory"), "{err}");
@@ -286,16 +260,11 @@ fn write_errors_are_errors_that_name_the_file() {
         eprintln!("note: cannot mount a tmpfs here; the full-disk case is not run");
         return;
     }
-    let o = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            mnt.join("o").to_str().unwrap(),
-        ])
-        .args(["--backend", "cpu", "--iterations", "200", "--no-figures"])
-        .output()
-        .unwrap();
+    let o = run_cpu(
+        &sc,
+        &mnt.join("o"),
+        &["--iterations", "200", "--no-figures"],
+    );
     let _ = Command::new("umount").arg(&mnt).status();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -310,23 +279,11 @@ fn write_errors_are_errors_that_name_the_file() {
 fn output_beyond_the_bound_is_refused_before_running() {
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            dir.path().join("o").to_str().unwrap(),
-        ])
-        .args([
-            "--backend",
-            "cpu",
-            "--iterations",
-            "100000",
-            "--max-output",
-            "1000000",
-        ])
-        .output()
-        .unwrap();
+    let o = run_cpu(
+        &sc,
+        &dir.path().join("o"),
+        &["--iterations", "100000", "--max-output", "1000000"],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
     assert!(
@@ -414,24 +371,17 @@ fn output_that_outgrows_its_bound_during_the_run_stops_it() {
     let sc = dir.path().join("tiny-dt.toml");
     std::fs::write(&sc, text).unwrap();
     let out = dir.path().join("o");
-    let o = bin()
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--backend",
-            "cpu",
-        ])
-        .args([
+    let o = run_cpu(
+        &sc,
+        &out,
+        &[
             "--no-figures",
             "--iterations",
             "20",
             "--max-output",
             "3000000",
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
