@@ -61,11 +61,14 @@ pub mod scenario;
 pub mod sensing;
 pub mod shaders;
 pub mod sim;
+pub mod strategy;
+pub mod targets;
 pub mod voronoi;
 
 pub use error::{Error, Result};
 pub use scenario::{Scenario, SearchParams};
 pub use sim::{plan_robot, Simulation};
+pub use strategy::Strategy;
 
 /// The geometry types of the API (positions and polygons that planners hand in).
 pub use nalgebra::{Point2, Vector2};

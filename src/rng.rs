@@ -125,6 +125,14 @@ pub mod stream {
     pub const PLACEMENT: u32 = 0xFFFF_0001;
     /// [`super::PhiloxRng`] made with `rand::SeedableRng` (planners, baselines).
     pub const GENERIC: u32 = 0xFFFF_0002;
+    /// Hidden target cells drawn from the prior ([`crate::targets::draw`]).
+    pub const TARGETS: u32 = 0xFFFF_0003;
+    /// Whether a sensing of a hidden target detects it ([`crate::targets::detects`]).
+    pub const DETECTION: u32 = 0xFFFF_0004;
+    /// The goals of the `random` strategy ([`crate::strategy`]).
+    pub const RANDOM_GOAL: u32 = 0xFFFF_0005;
+    /// The moves of hidden targets under a motion model.
+    pub const TARGET_MOTION: u32 = 0xFFFF_0006;
 }
 
 /// The counter-based stream behind the `rand` traits: the draws that are not Monte Carlo

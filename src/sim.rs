@@ -10,6 +10,8 @@ use crate::navfn::{nearest_corner, NavField, Stop};
 use crate::sampling::{self, Candidates, SampleParams};
 use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
 use crate::sensing::{self, SensingMode, SweepList};
+use crate::strategy::Strategy;
+use crate::targets::{self, HiddenTarget};
 use crate::voronoi::{self, LabelField};
 use nalgebra::Point2;
 use rayon::prelude::*;
@@ -100,6 +102,9 @@ pub struct IterationRecord {
     pub detected_fraction: f64,
     /// Per robot.
     pub robots: Vec<RobotRecord>,
+    /// Hidden targets ([`Simulation::hide_targets`]) detected so far, this iteration included.
+    #[serde(default)]
+    pub targets_found: u32,
     /// Per stage.
     pub seconds: StageSeconds,
 }
@@ -141,6 +146,13 @@ pub struct Simulation {
     flags: Vec<(bool, bool)>,
     ids: Vec<u32>,
     next_homes: Vec<u32>,
+    strategy: Strategy,
+    hidden: Vec<HiddenTarget>,
+    /// Per robot id: the strategy's own progress (see [`Checkpoint::progress`]).
+    progress: Vec<u32>,
+    /// The scenario's starting sites and homes (the lawnmower's fixed partition).
+    initial_sites: Vec<[i32; 2]>,
+    initial_homes: Vec<u32>,
 }
 
 /// A search's state between iterations ([`Simulation::checkpoint`], [`Simulation::resume`]).
@@ -156,6 +168,15 @@ pub struct Checkpoint {
     pub robots: Vec<Robot>,
     /// The map now (row-major).
     pub pod: Vec<f32>,
+    /// The strategy in use.
+    #[serde(default)]
+    pub strategy: Strategy,
+    /// The hidden targets ([`Simulation::hide_targets`]).
+    #[serde(default)]
+    pub targets: Vec<HiddenTarget>,
+    /// Per robot id: the strategy's own progress (the lawnmower's next waypoint).
+    #[serde(default)]
+    pub progress: Vec<u32>,
 }
 
 /// What [`Simulation::plan`] leaves for the rest of the iteration.
@@ -267,6 +288,8 @@ impl Simulation {
                 home,
             })
             .collect();
+        let initial_sites = robots.iter().map(|r| to_fixed(r.position)).collect();
+        let initial_homes = robots.iter().map(|r| r.home).collect();
         let mut blocks = Vec::new();
         backend.mass_blocks(&mut blocks)?;
         let mass = sensing::total_mass(&blocks);
@@ -303,6 +326,11 @@ impl Simulation {
             flags: Vec::new(),
             ids: Vec::new(),
             next_homes: Vec::new(),
+            strategy: Strategy::VoronoiMc,
+            hidden: Vec::new(),
+            progress: vec![0; n],
+            initial_sites,
+            initial_homes,
         })
     }
 
@@ -418,6 +446,9 @@ impl Simulation {
             initial_mass: self.initial_mass,
             robots: self.robots.clone(),
             pod: self.pod()?,
+            strategy: self.strategy,
+            targets: self.hidden.clone(),
+            progress: self.progress.clone(),
         })
     }
 
@@ -452,7 +483,64 @@ impl Simulation {
         sim.time = checkpoint.time;
         sim.initial_mass = checkpoint.initial_mass;
         sim.robots.clone_from(&checkpoint.robots);
+        sim.strategy = checkpoint.strategy;
+        if checkpoint.targets.iter().any(|t| t.cell as usize >= scenario.grid.cells()) {
+            return Err(bad("a hidden target outside the grid".into()));
+        }
+        sim.hidden.clone_from(&checkpoint.targets);
+        if !checkpoint.progress.is_empty() {
+            if checkpoint.progress.len() != scenario.robots.len() {
+                return Err(bad(format!(
+                    "{} progress entries for {} robots",
+                    checkpoint.progress.len(),
+                    scenario.robots.len()
+                )));
+            }
+            sim.progress.clone_from(&checkpoint.progress);
+        }
         Ok(sim)
+    }
+
+    /// The strategy in use ([`Simulation::set_strategy`]; default [`Strategy::VoronoiMc`]).
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
+    }
+
+    /// Chooses how the robots pick their goals from the next iteration on ([`crate::strategy`]).
+    pub fn set_strategy(&mut self, strategy: Strategy) -> Result<()> {
+        if self.planned.is_some() {
+            return Err(Error::Usage(
+                "cannot change the strategy between plan() and observe(): finish the iteration first"
+                    .into(),
+            ));
+        }
+        self.strategy = strategy;
+        Ok(())
+    }
+
+    /// Hides `k` targets drawn from the current map (the prior) with the scenario's seed
+    /// ([`crate::targets`]); replaces any hidden before. Each iteration's record counts those
+    /// detected so far ([`IterationRecord::targets_found`]).
+    pub fn hide_targets(&mut self, k: usize) -> Result<()> {
+        if k > crate::scenario::MAX_TARGETS {
+            return Err(Error::Usage(format!(
+                "{k} hidden targets: at most {} are allowed",
+                crate::scenario::MAX_TARGETS
+            )));
+        }
+        if k > 0 && !(self.mass > 0.0) {
+            return Err(Error::Usage(
+                "hidden targets need a map with positive mass to draw them from".into(),
+            ));
+        }
+        let pod = self.pod()?;
+        self.hidden = targets::draw(&pod, k, self.params.seed);
+        Ok(())
+    }
+
+    /// The hidden targets: where each is and when it was detected.
+    pub fn hidden_targets(&self) -> &[HiddenTarget] {
+        &self.hidden
     }
 
     /// POD mass at the start.
@@ -643,13 +731,16 @@ impl Simulation {
     /// ends of their paths and the remaining mass is summed.
     pub fn stage_sensing(&mut self) -> Result<()> {
         let (w, h) = (self.grid.width, self.grid.height);
-        for (g, &beta) in self.group_beta.iter().enumerate() {
+        for g in 0..self.group_beta.len() {
+            let beta = self.group_beta[g];
             self.sweeps.clear();
+            self.ids.clear();
             for (i, robot) in self.robots.iter().enumerate() {
                 let id = robot.id as usize;
                 if self.beta_group[id] != g {
                     continue;
                 }
+                self.ids.push(robot.id);
                 let r2 = self.radius2[id];
                 match self.params.sensing {
                     SensingMode::Swept => {
@@ -663,6 +754,7 @@ impl Simulation {
             }
             if !self.sweeps.is_empty() {
                 self.backend.sense(&self.sweeps, beta)?;
+                self.detect_targets(beta);
             }
         }
         for ((robot, path), &home) in self
@@ -677,6 +769,26 @@ impl Simulation {
         self.backend.mass_blocks(&mut self.blocks)?;
         self.mass = sensing::total_mass(&self.blocks);
         Ok(())
+    }
+
+    /// Marks the hidden targets that the sweeps of one `beta` group (robot ids in `self.ids`)
+    /// detect in this iteration ([`targets::detects`]).
+    fn detect_targets(&mut self, beta: f32) {
+        let w = self.grid.width as u32;
+        let (seed, it) = (self.params.seed, self.iteration);
+        for (t, target) in self.hidden.iter_mut().enumerate() {
+            if target.iteration.is_some() {
+                continue;
+            }
+            let (r, c) = ((target.cell / w) as i32, (target.cell % w) as i32);
+            let found = self.sweeps.sweeps.iter().zip(&self.ids).any(|(s, &id)| {
+                targets::sweep_covers(s, &self.sweeps.points, r, c)
+                    && targets::detects(seed, t as u32, it, id, beta)
+            });
+            if found {
+                target.iteration = Some(it);
+            }
+        }
     }
 
     /// Removes the robots whose [`Failure`] is due at the current iteration; returns their ids.
@@ -709,6 +821,12 @@ impl Simulation {
             let t0 = Instant::now();
             self.stage_labels()?;
             let t1 = Instant::now();
+            if self.strategy != Strategy::VoronoiMc {
+                return Err(Error::Usage(format!(
+                    "strategy {} is not implemented yet",
+                    self.strategy
+                )));
+            }
             self.stage_sampling()?;
             let t2 = Instant::now();
             self.stage_navfn()?;
@@ -841,6 +959,12 @@ impl Simulation {
         let n = self.robots.len();
         self.time += elapsed;
         let w = self.grid.width;
+        for t in &mut self.hidden {
+            if t.iteration == Some(self.iteration) {
+                t.detected = Some(self.time);
+            }
+        }
+        let targets_found = self.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
         let [labels, sampling, navfn] = plan.seconds;
         let record = IterationRecord {
             iteration: self.iteration,
@@ -867,6 +991,7 @@ impl Simulation {
                     in_obstacle: self.flags[i].1,
                 })
                 .collect(),
+            targets_found,
             seconds: StageSeconds {
                 labels,
                 sampling,

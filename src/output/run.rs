@@ -489,6 +489,9 @@ fn read_checkpoint(
             })
             .collect(),
         pod: floats[..cells].to_vec(),
+        strategy: Default::default(),
+        targets: Vec::new(),
+        progress: Vec::new(),
     };
     Ok((head, ck, mid))
 }

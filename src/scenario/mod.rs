@@ -71,6 +71,8 @@ pub const MAX_ROBOTS: u64 = 1 << 20;
 
 /// Largest total of a POD map: every partial sum of the `f32` mass reduction stays finite.
 pub const MAX_POD_MASS: f64 = 1e37;
+/// Most hidden targets a run may draw (`run --targets`, `compare --targets`).
+pub const MAX_TARGETS: usize = 1 << 20;
 
 /// The search parameters (the `[search]` table).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
