@@ -28,6 +28,13 @@
 //! ([`sim::IterationRecord::time`]). Robots may fail mid-run ([`scenario::Failure`]) and a
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
+//! ## Strategies and hidden targets
+//! [`strategy`] lists the paper's algorithm and the baselines it is compared against
+//! (`voronoi-argmax`, `lawnmower`, `lloyd`, `greedy`, `random`; [`Simulation::set_strategy`]);
+//! all share the control law, navigation function and sensing. [`targets`] hides targets drawn
+//! from the prior and detects each sensing of one with probability `1 - beta`
+//! ([`Simulation::hide_targets`]).
+//!
 //! The stages that touch every cell sit behind [`backend::Backend`]: [`backend::CpuBackend`]
 //! and, with the default `gpu` feature, `backend::GpuBackend` (device and queue made by it or
 //! handed in by the caller). Output (JSON, CSV, npy, PNG figures) is in [`output`], kept out of

@@ -153,6 +153,14 @@ pub struct Simulation {
     /// The scenario's starting sites and homes (the lawnmower's fixed partition).
     initial_sites: Vec<[i32; 2]>,
     initial_homes: Vec<u32>,
+    /// The regions of the strategies that do not move in the current partition, made on first
+    /// use: the initial partition and each robot id's waypoints (lawnmower), the free space.
+    fixed: Option<(LabelField, Vec<Vec<u32>>)>,
+    free: Option<LabelField>,
+    /// The map on the CPU, for the strategies that read it whole.
+    pod_cpu: Vec<f32>,
+    /// Per active robot, the index of its lawnmower waypoint in this iteration.
+    waypoint: Vec<Option<u32>>,
 }
 
 /// A search's state between iterations ([`Simulation::checkpoint`], [`Simulation::resume`]).
@@ -186,6 +194,9 @@ struct PlanState {
     /// Seconds of labels, sampling, navfn.
     seconds: [f64; 3],
 }
+
+/// A baseline's goal: the goal vertex, the cell, the lawnmower waypoint index.
+type Chosen = ((usize, usize), u32, Option<u32>);
 
 /// Outcome of walking a candidate list.
 enum Plan {
@@ -331,6 +342,10 @@ impl Simulation {
             progress: vec![0; n],
             initial_sites,
             initial_homes,
+            fixed: None,
+            free: None,
+            pod_cpu: Vec::new(),
+            waypoint: Vec::new(),
         })
     }
 
@@ -484,7 +499,11 @@ impl Simulation {
         sim.initial_mass = checkpoint.initial_mass;
         sim.robots.clone_from(&checkpoint.robots);
         sim.strategy = checkpoint.strategy;
-        if checkpoint.targets.iter().any(|t| t.cell as usize >= scenario.grid.cells()) {
+        if checkpoint
+            .targets
+            .iter()
+            .any(|t| t.cell as usize >= scenario.grid.cells())
+        {
             return Err(bad("a hidden target outside the grid".into()));
         }
         sim.hidden.clone_from(&checkpoint.targets);
@@ -528,7 +547,7 @@ impl Simulation {
                 crate::scenario::MAX_TARGETS
             )));
         }
-        if k > 0 && !(self.mass > 0.0) {
+        if k > 0 && self.mass.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::Usage(
                 "hidden targets need a map with positive mass to draw them from".into(),
             ));
@@ -565,7 +584,8 @@ impl Simulation {
     pub fn full_navigation_field(&self, i: usize) -> Option<NavField> {
         let g = self.goals.get(i).copied().flatten()?;
         let mut f = NavField::default();
-        f.prepare(&self.labels, i, self.labels.boxes[i]);
+        let (labels, me) = self.region(i);
+        f.prepare(labels, me, labels.boxes[me]);
         f.search(g, Stop::Never);
         Some(f)
     }
@@ -588,6 +608,125 @@ impl Simulation {
             ));
         }
         self.robots.remove(i);
+        Ok(())
+    }
+
+    /// The region active robot `i` moves in under the current strategy: a label field and the
+    /// label of its own cells ([`Strategy`]: its cell of the partition of the last iteration,
+    /// its initial cell for the lawnmower, the whole free space for greedy and random).
+    pub fn region(&self, i: usize) -> (&LabelField, usize) {
+        let id = self.robots[i].id;
+        region_in(self.strategy, &self.fixed, &self.free, &self.labels, id, i)
+    }
+
+    /// Makes the fixed regions the current strategy needs (once).
+    fn prepare_regions(&mut self) {
+        match self.strategy {
+            Strategy::Lawnmower if self.fixed.is_none() => {
+                let mut labels = LabelField::default();
+                voronoi::compute_labels(
+                    &self.grid,
+                    &self.initial_sites,
+                    &self.initial_homes,
+                    &mut labels,
+                );
+                let lanes = (0..self.initial_sites.len())
+                    .map(|id| {
+                        let r = self.team[id].sensing_radius;
+                        crate::strategy::lawnmower_waypoints(&labels, id, r)
+                    })
+                    .collect();
+                self.fixed = Some((labels, lanes));
+            }
+            Strategy::Greedy | Strategy::Random if self.free.is_none() => {
+                self.free = Some(crate::strategy::free_space_labels(&self.grid));
+            }
+            _ => {}
+        }
+    }
+
+    /// Stages 3-4 for the baseline strategies ([`crate::strategy`]): each robot's candidate
+    /// cells in its strategy's order, the first reachable one in its region is the goal.
+    fn stage_goals(&mut self) -> Result<()> {
+        use crate::strategy as st;
+        self.prepare_regions();
+        let strategy = self.strategy;
+        if matches!(
+            strategy,
+            Strategy::VoronoiArgmax | Strategy::Lloyd | Strategy::Greedy
+        ) {
+            self.backend.read_pod(&mut self.pod_cpu)?;
+        }
+        let n = self.robots.len();
+        let w = self.grid.width;
+        let shared: Vec<u32> = match strategy {
+            Strategy::Greedy => st::greedy_order(&self.grid, &self.pod_cpu),
+            Strategy::Random => (0..self.grid.cells() as u32)
+                .filter(|&c| !self.grid.blocked[c as usize])
+                .collect(),
+            _ => Vec::new(),
+        };
+        self.fields.resize_with(n, NavField::default);
+        let (seed, it) = (self.params.seed, self.iteration);
+        let (fixed, free, partition) = (&self.fixed, &self.free, &self.labels);
+        let (robots, pod, progress) = (&self.robots, &self.pod_cpu, &self.progress);
+        let chosen: Vec<Option<Chosen>> = self
+            .fields
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, field)| {
+                let r = robots[i];
+                let (labels, me) = region_in(strategy, fixed, free, partition, r.id, i);
+                field.prepare(labels, me, labels.boxes[me]);
+                let mut lane_start = 0;
+                let cands: Vec<u32> = match strategy {
+                    Strategy::VoronoiArgmax => st::argmax_order(labels, me, pod),
+                    Strategy::Lloyd => st::centroid_order(labels, me, pod),
+                    Strategy::Greedy => shared.clone(),
+                    Strategy::Random => st::random_goals(&shared, seed, r.id, it),
+                    Strategy::Lawnmower => {
+                        let lanes = &fixed.as_ref().expect("prepared").1[r.id as usize];
+                        if lanes.is_empty() {
+                            Vec::new()
+                        } else {
+                            lane_start = progress[r.id as usize] as usize % lanes.len();
+                            lanes[lane_start..]
+                                .iter()
+                                .chain(&lanes[..lane_start])
+                                .copied()
+                                .collect()
+                        }
+                    }
+                    Strategy::VoronoiMc => unreachable!("planned by stage_navfn"),
+                };
+                match try_candidates(
+                    field,
+                    w,
+                    r.position,
+                    r.home,
+                    cands.iter().copied(),
+                    usize::MAX,
+                ) {
+                    Plan::Goal(g, cell) => {
+                        let lane = (strategy == Strategy::Lawnmower).then(|| {
+                            let k = cands.iter().position(|&c| c == cell).expect("listed");
+                            let len = cands.len();
+                            ((lane_start + k) % len) as u32
+                        });
+                        Some((g, cell, lane))
+                    }
+                    _ => None,
+                }
+            })
+            .collect();
+        self.goals.clear();
+        self.targets.clear();
+        self.waypoint.clear();
+        for c in chosen {
+            self.goals.push(c.map(|c| c.0));
+            self.targets.push(c.map(|c| c.1));
+            self.waypoint.push(c.and_then(|c| c.2));
+        }
         Ok(())
     }
 
@@ -821,15 +960,16 @@ impl Simulation {
             let t0 = Instant::now();
             self.stage_labels()?;
             let t1 = Instant::now();
-            if self.strategy != Strategy::VoronoiMc {
-                return Err(Error::Usage(format!(
-                    "strategy {} is not implemented yet",
-                    self.strategy
-                )));
-            }
-            self.stage_sampling()?;
-            let t2 = Instant::now();
-            self.stage_navfn()?;
+            let t2 = if self.strategy == Strategy::VoronoiMc {
+                self.stage_sampling()?;
+                let t2 = Instant::now();
+                self.stage_navfn()?;
+                t2
+            } else {
+                let t2 = Instant::now();
+                self.stage_goals()?;
+                t2
+            };
             let t3 = Instant::now();
             let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
             self.planned = Some(PlanState {
@@ -924,13 +1064,21 @@ impl Simulation {
             };
             let u = self.team[r.id as usize].u_max;
             elapsed = elapsed.max(path_length(track) / u);
-            let labels = &self.labels.label;
+            let (region, me) = region_in(
+                self.strategy,
+                &self.fixed,
+                &self.free,
+                &self.labels,
+                r.id,
+                i,
+            );
+            let labels = &region.label;
             let left = track
                 .iter()
-                .any(|&p| !in_closed_cells(&self.grid, p, |c| labels[c] == i as i32));
+                .any(|&p| !in_closed_cells(&self.grid, p, |c| labels[c] == me as i32));
             let blocked = track.iter().any(|&p| strictly_in_obstacle(&self.grid, p));
             self.flags.push((left, blocked));
-            self.next_homes[i] = home_cell(&self.grid, labels, i as i32, end, r.home);
+            self.next_homes[i] = home_cell(&self.grid, labels, me as i32, end, r.home);
         }
         self.stage_sensing()?;
         let t4 = Instant::now();
@@ -965,6 +1113,15 @@ impl Simulation {
             }
         }
         let targets_found = self.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
+        if self.strategy == Strategy::Lawnmower {
+            for (i, k) in self.waypoint.iter().enumerate() {
+                if let (Some(k), true) = (k, self.outcomes[i].reached) {
+                    let id = self.robots[i].id as usize;
+                    let len = self.fixed.as_ref().map_or(1, |f| f.1[id].len().max(1));
+                    self.progress[id] = (k + 1) % len as u32;
+                }
+            }
+        }
         let [labels, sampling, navfn] = plan.seconds;
         let record = IterationRecord {
             iteration: self.iteration,
@@ -1018,6 +1175,22 @@ impl Simulation {
             progress(rec);
         }
         Ok(())
+    }
+}
+
+/// The region of active robot `i` (id `id`) under `strategy` (see [`Simulation::region`]).
+fn region_in<'a>(
+    strategy: Strategy,
+    fixed: &'a Option<(LabelField, Vec<Vec<u32>>)>,
+    free: &'a Option<LabelField>,
+    partition: &'a LabelField,
+    id: u32,
+    i: usize,
+) -> (&'a LabelField, usize) {
+    match (strategy, fixed, free) {
+        (Strategy::Lawnmower, Some((labels, _)), _) => (labels, id as usize),
+        (Strategy::Greedy | Strategy::Random, _, Some(labels)) => (labels, 0),
+        _ => (partition, i),
     }
 }
 

@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | [`Strategy::VoronoiMc`] | the best reachable Monte Carlo sample of `M` over `D_i` (paper) | `D_i` |
 //! | [`Strategy::VoronoiArgmax`] | the exact maximum of `M` over `D_i` (ties: lowest cell index) | `D_i` |
-//! | [`Strategy::Lawnmower`] | the next end of a boustrophedon lane (spacing `2R`) of its initial cell | its initial `D_i` |
+//! | [`Strategy::Lawnmower`] | the next waypoint (`2R` apart) of a boustrophedon sweep, lanes `2R` apart, of its initial cell | its initial `D_i` |
 //! | [`Strategy::Lloyd`] | the free cell of `D_i` nearest the `M`-weighted centroid of `D_i` | `D_i` |
 //! | [`Strategy::Greedy`] | the reachable cell of highest `M` in the whole free space | free space |
 //! | [`Strategy::Random`] | a uniformly random reachable free cell | free space |
@@ -17,7 +17,16 @@ use std::str::FromStr;
 
 /// How the robots choose their goals.
 #[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize,
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    serde::Serialize,
     serde::Deserialize,
 )]
 #[serde(rename_all = "kebab-case")]
@@ -84,4 +93,195 @@ impl FromStr for Strategy {
                 format!("unknown strategy {s:?} (one of: {})", names.join(", "))
             })
     }
+}
+
+use crate::grid::Grid;
+use crate::rng::{below, philox4x32_10, seed_key, stream};
+use crate::voronoi::{CellBox, LabelField, OBSTACLE};
+
+/// The cells of label `me` inside `bx`, row-major.
+fn own_cells(labels: &LabelField, me: usize, bx: CellBox) -> Vec<u32> {
+    let mut out = Vec::new();
+    if bx.is_empty() {
+        return out;
+    }
+    let w = labels.width;
+    for r in bx.r0 as usize..=bx.r1 as usize {
+        for c in bx.c0 as usize..=bx.c1 as usize {
+            if labels.label[r * w + c] == me as i32 {
+                out.push((r * w + c) as u32);
+            }
+        }
+    }
+    out
+}
+
+/// [`Strategy::VoronoiArgmax`]: the cells of `D_me` from the highest `M` down (ties: lowest
+/// cell index first).
+pub fn argmax_order(labels: &LabelField, me: usize, pod: &[f32]) -> Vec<u32> {
+    let mut cells = own_cells(labels, me, labels.boxes[me]);
+    sort_by_mass(&mut cells, pod);
+    cells
+}
+
+/// Sorts cells by `M` descending, ties by cell index ascending.
+fn sort_by_mass(cells: &mut [u32], pod: &[f32]) {
+    cells.sort_unstable_by(|&a, &b| pod[b as usize].total_cmp(&pod[a as usize]).then(a.cmp(&b)));
+}
+
+/// The `M`-weighted centroid `(x, y)` of the cells of `D_me` (cell centres; the unweighted
+/// centroid when `D_me` holds no mass).
+pub fn weighted_centroid(labels: &LabelField, me: usize, pod: &[f32]) -> [f64; 2] {
+    let w = labels.width;
+    let cells = own_cells(labels, me, labels.boxes[me]);
+    let (mut m, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    for &c in &cells {
+        let v = pod[c as usize].max(0.0) as f64;
+        let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
+        m += v;
+        sx += v * (col + 0.5);
+        sy += v * (r + 0.5);
+    }
+    if m > 0.0 {
+        return [sx / m, sy / m];
+    }
+    let n = cells.len().max(1) as f64;
+    let (sx, sy) = cells.iter().fold((0.0, 0.0), |(x, y), &c| {
+        let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
+        (x + col + 0.5, y + r + 0.5)
+    });
+    [sx / n, sy / n]
+}
+
+/// [`Strategy::Lloyd`]: the cells of `D_me` nearest first to its `M`-weighted centroid (ties:
+/// lowest cell index), so the first reachable one is the free cell of `D_me` nearest the
+/// centroid.
+pub fn centroid_order(labels: &LabelField, me: usize, pod: &[f32]) -> Vec<u32> {
+    let w = labels.width;
+    let g = weighted_centroid(labels, me, pod);
+    let mut cells: Vec<(f64, u32)> = own_cells(labels, me, labels.boxes[me])
+        .into_iter()
+        .map(|c| {
+            let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
+            ((col + 0.5 - g[0]).powi(2) + (r + 0.5 - g[1]).powi(2), c)
+        })
+        .collect();
+    cells.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    cells.into_iter().map(|(_, c)| c).collect()
+}
+
+/// [`Strategy::Lawnmower`]: the boustrophedon waypoints of `D_me` for a sensor of radius
+/// `radius`: lanes are rows `2R` apart (at least one row) starting `R` below the top of the
+/// region's box, the last row added when the lanes would leave it unswept; lanes alternate
+/// direction (left to right first) and along each lane every run of consecutive own cells
+/// gives waypoints `max(1, floor(2R))` cells apart from its first cell to its last (so that a
+/// robot that senses only where it stops, [`crate::sensing::SensingMode::AtGoal`], still
+/// covers the lane).
+pub fn lawnmower_waypoints(labels: &LabelField, me: usize, radius: f64) -> Vec<u32> {
+    let bx = labels.boxes[me];
+    let mut out = Vec::new();
+    if bx.is_empty() {
+        return out;
+    }
+    let w = labels.width;
+    let spacing = (2.0 * radius).max(1.0);
+    let stride = spacing.floor() as usize;
+    let mut rows = Vec::new();
+    let height = (bx.r1 - bx.r0 + 1) as f64;
+    let mut y = radius.min(height - 0.5).max(0.5);
+    while y < height {
+        let r = bx.r0 as usize + y.floor() as usize;
+        if rows.last() != Some(&r) {
+            rows.push(r);
+        }
+        y += spacing;
+    }
+    let last = bx.r1 as usize;
+    if (rows.last().copied().unwrap_or(0) as f64 + 0.5 + radius) < (last + 1) as f64
+        && rows.last() != Some(&last)
+    {
+        rows.push(last);
+    }
+    for (k, &r) in rows.iter().enumerate() {
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        let mut start: Option<usize> = None;
+        for c in bx.c0 as usize..=bx.c1 as usize + 1 {
+            let own = c <= bx.c1 as usize && labels.label[r * w + c] == me as i32;
+            match (own, start) {
+                (true, None) => start = Some(c),
+                (false, Some(s)) => {
+                    runs.push((s, c - 1));
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        let reverse = k % 2 == 1;
+        if reverse {
+            runs.reverse();
+        }
+        for (a, b) in runs {
+            let mut cols: Vec<usize> = (a..=b).step_by(stride).collect();
+            if cols.last() != Some(&b) {
+                cols.push(b);
+            }
+            if reverse {
+                cols.reverse();
+            }
+            out.extend(cols.into_iter().map(|c| (r * w + c) as u32));
+        }
+    }
+    out
+}
+
+/// The free space as one region (label 0 for every free cell, one box over the grid): what
+/// [`Strategy::Greedy`] and [`Strategy::Random`] navigate in.
+pub fn free_space_labels(grid: &Grid) -> LabelField {
+    let mut bx = CellBox::EMPTY;
+    let label = grid
+        .blocked
+        .iter()
+        .enumerate()
+        .map(|(i, &b)| {
+            if b {
+                OBSTACLE
+            } else {
+                bx.add((i / grid.width) as u32, (i % grid.width) as u32);
+                0
+            }
+        })
+        .collect();
+    LabelField {
+        width: grid.width,
+        height: grid.height,
+        label,
+        boxes: vec![bx],
+    }
+}
+
+/// [`Strategy::Greedy`]: every free cell from the highest `M` down (ties: lowest index).
+pub fn greedy_order(grid: &Grid, pod: &[f32]) -> Vec<u32> {
+    let mut cells: Vec<u32> = (0..grid.cells() as u32)
+        .filter(|&c| !grid.blocked[c as usize])
+        .collect();
+    sort_by_mass(&mut cells, pod);
+    cells
+}
+
+/// Draws per robot and iteration that [`Strategy::Random`] tries before it gives up (the robot
+/// then stays for the iteration).
+pub const RANDOM_TRIES: u32 = 64;
+
+/// [`Strategy::Random`]: [`RANDOM_TRIES`] uniformly random free cells for robot `id` in
+/// iteration `iteration`: draw `j` is `free[below(philox([j, id, iteration, RANDOM_GOAL]), n)]`.
+pub fn random_goals(free: &[u32], seed: u64, id: u32, iteration: u32) -> Vec<u32> {
+    if free.is_empty() {
+        return Vec::new();
+    }
+    (0..RANDOM_TRIES)
+        .map(|j| {
+            let r = philox4x32_10([j, id, iteration, stream::RANDOM_GOAL], seed_key(seed))[0];
+            free[below(r, free.len() as u32) as usize]
+        })
+        .collect()
 }

@@ -64,6 +64,9 @@ pub fn sweep_covers(s: &Sweep, points: &[[i32; 2]], r: i32, c: i32) -> bool {
 /// it (probability `1 - beta`): word 0 of `philox([target, iteration, robot, DETECTION])` as a
 /// uniform `u` in `[0, 1)`, detected when `u >= beta`.
 pub fn detects(seed: u64, target: u32, iteration: u32, robot: u32, beta: f32) -> bool {
-    let w = philox4x32_10([target, iteration, robot, stream::DETECTION], seed_key(seed))[0];
+    let w = philox4x32_10(
+        [target, iteration, robot, stream::DETECTION],
+        seed_key(seed),
+    )[0];
     (w as f64) / 4_294_967_296.0 >= beta as f64
 }

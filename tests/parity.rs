@@ -322,6 +322,36 @@ fn whole_runs_are_identical_on_every_backend() {
     }
 }
 
+#[test]
+fn every_strategy_runs_identically_on_every_backend() {
+    use podsearch::Strategy;
+    let all = backends();
+    let mut sc = random_scenario(31, 48, 40, 5, 0.2);
+    sc.params.sensing = podsearch::scenario::SensingMode::Swept;
+    for strategy in Strategy::ALL {
+        let mut results = Vec::new();
+        for (name, make) in &all {
+            let mut sim = Simulation::with_backend(&sc, make()).unwrap();
+            sim.set_strategy(strategy).unwrap();
+            sim.hide_targets(200).unwrap();
+            sim.run(15, |_| {}).unwrap();
+            let robots: Vec<_> = sim
+                .history()
+                .iter()
+                .map(|h| (h.robots.clone(), h.mass.to_bits(), h.targets_found))
+                .collect();
+            let pod: Vec<u32> = sim.pod().unwrap().iter().map(|v| v.to_bits()).collect();
+            results.push((*name, robots, pod, sim.hidden_targets().to_vec()));
+        }
+        for r in &results[1..] {
+            let r0 = &results[0];
+            assert_eq!(r0.1, r.1, "{strategy}: {} vs {}: records", r0.0, r.0);
+            assert_eq!(r0.2, r.2, "{strategy}: {} vs {}: final map", r0.0, r.0);
+            assert_eq!(r0.3, r.3, "{strategy}: {} vs {}: targets", r0.0, r.0);
+        }
+    }
+}
+
 #[cfg(feature = "gpu")]
 #[test]
 fn cli_gpu_and_cpu_write_the_same_final_map() {

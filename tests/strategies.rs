@@ -1,0 +1,362 @@
+//! The search strategies ([`podsearch::strategy`]) and hidden targets ([`podsearch::targets`]):
+//! every strategy keeps its robots out of obstacles and is deterministic per seed; the partition
+//! strategies keep each robot in its own region, so no two robots ever stand in the same cell;
+//! each baseline's goal is what its definition says (checked by brute force over the map); and
+//! the detection times of many hidden targets follow `1 - mass(t) / mass(0)`.
+
+mod common;
+use common::*;
+use podsearch::grid::Grid;
+use podsearch::sim::IterationRecord;
+use podsearch::{Scenario, Simulation, Strategy};
+use std::path::Path;
+
+fn load(name: &str) -> Scenario {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    Scenario::load(root.join(name)).unwrap()
+}
+
+/// True when `p` is strictly inside a blocked cell.
+fn strictly_blocked(g: &Grid, p: [f64; 2]) -> bool {
+    let (x, y) = (p[0].floor(), p[1].floor());
+    p[0] > x
+        && p[1] > y
+        && x >= 0.0
+        && y >= 0.0
+        && (x as usize) < g.width
+        && (y as usize) < g.height
+        && g.blocked[y as usize * g.width + x as usize]
+}
+
+/// Runs `iterations` of `strategy`, checking after each iteration, for every robot: no point
+/// of its exact track (vertices, and 64 points along each segment) is strictly inside an
+/// obstacle; for partition strategies every vertex lies in the closed cells of its region and,
+/// at every control step, no two robots are strictly inside the same cell.
+fn check_run(sc: &Scenario, strategy: Strategy, iterations: usize) -> Vec<IterationRecord> {
+    let mut sim = Simulation::new(sc).unwrap();
+    sim.set_strategy(strategy).unwrap();
+    let g = sc.grid.clone();
+    for it in 0..iterations {
+        sim.plan().unwrap();
+        // the regions are those of this iteration's plan
+        let regions: Vec<(Vec<i32>, i32)> = (0..sim.robots().len())
+            .map(|i| {
+                let (l, me) = sim.region(i);
+                (l.label.clone(), me as i32)
+            })
+            .collect();
+        sim.step().unwrap();
+        for (i, track) in sim.tracks().iter().enumerate() {
+            for seg in track.windows(2) {
+                for k in 0..=64 {
+                    let t = k as f64 / 64.0;
+                    let p = [
+                        seg[0][0] + t * (seg[1][0] - seg[0][0]),
+                        seg[0][1] + t * (seg[1][1] - seg[0][1]),
+                    ];
+                    assert!(
+                        !strictly_blocked(&g, p),
+                        "{strategy}: robot {i} in an obstacle at {p:?}, iteration {it}"
+                    );
+                }
+            }
+            if strategy.is_partitioned() {
+                let (labels, me) = &regions[i];
+                for &p in track {
+                    assert!(
+                        in_closed_region(labels, g.width, g.height, *me, p),
+                        "{strategy}: robot {i} left its region at {p:?}, iteration {it}"
+                    );
+                }
+            }
+        }
+        if strategy.is_partitioned() {
+            let paths = sim.paths();
+            let steps = paths.iter().map(|p| p.len()).max().unwrap();
+            for k in 0..steps {
+                let cells: Vec<Option<(i64, i64)>> = paths
+                    .iter()
+                    .map(|p| {
+                        let q = p[k.min(p.len() - 1)];
+                        let inside = q[0] > q[0].floor() && q[1] > q[1].floor();
+                        inside.then(|| (q[0].floor() as i64, q[1].floor() as i64))
+                    })
+                    .collect();
+                for a in 0..cells.len() {
+                    for b in a + 1..cells.len() {
+                        if let (Some(x), Some(y)) = (cells[a], cells[b]) {
+                            assert_ne!(x, y, "{strategy}: robots {a}, {b} share a cell");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    sim.history().to_vec()
+}
+
+#[test]
+fn every_strategy_stays_out_of_obstacles_and_partitions_hold() {
+    let mut maps = vec![load("room-64.toml")];
+    for seed in 0..3 {
+        maps.push(random_scenario(100 + seed, 40, 32, 4, 0.25));
+    }
+    for sc in &maps {
+        for s in Strategy::ALL {
+            let h = check_run(sc, s, 12);
+            // the search makes progress: some mass is detected, never created
+            let last = h.last().unwrap();
+            assert!(last.detected_fraction > 0.0, "{s}: nothing detected");
+            for w in h.windows(2) {
+                assert!(w[1].mass <= w[0].mass * (1.0 + 1e-6), "{s}: mass grew");
+                assert!(w[1].cumulative_time > w[0].cumulative_time);
+            }
+        }
+    }
+}
+
+#[test]
+fn every_strategy_is_deterministic_per_seed() {
+    let sc = random_scenario(7, 36, 30, 3, 0.2);
+    for s in Strategy::ALL {
+        let run = |seed: u64| {
+            let mut sc = sc.clone();
+            sc.params.seed = seed;
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.set_strategy(s).unwrap();
+            sim.hide_targets(50).unwrap();
+            sim.run(8, |_| {}).unwrap();
+            let ends: Vec<_> = sim.history().iter().map(|r| r.robots.clone()).collect();
+            (ends, sim.pod().unwrap(), sim.hidden_targets().to_vec())
+        };
+        let (a, b) = (run(3), run(3));
+        assert_eq!(a.0, b.0, "{s}: robots differ between two runs");
+        assert_eq!(a.1, b.1, "{s}: maps differ between two runs");
+        assert_eq!(a.2, b.2, "{s}: targets differ between two runs");
+        if s == Strategy::Random || s == Strategy::VoronoiMc {
+            assert_ne!(a.0, run(4).0, "{s}: another seed gave the same run");
+        }
+    }
+}
+
+/// The free cells of `labels == me`, row-major.
+fn own(labels: &[i32], me: usize) -> Vec<usize> {
+    (0..labels.len())
+        .filter(|&c| labels[c] == me as i32)
+        .collect()
+}
+
+#[test]
+fn baseline_goals_are_what_their_definitions_say() {
+    // an open map: every cell of a region is reachable, so the first candidate is the goal
+    let mut sc = random_scenario(11, 30, 24, 3, 0.0);
+    sc.grid = Grid::new(30, 24);
+    let w = sc.grid.width;
+    for s in [
+        Strategy::VoronoiArgmax,
+        Strategy::Lloyd,
+        Strategy::Greedy,
+        Strategy::Random,
+        Strategy::Lawnmower,
+    ] {
+        let mut sim = Simulation::new(&sc).unwrap();
+        sim.set_strategy(s).unwrap();
+        for _ in 0..4 {
+            let pod = sim.pod().unwrap();
+            let goals = sim.plan().unwrap();
+            for (i, g) in goals.iter().enumerate() {
+                let g = g.expect("open map: every robot has a goal");
+                let cell = g.cell as usize;
+                let labels = sim.region(i).0.label.clone();
+                let me = sim.region(i).1;
+                let mine = own(&labels, me);
+                assert!(mine.contains(&cell), "{s}: goal outside the region");
+                match s {
+                    Strategy::VoronoiArgmax | Strategy::Greedy => {
+                        // highest M, then lowest index
+                        let best = *mine
+                            .iter()
+                            .max_by(|&&a, &&b| pod[a].total_cmp(&pod[b]).then(b.cmp(&a)))
+                            .unwrap();
+                        assert_eq!(cell, best, "{s}: not the maximum of M");
+                    }
+                    Strategy::Lloyd => {
+                        let m: f64 = mine.iter().map(|&c| pod[c] as f64).sum();
+                        let cx = mine
+                            .iter()
+                            .map(|&c| pod[c] as f64 * ((c % w) as f64 + 0.5))
+                            .sum::<f64>()
+                            / m;
+                        let cy = mine
+                            .iter()
+                            .map(|&c| pod[c] as f64 * ((c / w) as f64 + 0.5))
+                            .sum::<f64>()
+                            / m;
+                        let d = |c: usize| {
+                            ((c % w) as f64 + 0.5 - cx).powi(2)
+                                + ((c / w) as f64 + 0.5 - cy).powi(2)
+                        };
+                        let best = mine.iter().map(|&c| d(c)).fold(f64::INFINITY, f64::min);
+                        assert!(
+                            (d(cell) - best).abs() <= 1e-9 * (1.0 + best),
+                            "{s}: not the cell nearest the weighted centroid"
+                        );
+                    }
+                    Strategy::Lawnmower => {
+                        // goals lie on lanes: rows 2R apart within the region's box
+                        let bx = sim.region(i).0.boxes[me];
+                        let r = (cell / w) as u32;
+                        assert!(r >= bx.r0 && r <= bx.r1);
+                    }
+                    _ => {}
+                }
+            }
+            sim.step().unwrap();
+        }
+    }
+}
+
+#[test]
+fn lawnmower_visits_its_lanes_in_boustrophedon_order() {
+    // one robot, open map: its region is the grid; the goals go along lane rows 2R apart,
+    // alternating direction, and the robot reaches each before the next
+    let mut sc = random_scenario(5, 20, 12, 1, 0.0);
+    sc.grid = Grid::new(20, 12);
+    sc.params.max_control_steps = 0; // until each goal is reached
+    let r = sc.robot_params(0).sensing_radius;
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.set_strategy(Strategy::Lawnmower).unwrap();
+    let mut goals = Vec::new();
+    for _ in 0..30 {
+        let g = sim.plan().unwrap()[0].unwrap();
+        goals.push(g.cell as usize);
+        let rec = sim.step().unwrap();
+        assert!(
+            rec.robots[0].reached,
+            "until-goal mode reaches every waypoint"
+        );
+    }
+    let rows: Vec<usize> = goals.iter().map(|c| c / 20).collect();
+    let cols: Vec<isize> = goals.iter().map(|c| (c % 20) as isize).collect();
+    let spacing = (2.0 * r).max(1.0);
+    let stride = spacing.floor() as isize;
+    // split into lanes (runs of equal rows): each runs the whole width, alternating direction,
+    // waypoints at most floor(2R) apart; lanes 2R apart
+    let mut lanes: Vec<(usize, Vec<isize>)> = Vec::new();
+    for (row, col) in rows.iter().zip(&cols) {
+        match lanes.last_mut() {
+            Some((r, c)) if r == row => c.push(*col),
+            _ => lanes.push((*row, vec![*col])),
+        }
+    }
+    assert!(
+        lanes.len() >= 2,
+        "the goals cover two lanes at least: {goals:?}"
+    );
+    for (k, (row, c)) in lanes.iter().enumerate() {
+        let complete = k + 1 < lanes.len();
+        let dir = if k % 2 == 0 { 1 } else { -1 };
+        assert_eq!(
+            c[0],
+            if dir == 1 { 0 } else { 19 },
+            "lane {k} starts at its end"
+        );
+        if complete {
+            assert_eq!(*c.last().unwrap(), if dir == 1 { 19 } else { 0 });
+        }
+        for p in c.windows(2) {
+            let step = (p[1] - p[0]) * dir;
+            assert!(step >= 1 && step <= stride, "waypoints {p:?} in lane {k}");
+        }
+        if k > 0 {
+            let gap = *row as f64 - lanes[k - 1].0 as f64;
+            assert!(
+                gap >= spacing.floor() && gap <= spacing.ceil(),
+                "lanes {gap} rows apart, spacing 2R = {spacing}"
+            );
+        }
+    }
+}
+
+/// The detection-time check: with targets drawn from the prior and each sensing detecting with
+/// probability `1 - beta`, the number found by the end of each iteration is binomial with
+/// `p = 1 - mass/mass(0)`; every iteration's count must lie within 4.5 sigma (+1) of `K p`.
+fn detection_band(sc: &Scenario, strategy: Strategy, k: usize, iterations: usize) {
+    let mut sim = Simulation::new(sc).unwrap();
+    sim.set_strategy(strategy).unwrap();
+    sim.hide_targets(k).unwrap();
+    let m0 = sim.initial_mass();
+    let mut worst: f64 = 0.0;
+    for _ in 0..iterations {
+        let rec = sim.step().unwrap();
+        let p = (1.0 - rec.mass / m0).clamp(0.0, 1.0);
+        let expect = k as f64 * p;
+        let sigma = (k as f64 * p * (1.0 - p)).sqrt();
+        let dev = (rec.targets_found as f64 - expect).abs();
+        worst = worst.max(dev / (sigma + 1e-12));
+        assert!(
+            dev <= 4.5 * sigma + 1.0,
+            "{strategy}: iteration {}: {} of {k} found, expected {expect:.1} +- {sigma:.1}",
+            rec.iteration,
+            rec.targets_found
+        );
+    }
+    let t = sim.hidden_targets();
+    let found = t.iter().filter(|t| t.detected.is_some()).count();
+    assert!(
+        found > k / 10,
+        "{strategy}: the check needs detections ({found})"
+    );
+    for x in t {
+        if let (Some(time), Some(it)) = (x.detected, x.iteration) {
+            let rec = &sim.history()[it as usize];
+            assert_eq!(
+                time, rec.cumulative_time,
+                "detection time = end of its iteration"
+            );
+        }
+    }
+    eprintln!("{strategy}: worst deviation {worst:.2} sigma");
+}
+
+#[test]
+fn detection_times_follow_the_remaining_mass() {
+    let mut paper = load("paper-30x30.toml");
+    paper.params.sensing = podsearch::sensing::SensingMode::Swept;
+    paper.params.beta = 0.6;
+    detection_band(&paper, Strategy::VoronoiMc, 4000, 25);
+    let mut at_goal = load("paper-30x30.toml");
+    at_goal.params.beta = 0.3;
+    detection_band(&at_goal, Strategy::VoronoiMc, 4000, 25);
+    let room = load("room-64.toml");
+    detection_band(&room, Strategy::Lawnmower, 3000, 20);
+    detection_band(&room, Strategy::Greedy, 3000, 20);
+}
+
+#[test]
+fn hidden_targets_are_drawn_from_the_prior() {
+    // K draws: each cell's count is binomial(K, pod/mass); chi-square-like check per cell with
+    // a large expected count, and no target in a cell without mass
+    let sc = random_scenario(21, 12, 10, 2, 0.3);
+    let pod = sc.pod.clone();
+    let total: f64 = pod.iter().map(|&v| v as f64).sum();
+    let k = 200_000;
+    let t = podsearch::targets::draw(&pod, k, 99);
+    let mut counts = vec![0usize; pod.len()];
+    for x in &t {
+        counts[x.cell as usize] += 1;
+    }
+    for (c, &n) in counts.iter().enumerate() {
+        let p = pod[c] as f64 / total;
+        if pod[c] <= 0.0 {
+            assert_eq!(n, 0, "a target in cell {c} without mass");
+            continue;
+        }
+        let sigma = (k as f64 * p * (1.0 - p)).sqrt();
+        assert!(
+            (n as f64 - k as f64 * p).abs() <= 5.0 * sigma + 1.0,
+            "cell {c}: {n} targets, expected {:.1}",
+            k as f64 * p
+        );
+    }
+}
