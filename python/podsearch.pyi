@@ -81,7 +81,19 @@ class IterationRecord(TypedDict):
     #: ``1 - mass / initial mass``.
     detected_fraction: float
     robots: List[RobotRecord]
+    #: Hidden targets (``Simulation.hide_targets``) detected so far.
+    targets_found: int
     seconds: StageSeconds
+
+class HiddenTarget(TypedDict):
+    """One hidden target (``Simulation.hidden_targets``)."""
+
+    #: ``(row, col)`` of its cell.
+    cell: Tuple[int, int]
+    #: Search time at the end of the iteration that detected it, or None.
+    detected: Optional[float]
+    #: The iteration that detected it, or None.
+    iteration: Optional[int]
 
 class Scenario:
     """A search scenario: grid with obstacles, initial POD map, robot start positions, parameters.
@@ -168,8 +180,9 @@ class Simulation:
 
     ``backend``: ``"auto"`` (a GPU when there is an adapter, else the CPU; the choice is logged
     on the ``podsearch`` logger), ``"cpu"`` or ``"gpu"`` (``RuntimeError`` without an adapter).
-    Both compute the same numbers. ``strategy``: the planner; ``"voronoi-mc"`` (the only one)
-    — others raise ``ValueError``.
+    Both compute the same numbers. ``strategy``: the planner, one of ``STRATEGIES``:
+    ``"voronoi-mc"`` (the paper's) or a baseline (``"voronoi-argmax"``, ``"lawnmower"``,
+    ``"lloyd"``, ``"greedy"``, ``"random"``); another name raises ``ValueError``.
 
     ``step()`` runs one iteration. A planner that moves its robots itself calls ``plan()``,
     drives them (or asks ``drive()`` for the built-in control law's paths), then
@@ -181,7 +194,9 @@ class Simulation:
         self,
         scenario: Scenario,
         backend: Literal["auto", "cpu", "gpu"] = "auto",
-        strategy: Literal["voronoi-mc"] = "voronoi-mc",
+        strategy: Literal[
+            "voronoi-mc", "voronoi-argmax", "lawnmower", "lloyd", "greedy", "random"
+        ] = "voronoi-mc",
     ) -> None: ...
     def step(self) -> IterationRecord:
         """Runs one iteration (plan, built-in control law, sensing); returns its record."""
@@ -260,7 +275,13 @@ class Simulation:
         """The GPU adapter and driver, or the CPU thread count."""
     @property
     def strategy(self) -> str:
-        """The planning strategy (``"voronoi-mc"``)."""
+        """The planning strategy (one of ``STRATEGIES``)."""
+    def hide_targets(self, k: int) -> None:
+        """Hides ``k`` targets drawn from the current map with the scenario's seed; records'
+        ``targets_found`` counts those detected (each sensing of a target's cell detects it with
+        probability ``1 - beta``)."""
+    def hidden_targets(self) -> List[HiddenTarget]:
+        """The hidden targets: cell, detection time and iteration (None until detected)."""
     @property
     def params(self) -> Dict[str, Any]:
         """The ``[search]`` values."""

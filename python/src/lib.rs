@@ -25,8 +25,15 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 
-/// The only strategy there is (the paper's: Voronoi partition + Monte Carlo goals).
-const STRATEGIES: &[&str] = &["voronoi-mc"];
+/// The strategies' names ([`ps::Strategy::ALL`]: the paper's first, then the baselines).
+const STRATEGIES: &[&str] = &[
+    "voronoi-mc",
+    "voronoi-argmax",
+    "lawnmower",
+    "lloyd",
+    "greedy",
+    "random",
+];
 
 /// The file name errors of scenarios built in code carry (as in [`ps::Scenario::validate`]).
 const IN_CODE: &str = "<scenario>";
@@ -534,8 +541,9 @@ impl PyScenario {
 /// `Simulation(scenario, backend="auto", strategy="voronoi-mc")`: `backend` is "auto" (a GPU
 /// when there is an adapter, else the CPU; the choice is logged on the `podsearch` logger),
 /// "cpu" or "gpu" (`RuntimeError` without an adapter); both compute the same numbers.
-/// `strategy` names the planner; "voronoi-mc" (Voronoi partition + Monte Carlo goals +
-/// navigation functions) is the only one.
+/// `strategy` names the planner: "voronoi-mc" (the paper's: Voronoi partition + Monte Carlo
+/// goals + navigation functions) or a baseline ("voronoi-argmax", "lawnmower", "lloyd",
+/// "greedy", "random"; see the crate's `strategy` module).
 ///
 /// `step()` runs one iteration; `plan()`, then `drive()` (the built-in control law's paths)
 /// or your own controller's paths, then `observe(paths)` split it for planners that move the
@@ -605,13 +613,16 @@ impl PySimulation {
                 )))
             }
         };
+        let chosen: ps::Strategy = strategy.parse().map_err(PyValueError::new_err)?;
         let sc = scenario.inner.clone();
         sc.validate().map_err(err)?;
         let (sim, logs) = py
             .detach(|| {
                 let mut logs = Vec::new();
                 let b = backend::create(choice, &mut |m| logs.push(m.to_string()))?;
-                ps::Simulation::with_backend(&sc, b).map(|s| (s, logs))
+                let mut sim = ps::Simulation::with_backend(&sc, b)?;
+                sim.set_strategy(chosen)?;
+                Ok::<_, Error>((sim, logs))
             })
             .map_err(err)?;
         let logger = py
@@ -889,10 +900,32 @@ impl PySimulation {
         self.with(py, |s| s.backend_info().device)
     }
 
-    /// The planning strategy ("voronoi-mc").
+    /// The planning strategy's name (one of `STRATEGIES`).
     #[getter]
-    fn strategy(&self) -> &'static str {
-        STRATEGIES[0]
+    fn strategy(&self, py: Python<'_>) -> &'static str {
+        self.with(py, |s| s.strategy().name())
+    }
+
+    /// Hides `k` targets drawn from the current map with the scenario's seed; each record's
+    /// `targets_found` counts those detected so far (each sensing of a target's cell detects it
+    /// with probability `1 - beta`).
+    fn hide_targets(&self, py: Python<'_>, k: usize) -> PyResult<()> {
+        self.with(py, |s| s.hide_targets(k)).map_err(err)
+    }
+
+    /// The hidden targets: a list of dicts `cell` (row, col), `detected` (the search time of
+    /// the end of the iteration that detected it, or None) and `iteration` (or None).
+    fn hidden_targets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let (t, w) = (self.with(py, |s| s.hidden_targets().to_vec()), self.width);
+        let out = PyList::empty(py);
+        for x in t {
+            let d = PyDict::new(py);
+            d.set_item("cell", (x.cell as usize / w, x.cell as usize % w))?;
+            d.set_item("detected", x.detected)?;
+            d.set_item("iteration", x.iteration)?;
+            out.append(d)?;
+        }
+        Ok(out)
     }
 
     /// The `[search]` values, as a dict.

@@ -135,13 +135,13 @@ def test_run_with_callback(paper):
 
 
 def test_strategy_and_backend_names(paper, caplog):
-    with pytest.raises(ValueError, match=r'strategy `greedy`: expected one of "voronoi-mc"'):
-        podsearch.Simulation(paper, strategy="greedy")
+    with pytest.raises(ValueError, match=r'strategy `spiral`: expected one of "voronoi-mc", "voronoi-argmax"'):
+        podsearch.Simulation(paper, strategy="spiral")
     with pytest.raises(ValueError, match=r'backend `cuda`: expected "auto", "cpu" or "gpu"'):
         podsearch.Simulation(paper, backend="cuda")
     sim = podsearch.Simulation(paper, backend="cpu", strategy="voronoi-mc")
     assert sim.strategy == "voronoi-mc" and sim.backend == "cpu"
-    assert podsearch.STRATEGIES == ("voronoi-mc",)
+    assert podsearch.STRATEGIES[0] == "voronoi-mc" and len(podsearch.STRATEGIES) == 6
     with caplog.at_level(logging.INFO, logger="podsearch"):
         auto = podsearch.Simulation(paper)
     assert auto.backend in ("cpu", "gpu")
@@ -161,3 +161,29 @@ def test_example_planner_loop_runs():
     assert sim.iteration == 6 and flagged == 0 and sim.detected_fraction > 0
     sim, flagged = mod.main([str(PAPER), "--iterations", "6", "--backend", "cpu"])
     assert flagged == 0 and sim.detected_fraction > 0
+
+
+def test_every_strategy_runs_and_hidden_targets_are_counted(paper):
+    # every strategy runs from Python, keeps its robots on free cells and detects some mass;
+    # the hidden targets' count in the records never decreases and equals the detected ones
+    free = paper.free
+    finals = {}
+    for name in podsearch.STRATEGIES:
+        sim = podsearch.Simulation(paper, backend="cpu", strategy=name)
+        assert sim.strategy == name
+        sim.hide_targets(300)
+        records = sim.run(12)
+        for rec in records:
+            for r in rec["robots"]:
+                x, y = r["end"]
+                assert free[min(int(y), free.shape[0] - 1), min(int(x), free.shape[1] - 1)] or (
+                    x == int(x) or y == int(y)
+                )
+        found = [rec["targets_found"] for rec in records]
+        assert found == sorted(found)
+        targets = sim.hidden_targets()
+        assert len(targets) == 300
+        assert found[-1] == sum(t["detected"] is not None for t in targets)
+        assert records[-1]["detected_fraction"] > 0
+        finals[name] = records[-1]["detected_fraction"]
+    assert len(set(finals.values())) > 1, finals
