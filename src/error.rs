@@ -49,6 +49,17 @@ pub enum Error {
         /// The output directory.
         dir: String,
     },
+    /// A `compare` stopped by SIGINT or SIGTERM: the runs that finished are kept in its
+    /// directory, the ones in flight are lost; the same command again does the rest.
+    #[error("interrupted after {done} of {total} runs; {dir}/runs holds the finished ones; run the same command again to do the other {}", .total - .done)]
+    CompareInterrupted {
+        /// Runs (strategy, seed pairs) finished, those of earlier invocations included.
+        done: usize,
+        /// Runs of the shard.
+        total: usize,
+        /// The output directory.
+        dir: String,
+    },
 }
 
 impl Error {

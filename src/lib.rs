@@ -33,6 +33,10 @@
 //! handed in by the caller). Output (JSON, CSV, npy, PNG figures) is in [`output`], kept out of
 //! the core.
 //!
+//! [`compare`] runs a scenario with several [`Strategy`]s over several seeds for one time
+//! budget and computes the statistics that compare them (`podsearch compare`, sharded across
+//! machines and combined again by `podsearch merge`).
+//!
 //! ## Quick start
 //! ```
 //! use podsearch::{Scenario, SearchParams, Simulation, grid::Grid};
@@ -50,6 +54,7 @@
 
 pub mod admission;
 pub mod backend;
+pub mod compare;
 pub mod control;
 pub mod error;
 pub mod grid;

@@ -1,14 +1,24 @@
-//! The `podsearch` command-line tool: `run`, `voronoi`, `navfn`.
+//! The `podsearch` command-line tool: `run`, `compare`, `merge`, `voronoi`, `navfn`, `generate`,
+//! `gpu-info`.
 
 use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
 use podsearch::output;
 use podsearch::scenario::SensingMode;
-use podsearch::{Error, Result, Scenario};
+use podsearch::{Error, Result, Scenario, Strategy};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+
+/// `println!` that returns an error naming stdout instead of panicking (a full device, a
+/// closed pipe).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($t)*).map_err(|e| Error::io("<stdout>", e))?;
+    }};
+}
 
 #[derive(Parser)]
 #[command(
@@ -60,6 +70,220 @@ enum Cmd {
     /// Write robot I's navigation function for a goal vertex, float32 (H+1, W+1), +inf where
     /// a vertex is not in its graph or not reachable.
     Navfn(NavfnArgs),
+    /// Search one scenario with several strategies over several seeds for one time budget:
+    /// compare.csv, summary.csv, compare.png and a table (with --shard, one slice's
+    /// compare.csv, for `merge`).
+    Compare(CompareArgs),
+    /// Combine the directories of `compare --shard I/N` (all N of them) into exactly the
+    /// compare.csv, summary.csv and compare.png that the unsharded compare writes.
+    Merge(MergeArgs),
+}
+
+/// The arguments of `podsearch compare`.
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Strategies, comma-separated, in the order of the rows and tables (default: all:
+    /// voronoi-mc,voronoi-argmax,lawnmower,lloyd,greedy,random).
+    #[arg(long, value_name = "A,B,...")]
+    strategies: Option<String>,
+    /// Seeds per strategy: seed k is the scenario's `search.seed` + k, k = 0..K-1.
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    seeds: u32,
+    /// Hidden targets per run, drawn from the initial POD map with the run's seed.
+    #[arg(long, value_name = "M", default_value_t = 0)]
+    targets: usize,
+    /// Search time of every run, in time units (cells / u_max) (default: the scenario's
+    /// iterations x max_control_steps x dt).
+    #[arg(long, value_name = "T")]
+    time_budget: Option<f64>,
+    /// Output directory (a rerun of the same command continues it).
+    #[arg(long, default_value = "compare-out")]
+    out: PathBuf,
+    /// Run only slice I of N (0-based) of the (strategy, seed) pairs and write its
+    /// compare.csv; combine the N directories with `podsearch merge`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Backend (with a GPU the runs take turns on the one device).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BackendArg,
+    /// Runs at a time (default: the CPU cores, as many as the memory holds; 1 on a GPU).
+    #[arg(long, value_name = "J")]
+    jobs: Option<usize>,
+    /// No progress bar and no notes on stderr (the table still goes to stdout).
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The arguments of `podsearch merge`.
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// The shard directories (`compare --shard I/N --out DIR`), every I of 0..N once.
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<PathBuf>,
+    /// Where to write compare.csv, summary.csv and compare.png.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Makes the backend of each (strategy, seed) run of a compare.
+type BackendFactory = Box<dyn Fn() -> Result<Box<dyn backend::Backend>> + Sync>;
+
+/// The backend kind a compare runs on and the maker of its backends: a CPU backend per run,
+/// or GPU backends sharing one device.
+fn compare_backends(
+    choice: BackendChoice,
+    sc: &Scenario,
+    quiet: bool,
+) -> Result<(String, BackendFactory)> {
+    let cpu: BackendFactory =
+        Box::new(|| Ok(Box::new(backend::CpuBackend::new()) as Box<dyn backend::Backend>));
+    if choice == BackendChoice::Cpu {
+        return Ok(("cpu".into(), cpu));
+    }
+    let mut log = |m: &str| {
+        if !quiet {
+            eprintln!("{m}")
+        }
+    };
+    let first = backend::create_for(choice, Some(backend::Workload::of(sc)), &mut log)?;
+    if first.info().kind != "gpu" {
+        return Ok(("cpu".into(), cpu));
+    }
+    #[cfg(feature = "gpu")]
+    {
+        drop(first);
+        let ctx = backend::GpuContext::new()?;
+        let gpu: BackendFactory = Box::new(move || {
+            Ok(Box::new(backend::GpuBackend::with_context(ctx.clone())?)
+                as Box<dyn backend::Backend>)
+        });
+        Ok(("gpu".into(), gpu))
+    }
+    #[cfg(not(feature = "gpu"))]
+    unreachable!("without the gpu feature every backend is the CPU's")
+}
+
+/// Sets `stop` on SIGINT and SIGTERM.
+fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
+    }
+    Ok(stop)
+}
+
+fn cmd_compare(a: CompareArgs) -> Result<()> {
+    let CompareArgs {
+        scenario,
+        strategies,
+        seeds,
+        targets,
+        time_budget,
+        out,
+        shard,
+        backend,
+        jobs,
+        quiet,
+    } = a;
+    let strategies = match &strategies {
+        None => Strategy::ALL.to_vec(),
+        Some(list) => list
+            .split(',')
+            .map(|s| parse_strategy("--strategies", s))
+            .collect::<Result<Vec<_>>>()?,
+    };
+    let shard = match &shard {
+        None => podsearch::compare::Shard::ALL,
+        Some(s) => s.parse().map_err(Error::Usage)?,
+    };
+    if jobs == Some(0) {
+        return Err(Error::Usage("--jobs 0: must be at least 1".into()));
+    }
+    let sc = Scenario::load(&scenario)?;
+    let budget = podsearch::compare::time_budget(&sc.params, time_budget)?;
+    let abs = std::fs::canonicalize(&scenario).map_err(|e| Error::io(&scenario, e))?;
+    let sweep = podsearch::compare::Sweep {
+        scenario_name: sc.name.clone(),
+        scenario_sha256: output::compare::file_sha256(&abs)?,
+        strategies,
+        base_seed: sc.params.seed,
+        seeds,
+        targets,
+        time_budget: budget,
+    };
+    sweep.validate()?;
+    let (kind, backends) = compare_backends(backend.into(), &sc, quiet)?;
+    let jobs = jobs.unwrap_or_else(|| {
+        if kind == "gpu" {
+            return 1;
+        }
+        // the cores, but no more runs at a time than the memory holds
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let w = backend::Workload::of(&sc);
+        let need =
+            podsearch::admission::estimate(w.cells as u64, w.robots as u64, w.samples as u64);
+        let fit = podsearch::admission::available().map_or(cores as u64, |a| a / need.max(1));
+        cores.min(fit as usize).max(1)
+    });
+    let manifest = podsearch::compare::ShardManifest::new(abs, sweep, kind, shard);
+    let opts = output::compare::CompareOptions {
+        out,
+        jobs,
+        progress: !quiet,
+        stop: stop_on_signals()?,
+    };
+    let report = output::compare::compare(&sc, &manifest, &*backends, &opts)?;
+    let names: Vec<String> = report
+        .files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    match &report.summaries {
+        Some(sums) => {
+            let table = output::compare::summary_table(&manifest.sweep, sums);
+            say!("{}", table.trim_end());
+        }
+        None => say!(
+            "shard {}: {} (strategy x seed) done; combine all {} shards with `podsearch merge DIR... --out OUT`",
+            manifest.shard,
+            runs(report.pairs),
+            manifest.shard.count
+        ),
+    }
+    say!(
+        "wrote into {}: {} ({} now, {} from before in {}/)",
+        opts.out.display(),
+        names.join(", "),
+        runs(report.ran),
+        runs(report.reused),
+        output::compare::RUNS
+    );
+    Ok(())
+}
+
+/// `n run(s)`.
+fn runs(n: usize) -> String {
+    format!("{n} run{}", if n == 1 { "" } else { "s" })
+}
+
+fn cmd_merge(a: MergeArgs) -> Result<()> {
+    let (sweep, files, sums) = output::compare::merge(&a.dirs, &a.out)?;
+    let table = output::compare::summary_table(&sweep, &sums);
+    say!("{}", table.trim_end());
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    say!(
+        "merged {} shards into {}: {}",
+        a.dirs.len(),
+        a.out.display(),
+        names.join(", ")
+    );
+    Ok(())
 }
 
 /// `--sensing` values (the scenario spelling).
@@ -70,15 +294,6 @@ enum SensingArg {
     /// Where the robot's actuation ended.
     #[value(name = "at_goal")]
     AtGoal,
-}
-
-/// `println!` that returns an error naming stdout instead of panicking (a full device, a
-/// closed pipe).
-macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        writeln!(std::io::stdout(), $($t)*).map_err(|e| Error::io("<stdout>", e))?;
-    }};
 }
 
 /// `--backend` values.
@@ -107,7 +322,10 @@ fn main() {
     if let Err(e) = real_main(cli) {
         eprintln!("error: {e}");
         // 130: stopped by a signal (the shell's convention), after writing everything
-        let code = if matches!(e, Error::Interrupted { .. }) {
+        let code = if matches!(
+            e,
+            Error::Interrupted { .. } | Error::CompareInterrupted { .. }
+        ) {
             130
         } else {
             1
@@ -240,6 +458,14 @@ struct RunArgs {
     /// POD maps on a linear colour scale.
     #[arg(long)]
     linear_scale: bool,
+    /// How the robots choose their goals: voronoi-mc (default, the paper's), voronoi-argmax,
+    /// lawnmower, lloyd, greedy, random. With --resume: must be the run's.
+    #[arg(long, value_name = "NAME")]
+    strategy: Option<String>,
+    /// Hide K targets drawn from the initial POD map (seeded) and record when each is
+    /// detected. With --resume: must be the run's.
+    #[arg(long, value_name = "K")]
+    targets: Option<usize>,
 }
 
 fn cmd_run(a: RunArgs) -> Result<()> {
@@ -261,9 +487,31 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         no_animate,
         log_scale,
         linear_scale,
+        strategy,
+        targets,
     } = a;
+    let strategy = strategy
+        .map(|s| parse_strategy("--strategy", &s))
+        .transpose()?;
     let (manifest, out) = match (&resume, scenario) {
-        (Some(dir), _) => (output::run::RunManifest::read(dir)?, dir.clone()),
+        (Some(dir), _) => {
+            let m = output::run::RunManifest::read(dir)?;
+            if let Some(s) = strategy.filter(|&s| s != m.strategy) {
+                return Err(Error::Usage(format!(
+                    "--strategy {s}: the run in {} uses strategy {}; a resumed run keeps its strategy (leave --strategy out, or start a new run)",
+                    dir.display(),
+                    m.strategy
+                )));
+            }
+            if let Some(k) = targets.filter(|&k| k != m.targets) {
+                return Err(Error::Usage(format!(
+                    "--targets {k}: the run in {} hides {} targets; a resumed run keeps its targets (leave --targets out, or start a new run)",
+                    dir.display(),
+                    m.targets
+                )));
+            }
+            (m, dir.clone())
+        }
         (None, Some(path)) => {
             let mut failures = Vec::new();
             for f in &fail {
@@ -293,17 +541,15 @@ fn cmd_run(a: RunArgs) -> Result<()> {
                     _ => output::figures::ScaleMode::Auto,
                 },
                 scenario_sha256: String::new(),
+                strategy: strategy.unwrap_or_default(),
+                targets: targets.unwrap_or(0),
             };
             (m, out)
         }
         (None, None) => unreachable!("clap requires a scenario or --resume"),
     };
     let sc = manifest.scenario()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| Error::Usage(format!("installing the signal handler: {e}")))?;
-    }
+    let stop = stop_on_signals()?;
     let opts = output::run::RunOptions {
         figures: !manifest.no_figures,
         navfn_figures: manifest.navfn_figures,
@@ -315,6 +561,8 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         fig1_iteration: manifest.fig1_iteration,
         animate: manifest.animate,
         pod_scale: manifest.pod_scale,
+        strategy: manifest.strategy,
+        targets: manifest.targets,
         ..output::run::RunOptions::new(out)
     };
     let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
@@ -340,6 +588,18 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         m.sensing * 1e3,
         m.total * 1e3
     );
+    if !sum.hidden_targets.is_empty() || sum.strategy != Strategy::VoronoiMc {
+        let found = sum
+            .hidden_targets
+            .iter()
+            .filter(|t| t.detected.is_some())
+            .count();
+        say!(
+            "strategy {}; {found} of {} hidden targets detected (detection times in metrics.json)",
+            sum.strategy,
+            sum.hidden_targets.len()
+        );
+    }
     let names: Vec<String> = sum
         .files
         .iter()
@@ -454,6 +714,8 @@ fn real_main(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Navfn(a) => cmd_navfn(a),
+        Cmd::Compare(a) => cmd_compare(a),
+        Cmd::Merge(a) => cmd_merge(a),
     }
 }
 
@@ -514,6 +776,12 @@ fn goal_hint(
         near.join(" ")
     ));
     msg
+}
+
+/// Parses a strategy name given to `option`; an unknown one lists the valid names.
+fn parse_strategy(option: &str, text: &str) -> Result<Strategy> {
+    text.parse()
+        .map_err(|e: String| Error::Usage(format!("{option} `{text}`: {e}")))
 }
 
 /// Parses `--fail ROBOT@ITERATION`.

@@ -175,6 +175,83 @@ fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
 }
 
 #[test]
+fn a_resumed_run_keeps_its_strategy_and_hidden_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let (n, k) = (600, 200);
+    let sc = scenario(dir.path(), n);
+    let targets = ["--targets", "200", "--no-figures"];
+    let full = dir.path().join("full");
+    let o = run_cpu(&sc, &full, &targets);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let part = dir.path().join("part");
+    let (scs, parts) = (sc.to_str().unwrap(), part.to_str().unwrap());
+    let child = start_and_wait(
+        &[&["run", scs, "--out", parts][..], &targets[..]].concat(),
+        &part,
+        100,
+    );
+    signal(&child, "-INT");
+    assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&file(&part.join("run.json"))).unwrap();
+    assert_eq!(manifest["strategy"], "voronoi-mc");
+    assert_eq!(manifest["targets"], k);
+    // a different strategy or target count than the run's is refused, naming both
+    for (opt, val, says) in [
+        ("--strategy", "lawnmower", "uses strategy voronoi-mc"),
+        ("--targets", "5", "hides 200 targets"),
+    ] {
+        let o = bin()
+            .args(["run", "--resume", parts, "--backend", "cpu", opt, val])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(&format!("{opt} {val}")) && err.contains(says),
+            "{err}"
+        );
+    }
+    let o = bin()
+        .args(["run", "--resume", parts, "--backend", "cpu"])
+        .args(["--strategy", "voronoi-mc", "--targets", "200"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // the targets' counts per iteration, and every target's detection, as if never stopped
+    let found = |p: &Path| -> Vec<u64> {
+        std::fs::read_to_string(p.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v["targets_found"].as_u64().unwrap()
+            })
+            .collect()
+    };
+    let (a, b) = (found(&full), found(&part));
+    assert_eq!(a, b);
+    assert_eq!(a.len(), n);
+    assert!(
+        a[99] > 0 && a[n - 1] > a[110],
+        "targets found before and after the interruption: {} {} {}",
+        a[99],
+        a[110],
+        a[n - 1]
+    );
+    let hidden = |p: &Path| -> serde_json::Value {
+        let m: serde_json::Value = serde_json::from_slice(&file(&p.join("metrics.json"))).unwrap();
+        assert_eq!(m["strategy"], "voronoi-mc");
+        m["hidden_targets"].clone()
+    };
+    assert_eq!(hidden(&full), hidden(&part));
+    assert_eq!(hidden(&full).as_array().unwrap().len(), k);
+    for f in ["final_pod.npy", "trajectories.csv"] {
+        assert!(file(&full.join(f)) == file(&part.join(f)), "{f} differs");
+    }
+}
+
+#[test]
 fn a_run_owns_its_directory() {
     let dir = tempfile::tempdir().unwrap();
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml");

@@ -1,8 +1,10 @@
 //! Results on disk: `metrics.json` (summary), `metrics.jsonl` (one record per iteration),
-//! `trajectories.csv`, `.npy` arrays and PNG figures. Kept out of the core: the simulation
+//! `trajectories.csv`, `.npy` arrays and PNG figures; `podsearch compare`'s tables and figure
+//! ([`compare`]). Kept out of the core: the simulation
 //! never calls into this module. Final files are written atomically ([`write_atomic`]).
 
 pub mod anim;
+pub mod compare;
 pub mod figures;
 pub mod run;
 
@@ -77,6 +79,11 @@ pub struct Metrics<'a> {
     pub interrupted: bool,
     /// Where the per-iteration records are (`metrics.jsonl`, one JSON object a line).
     pub records: &'a str,
+    /// How the robots chose their goals.
+    pub strategy: crate::strategy::Strategy,
+    /// The hidden targets (`--targets`): cell, and the search time and iteration that
+    /// detected each (`null`: not detected).
+    pub hidden_targets: &'a [crate::targets::HiddenTarget],
 }
 
 /// Writes `bytes` to `path` atomically: into a temporary file beside it, flushed and synced,

@@ -25,6 +25,8 @@ use crate::error::{Error, Result};
 use crate::navfn::NavField;
 use crate::scenario::{Failure, Scenario, SensingMode};
 use crate::sim::{Checkpoint, IterationRecord, Simulation, StageSeconds};
+use crate::strategy::Strategy;
+use crate::targets::HiddenTarget;
 use std::fs::File;
 use std::io::{BufRead, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -59,11 +61,17 @@ pub struct RunOptions {
     pub animate: Option<bool>,
     /// The POD maps' colour scale (Fig. 1 and the animation).
     pub pod_scale: figures::ScaleMode,
+    /// How the robots choose their goals (a resumed run takes the checkpoint's).
+    pub strategy: Strategy,
+    /// Hidden targets drawn from the initial map (`--targets K`; a resumed run takes the
+    /// checkpoint's).
+    pub targets: usize,
 }
 
 impl RunOptions {
     /// Options for `out` with figures, 16 navigation figures, no progress bar, no periodic
-    /// checkpoint, a 16 GiB output bound, the default Fig. 1, animation and colour scale.
+    /// checkpoint, a 16 GiB output bound, the default Fig. 1, animation and colour scale, the
+    /// paper's strategy and no hidden targets.
     pub fn new(out: impl Into<PathBuf>) -> Self {
         RunOptions {
             out: out.into(),
@@ -77,6 +85,8 @@ impl RunOptions {
             fig1_iteration: None,
             animate: None,
             pod_scale: figures::ScaleMode::Auto,
+            strategy: Strategy::VoronoiMc,
+            targets: 0,
         }
     }
 }
@@ -112,6 +122,12 @@ pub struct RunManifest {
     /// a resumed run refuses a changed file.
     #[serde(default)]
     pub scenario_sha256: String,
+    /// `--strategy` (a run.json without it: the paper's).
+    #[serde(default)]
+    pub strategy: Strategy,
+    /// `--targets`.
+    #[serde(default)]
+    pub targets: usize,
 }
 
 impl RunManifest {
@@ -164,6 +180,10 @@ pub struct RunSummary {
     pub backend: crate::backend::BackendInfo,
     /// The files written, in the order written.
     pub files: Vec<PathBuf>,
+    /// The strategy that ran.
+    pub strategy: Strategy,
+    /// The hidden targets and when each was detected.
+    pub hidden_targets: Vec<HiddenTarget>,
 }
 
 /// The run's manifest file.
@@ -204,10 +224,10 @@ impl FirstIteration {
 }
 
 /// Holds `podsearch.lock` in a run directory; removes it when dropped.
-struct Lock(PathBuf);
+pub(crate) struct Lock(PathBuf);
 
 impl Lock {
-    fn take(dir: &Path) -> Result<Lock> {
+    pub(crate) fn take(dir: &Path) -> Result<Lock> {
         let p = dir.join(LOCK);
         let me = std::process::id();
         for _ in 0..2 {
@@ -373,7 +393,28 @@ struct CheckpointHeader {
     mid: bool,
     #[serde(default)]
     mid_robots: Vec<[u64; 2]>,
+    /// The strategy (version 1 files: the paper's).
+    #[serde(default)]
+    strategy: Strategy,
+    /// The hidden targets (detection times as bits).
+    #[serde(default)]
+    targets: Vec<TargetBits>,
+    /// Per robot id: the strategy's own progress.
+    #[serde(default)]
+    progress: Vec<u32>,
 }
+
+/// A hidden target in `checkpoint.bin` (its detection time as bits).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TargetBits {
+    cell: u32,
+    detected: Option<u64>,
+    iteration: Option<u32>,
+}
+
+/// The checkpoint format written: 2 adds the strategy, the hidden targets and the strategy's
+/// progress to version 1 (which reads back with the defaults: the paper's strategy, none).
+const CHECKPOINT_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 8] = b"PODSCKP1";
 
@@ -388,7 +429,7 @@ fn write_checkpoint(
     mid: Option<&Mid>,
 ) -> Result<()> {
     let head = CheckpointHeader {
-        version: 1,
+        version: CHECKPOINT_VERSION,
         iteration: ck.iteration,
         time: ck.time.to_bits(),
         initial_mass: ck.initial_mass.to_bits(),
@@ -412,6 +453,17 @@ fn write_checkpoint(
                     .collect()
             })
             .unwrap_or_default(),
+        strategy: ck.strategy,
+        targets: ck
+            .targets
+            .iter()
+            .map(|t| TargetBits {
+                cell: t.cell,
+                detected: t.detected.map(f64::to_bits),
+                iteration: t.iteration,
+            })
+            .collect(),
+        progress: ck.progress.clone(),
     };
     let json = serde_json::to_vec(&head).expect("serialisable");
     let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
@@ -435,9 +487,11 @@ fn read_checkpoint(
 ) -> Result<(CheckpointHeader, Checkpoint, Option<Mid>)> {
     let p = dir.join(CHECKPOINT);
     use crate::scenario::input::{admit, read_input, InputKind};
-    // a regular file, and no larger than a header plus two maps: checked before reading
+    // a regular file, and no larger than a header plus two maps: checked before reading (the
+    // header holds at most MAX_TARGETS hidden targets of under 80 bytes each)
     let len = admit(&p, InputKind::RunState)?;
-    let most = (1 << 20) + 8 * cells as u64 + 16 * (1 << 20);
+    let most =
+        (1 << 20) + 8 * cells as u64 + 16 * (1 << 20) + 80 * crate::scenario::MAX_TARGETS as u64;
     if len > most {
         return Err(Error::format(
             &p,
@@ -454,6 +508,12 @@ fn read_checkpoint(
         .get(16..16 + n)
         .ok_or_else(|| bad("truncated header"))?;
     let head: CheckpointHeader = serde_json::from_slice(json).map_err(|e| bad(&e.to_string()))?;
+    if head.version == 0 || head.version > CHECKPOINT_VERSION {
+        return Err(bad(&format!(
+            "format version {} (this podsearch reads 1 to {CHECKPOINT_VERSION})",
+            head.version
+        )));
+    }
     let maps = 1 + head.mid as usize;
     let rest = &bytes[16 + n..];
     if rest.len() != maps * cells * 4 {
@@ -489,9 +549,17 @@ fn read_checkpoint(
             })
             .collect(),
         pod: floats[..cells].to_vec(),
-        strategy: Default::default(),
-        targets: Vec::new(),
-        progress: Vec::new(),
+        strategy: head.strategy,
+        targets: head
+            .targets
+            .iter()
+            .map(|t| HiddenTarget {
+                cell: t.cell,
+                detected: t.detected.map(f64::from_bits),
+                iteration: t.iteration,
+            })
+            .collect(),
+        progress: head.progress.clone(),
     };
     Ok((head, ck, mid))
 }
@@ -557,6 +625,13 @@ pub fn run(
     manifest: &RunManifest,
 ) -> Result<RunSummary> {
     let out = &opts.out;
+    if opts.targets > crate::scenario::MAX_TARGETS {
+        return Err(Error::Usage(format!(
+            "--targets {}: at most {} hidden targets are allowed",
+            opts.targets,
+            crate::scenario::MAX_TARGETS
+        )));
+    }
     let traj = trajectory_bytes(sc);
     if traj > opts.max_output_bytes {
         return Err(Error::Usage(format!(
@@ -623,6 +698,18 @@ pub fn run(
             }
         }
         let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
+        if ck.strategy != manifest.strategy || ck.targets.len() != manifest.targets {
+            return Err(Error::format(
+                out.join(CHECKPOINT),
+                format!(
+                    "strategy {} with {} hidden targets, but {MANIFEST} says strategy {} with {}: the run directory is damaged",
+                    ck.strategy,
+                    ck.targets.len(),
+                    manifest.strategy,
+                    manifest.targets
+                ),
+            ));
+        }
         let sim = Simulation::resume(sc, backend, &ck)?;
         let curve = Curve::from_jsonl(&out.join(JSONL), head.jsonl_len)?;
         let jsonl = Stream::reopen(out.join(JSONL), head.jsonl_len)?;
@@ -634,10 +721,15 @@ pub fn run(
         if manifest.scenario.is_file() {
             manifest.scenario_sha256 = manifest.scenario_digest()?;
         }
+        manifest.strategy = opts.strategy;
+        manifest.targets = opts.targets;
+        let mut sim = Simulation::with_backend(sc, backend)?;
+        sim.set_strategy(opts.strategy)?;
+        sim.hide_targets(opts.targets)
+            .map_err(|e| Error::Usage(format!("--targets {}: {e}", opts.targets)))?;
         let mut m = serde_json::to_vec_pretty(&manifest).expect("serialisable");
         m.push(b'\n');
         write_atomic(&out.join(MANIFEST), &m)?;
-        let sim = Simulation::with_backend(sc, backend)?;
         let jsonl = Stream::create(out.join(JSONL), "")?;
         let header = if sc.ros.is_some() {
             "iteration,step,robot,x,y,time,x_m,y_m\n"
@@ -723,6 +815,8 @@ pub fn run(
         detected_fraction: fraction,
         interrupted,
         records: JSONL,
+        strategy: sim.strategy(),
+        hidden_targets: sim.hidden_targets(),
     };
     write_json(&out.join("metrics.json"), &metrics)?;
     files.push(out.join("metrics.json"));
@@ -780,6 +874,8 @@ pub fn run(
         medians,
         backend: sim.backend_info(),
         files,
+        strategy: sim.strategy(),
+        hidden_targets: sim.hidden_targets().to_vec(),
     })
 }
 

@@ -1,0 +1,1119 @@
+//! Strategy comparison (`podsearch compare`, `podsearch merge`): one scenario searched by
+//! several [`Strategy`]s over several seeds, each (strategy, seed) pair for the same physical
+//! time budget, and the statistics that compare them. No files and no plotting here: the
+//! directories, tables and figure are in [`crate::output::compare`].
+//!
+//! # A sweep
+//! A [`Sweep`] is everything that determines the numbers: the scenario (by the SHA-256 of its
+//! file), the strategies in the order given, `K` seeds, the hidden targets `M` and the time
+//! budget `T`. Seed `k` (`k = 0..K-1`) is the scenario's `[search] seed + k` (wrapping): it
+//! seeds the Monte Carlo samples, the hidden targets and their detections. Its [`Pair`]s are
+//! the strategies x the seeds, strategy-major in the order given, seeds ascending by `k`
+//! ([`Sweep::pairs`]); [`Shard`] `I/N` takes the pairs whose position in that list is `I`
+//! modulo `N`.
+//!
+//! # A pair's rows
+//! [`run_pair`] builds a fresh [`Simulation`] with the pair's seed, sets the strategy, hides
+//! `M` targets and steps until the search time reaches `T` (at most [`iteration_cap`]
+//! iterations). It returns one [`Row`] for the start (iteration `-1`, time 0) and one per
+//! iteration: the time at the end of the iteration, the detected fraction, the team's total
+//! distance so far, the closest distance between two robots during the iteration
+//! ([`min_separation`]) and the hidden targets found so far. The last iteration may end past
+//! `T`: its row is kept, but the statistics use the rows up to `T` only.
+//!
+//! # Statistics ([`summarize`])
+//! Per strategy, over its `K` runs: the detected fraction at 25 %, 50 % and 100 % of `T` (a
+//! run's value at time `t` is that of its last row with `time <= t`, [`value_at`]) as median,
+//! 10th and 90th percentile ([`percentile`]: linear interpolation between order statistics,
+//! numpy's default); the median time to 50 % and 90 % of the mass (the time of a run's first
+//! row up to `T` with that fraction; a run that never reaches it counts as `+inf`, so a median
+//! may be `inf`) with the number of runs that reached it; the median distance per detected
+//! mass (team distance at `T` / detected fraction at `T`, `inf` when nothing was detected);
+//! the median detection time of all runs' hidden targets pooled (target `j` of a run is
+//! detected at the first row whose count reaches `j`; undetected: `inf`); the median over the
+//! runs of each run's closest robot-robot distance, and the number of iterations (all runs)
+//! with a close encounter, closer than one cell.
+
+use crate::backend::Backend;
+use crate::error::{Error, Result};
+use crate::scenario::{Scenario, MAX_ITERATIONS};
+use crate::sim::Simulation;
+use crate::strategy::Strategy;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// The fractions of the time budget at which [`summarize`] reports the detected fraction.
+pub const BUDGET_FRACTIONS: [f64; 3] = [0.25, 0.5, 1.0];
+
+/// A robot-robot distance below this (in cells) is a close encounter.
+pub const CLOSE_ENCOUNTER: f64 = 1.0;
+
+/// Most seeds a sweep may have.
+pub const MAX_SEEDS: u32 = 1 << 20;
+
+/// Everything that determines a sweep's rows (what every shard of one sweep shares).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Sweep {
+    /// The scenario's `name`.
+    pub scenario_name: String,
+    /// SHA-256 (hex) of the scenario file's bytes.
+    pub scenario_sha256: String,
+    /// The strategies, in the order given (the order of the rows and of the tables).
+    pub strategies: Vec<Strategy>,
+    /// The scenario's `[search] seed`: seed `k` is `base_seed + k` (wrapping).
+    pub base_seed: u64,
+    /// Seeds per strategy, `K`.
+    pub seeds: u32,
+    /// Hidden targets per run, `M`.
+    pub targets: usize,
+    /// The time budget `T` every run searches for (time units: cells / `u_max`).
+    pub time_budget: f64,
+}
+
+/// One (strategy, seed) run of a sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct Pair {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// The seed (`base_seed + k`).
+    pub seed: u64,
+}
+
+impl Pair {
+    /// `<strategy>-<seed>`, the stem of the pair's file.
+    pub fn stem(&self) -> String {
+        format!("{}-{}", self.strategy, self.seed)
+    }
+}
+
+impl Sweep {
+    /// Checks the strategies (at least one, none twice), the seeds (`1..=MAX_SEEDS`), the
+    /// targets and the budget (positive and finite).
+    pub fn validate(&self) -> Result<()> {
+        if self.strategies.is_empty() {
+            return Err(Error::Usage("--strategies: no strategy given".into()));
+        }
+        for (i, s) in self.strategies.iter().enumerate() {
+            if self.strategies[..i].contains(s) {
+                return Err(Error::Usage(format!("--strategies: {s} is given twice")));
+            }
+        }
+        if self.seeds == 0 || self.seeds > MAX_SEEDS {
+            return Err(Error::Usage(format!(
+                "--seeds {}: must be in 1..={MAX_SEEDS}",
+                self.seeds
+            )));
+        }
+        if self.targets > crate::scenario::MAX_TARGETS {
+            return Err(Error::Usage(format!(
+                "--targets {}: at most {} hidden targets are allowed",
+                self.targets,
+                crate::scenario::MAX_TARGETS
+            )));
+        }
+        if !(self.time_budget.is_finite() && self.time_budget > 0.0) {
+            return Err(Error::Usage(format!(
+                "--time-budget {}: must be a positive number of time units",
+                self.time_budget
+            )));
+        }
+        Ok(())
+    }
+
+    /// Seed number `k` (0-based): `base_seed + k`, wrapping.
+    pub fn seed(&self, k: u32) -> u64 {
+        self.base_seed.wrapping_add(k as u64)
+    }
+
+    /// Seed `seed`'s number `k`, if it is one of the sweep's.
+    pub fn seed_index(&self, seed: u64) -> Option<u32> {
+        let k = seed.wrapping_sub(self.base_seed);
+        (k < self.seeds as u64).then_some(k as u32)
+    }
+
+    /// Every pair, in canonical order: strategy-major in the order given, seeds ascending.
+    pub fn pairs(&self) -> Vec<Pair> {
+        self.strategies
+            .iter()
+            .flat_map(|&strategy| {
+                (0..self.seeds).map(move |k| Pair {
+                    strategy,
+                    seed: self.seed(k),
+                })
+            })
+            .collect()
+    }
+
+    /// The canonical position of `pair` ([`Sweep::pairs`]), if it is one of the sweep's.
+    pub fn position(&self, pair: &Pair) -> Option<usize> {
+        let s = self.strategies.iter().position(|&x| x == pair.strategy)?;
+        let k = self.seed_index(pair.seed)?;
+        Some(s * self.seeds as usize + k as usize)
+    }
+
+    /// The first field in which `other` differs from this sweep, with both values, or `None`
+    /// when they are the same sweep.
+    pub fn difference(&self, other: &Sweep) -> Option<(&'static str, String, String)> {
+        let names = |v: &[Strategy]| v.iter().map(|s| s.name()).collect::<Vec<_>>().join(",");
+        let fields = [
+            (
+                "scenario_sha256",
+                self.scenario_sha256.clone(),
+                other.scenario_sha256.clone(),
+            ),
+            (
+                "scenario_name",
+                self.scenario_name.clone(),
+                other.scenario_name.clone(),
+            ),
+            (
+                "strategies",
+                names(&self.strategies),
+                names(&other.strategies),
+            ),
+            (
+                "base_seed",
+                self.base_seed.to_string(),
+                other.base_seed.to_string(),
+            ),
+            ("seeds", self.seeds.to_string(), other.seeds.to_string()),
+            (
+                "targets",
+                self.targets.to_string(),
+                other.targets.to_string(),
+            ),
+            (
+                "time_budget",
+                self.time_budget.to_string(),
+                other.time_budget.to_string(),
+            ),
+        ];
+        fields.into_iter().find(|(_, a, b)| a != b)
+    }
+}
+
+/// The time budget of a compare: `given` (`--time-budget`), else the scenario's
+/// `iterations x max_control_steps x dt`; an error when neither is there (`max_control_steps
+/// = 0`, "until the goal", has no such bound) or `given` is not a positive number.
+pub fn time_budget(params: &crate::SearchParams, given: Option<f64>) -> Result<f64> {
+    match given {
+        Some(t) if t.is_finite() && t > 0.0 => Ok(t),
+        Some(t) => Err(Error::Usage(format!(
+            "--time-budget {t}: must be a positive number of time units"
+        ))),
+        None if params.max_control_steps == 0 => Err(Error::Usage(
+            "the scenario runs every iteration until the goal (search.max_control_steps = 0), so it sets no time budget: give one with --time-budget T (time units: cells / u_max)".into(),
+        )),
+        None => {
+            let t = params.iterations as f64 * params.max_control_steps as f64 * params.dt;
+            if t > 0.0 && t.is_finite() {
+                Ok(t)
+            } else {
+                Err(Error::Usage(format!(
+                    "the scenario's time budget (search.iterations x max_control_steps x dt) is {t}: give one with --time-budget T"
+                )))
+            }
+        }
+    }
+}
+
+/// The most iterations a run of budget `budget` takes: every iteration lasts at least one
+/// control step `dt` when a robot moves, so `ceil(budget / dt) + 1` reach it; never more than
+/// [`MAX_ITERATIONS`] (a run that stops there before `budget` keeps what it has).
+pub fn iteration_cap(budget: f64, dt: f64) -> u64 {
+    let steps = (budget / dt).ceil();
+    if steps.is_finite() && steps + 1.0 < MAX_ITERATIONS as f64 {
+        steps as u64 + 1
+    } else {
+        MAX_ITERATIONS
+    }
+}
+
+/// `I/N`: the `I`-th (0-based) of `N` slices of a sweep's pairs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    /// `I`, in `0..count`.
+    pub index: u32,
+    /// `N`, at least 1.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole sweep: `0/1`.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// The pairs of this shard: those at positions `p` of `pairs` with `p % N == I`.
+    pub fn select(&self, pairs: &[Pair]) -> Vec<Pair> {
+        pairs
+            .iter()
+            .enumerate()
+            .filter(|(p, _)| *p as u64 % self.count as u64 == self.index as u64)
+            .map(|(_, &pair)| pair)
+            .collect()
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+
+    /// `I/N` with `N >= 1` and `0 <= I < N`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let bad = |why: &str| format!("--shard `{s}`: {why}");
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| bad("expected I/N (slice I of N, 0-based: 0/4 to 3/4)"))?;
+        let num = |t: &str| t.trim().parse::<u32>().ok();
+        let (Some(index), Some(count)) = (num(i), num(n)) else {
+            return Err(bad(
+                "expected I/N, two non-negative integers (slice I of N, 0-based: 0/4 to 3/4)",
+            ));
+        };
+        if count == 0 {
+            return Err(bad("N must be at least 1"));
+        }
+        if index >= count {
+            return Err(bad(&format!(
+                "I must be in 0..={} (shards are numbered from 0)",
+                count - 1
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// One line of `compare.csv`: a run's state at the end of an iteration (or at its start).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Row {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// The seed.
+    pub seed: u64,
+    /// The iteration (0-based); `-1` for the start.
+    pub iteration: i64,
+    /// Search time at the end of the iteration (0 at the start).
+    pub time: f64,
+    /// Detected fraction `1 - mass / initial mass` then.
+    pub detected_fraction: f64,
+    /// Distance driven by the whole team so far, in cells.
+    pub distance: f64,
+    /// The closest distance between two active robots at the same control step during the
+    /// iteration (at the start: between the starting positions), in cells; `inf` with fewer
+    /// than two robots.
+    pub min_separation: f64,
+    /// Hidden targets detected so far.
+    pub targets_found: u32,
+}
+
+/// The header of `compare.csv` (and of every pair's file).
+pub const CSV_HEADER: &str =
+    "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found";
+
+impl Row {
+    /// The row as a CSV line (no newline); floating-point values in Rust's shortest form
+    /// that parses back to the same bits (`inf` for infinity).
+    pub fn csv_line(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{}",
+            self.strategy,
+            self.seed,
+            self.iteration,
+            self.time,
+            self.detected_fraction,
+            self.distance,
+            self.min_separation,
+            self.targets_found
+        )
+    }
+
+    /// Parses [`Row::csv_line`]'s form.
+    pub fn parse(line: &str) -> std::result::Result<Row, String> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 8 {
+            return Err(format!("{} fields, expected 8 ({CSV_HEADER})", f.len()));
+        }
+        let num = |i: usize, name: &str| -> std::result::Result<f64, String> {
+            let v: f64 = f[i]
+                .parse()
+                .map_err(|_| format!("{name} `{}` is not a number", f[i]))?;
+            if v.is_nan() {
+                return Err(format!("{name} is NaN"));
+            }
+            Ok(v)
+        };
+        Ok(Row {
+            strategy: f[0].parse()?,
+            seed: f[1]
+                .parse()
+                .map_err(|_| format!("seed `{}` is not an unsigned integer", f[1]))?,
+            iteration: f[2]
+                .parse()
+                .map_err(|_| format!("iteration `{}` is not an integer", f[2]))?,
+            time: num(3, "time")?,
+            detected_fraction: num(4, "detected_fraction")?,
+            distance: num(5, "distance")?,
+            min_separation: num(6, "min_separation")?,
+            targets_found: f[7]
+                .parse()
+                .map_err(|_| format!("targets_found `{}` is not an unsigned integer", f[7]))?,
+        })
+    }
+
+    /// The pair the row belongs to.
+    pub fn pair(&self) -> Pair {
+        Pair {
+            strategy: self.strategy,
+            seed: self.seed,
+        }
+    }
+}
+
+/// `rows` as CSV text: the header, then one line per row.
+pub fn rows_csv(rows: &[Row]) -> String {
+    let mut s = String::with_capacity(64 * (rows.len() + 1));
+    s.push_str(CSV_HEADER);
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv_line());
+        s.push('\n');
+    }
+    s
+}
+
+/// Parses CSV text of [`rows_csv`]'s form; errors name `file` and the line.
+pub fn parse_rows(text: &str, file: &Path) -> Result<Vec<Row>> {
+    let mut lines = text.lines();
+    match lines.next() {
+        Some(h) if h == CSV_HEADER => {}
+        _ => {
+            return Err(Error::format(
+                file,
+                format!("not a compare table: the first line must be `{CSV_HEADER}`"),
+            ))
+        }
+    }
+    lines
+        .enumerate()
+        .map(|(k, l)| {
+            Row::parse(l).map_err(|e| Error::format(file, format!("line {}: {e}", k + 2)))
+        })
+        .collect()
+}
+
+/// Checks that `rows` are one whole run of `pair`: its rows only, iterations `-1, 0, 1, ...`
+/// in order, times and found targets non-decreasing.
+pub fn check_run(pair: &Pair, rows: &[Row]) -> std::result::Result<(), String> {
+    if rows.is_empty() {
+        return Err(format!("no rows for {}", pair.stem()));
+    }
+    for (k, r) in rows.iter().enumerate() {
+        if r.pair() != *pair {
+            return Err(format!(
+                "a row of {} among the rows of {}",
+                r.pair().stem(),
+                pair.stem()
+            ));
+        }
+        if r.iteration != k as i64 - 1 {
+            return Err(format!(
+                "{}: iteration {} where {} was due",
+                pair.stem(),
+                r.iteration,
+                k as i64 - 1
+            ));
+        }
+        if k > 0 && (r.time < rows[k - 1].time || r.targets_found < rows[k - 1].targets_found) {
+            return Err(format!(
+                "{}: iteration {} goes back in time or in targets found",
+                pair.stem(),
+                r.iteration
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The closest distance between two robots at the same control step, over `paths` (per
+/// robot its start, then its position after each control step, `dt` apart; a robot whose
+/// path is shorter holds its last point). `inf` with fewer than two robots.
+pub fn min_separation(paths: &[Vec<[f64; 2]>]) -> f64 {
+    if paths.len() < 2 {
+        return f64::INFINITY;
+    }
+    let steps = paths.iter().map(|p| p.len()).max().unwrap_or(0);
+    let mut best2 = f64::INFINITY;
+    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(paths.len());
+    for s in 0..steps {
+        pts.clear();
+        pts.extend(
+            paths
+                .iter()
+                .filter_map(|p| p.get(s).or_else(|| p.last()).copied()),
+        );
+        // sweep along x: only points closer in x than the best distance so far can beat it
+        pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                let dx = pts[j][0] - pts[i][0];
+                if dx * dx >= best2 {
+                    break;
+                }
+                let dy = pts[j][1] - pts[i][1];
+                best2 = best2.min(dx * dx + dy * dy);
+            }
+        }
+    }
+    best2.sqrt()
+}
+
+/// Runs one pair of `sweep` on `scenario` with `backend`: the scenario with the pair's seed,
+/// [`Simulation::set_strategy`], [`Simulation::hide_targets`], then iterations until the
+/// search time reaches the budget (at most [`iteration_cap`]). Returns the start row and one
+/// row per iteration, or `None` when `stop()` said so (asked before every iteration).
+pub fn run_pair(
+    scenario: &Scenario,
+    sweep: &Sweep,
+    pair: &Pair,
+    backend: Box<dyn Backend>,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Row>>> {
+    let ctx = |e: Error| {
+        Error::Usage(format!(
+            "strategy {}, seed {}: {e}",
+            pair.strategy, pair.seed
+        ))
+    };
+    let mut sc = scenario.clone();
+    sc.params.seed = pair.seed;
+    let mut sim = Simulation::with_backend(&sc, backend).map_err(ctx)?;
+    sim.set_strategy(pair.strategy).map_err(ctx)?;
+    sim.hide_targets(sweep.targets).map_err(ctx)?;
+    sim.keep_history(Some(1));
+    let start: Vec<Vec<[f64; 2]>> = sim.robots().iter().map(|r| vec![r.position]).collect();
+    let mut rows = vec![Row {
+        strategy: pair.strategy,
+        seed: pair.seed,
+        iteration: -1,
+        time: 0.0,
+        detected_fraction: 0.0,
+        distance: 0.0,
+        min_separation: min_separation(&start),
+        targets_found: 0,
+    }];
+    let mut distance = 0.0;
+    for _ in 0..iteration_cap(sweep.time_budget, sc.params.dt) {
+        if sim.time() >= sweep.time_budget {
+            break;
+        }
+        if stop() {
+            return Ok(None);
+        }
+        let rec = sim.step().map_err(ctx)?;
+        distance += rec.robots.iter().map(|r| r.distance).sum::<f64>();
+        let (iteration, time, fraction, found) = (
+            rec.iteration,
+            rec.cumulative_time,
+            rec.detected_fraction,
+            rec.targets_found,
+        );
+        rows.push(Row {
+            strategy: pair.strategy,
+            seed: pair.seed,
+            iteration: iteration as i64,
+            time,
+            detected_fraction: fraction,
+            distance,
+            min_separation: min_separation(sim.paths()),
+            targets_found: found,
+        });
+    }
+    Ok(Some(rows))
+}
+
+/// How [`run_pairs`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunsDone {
+    /// Pairs finished (and handed to `done`).
+    pub finished: usize,
+    /// True when `stop` ended it before every pair was done.
+    pub interrupted: bool,
+}
+
+/// Runs `pairs` of `sweep`, `jobs` at a time (each on a backend from `backends`), and hands
+/// each finished pair's rows to `done` as it finishes (from the worker thread, in completion
+/// order). Stops taking pairs and abandons the ones in flight when `stop` is set or a pair
+/// fails; the error returned is that of the failed pair first in `pairs`.
+pub fn run_pairs(
+    scenario: &Scenario,
+    sweep: &Sweep,
+    pairs: &[Pair],
+    jobs: usize,
+    backends: &(dyn Fn() -> Result<Box<dyn Backend>> + Sync),
+    stop: &AtomicBool,
+    done: &(dyn Fn(&Pair, Vec<Row>) -> Result<()> + Sync),
+) -> Result<RunsDone> {
+    let next = AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
+    let abort = AtomicBool::new(false);
+    let errors: Mutex<Vec<(usize, Error)>> = Mutex::new(Vec::new());
+    // the workers stop on either flag
+    let halt = || stop.load(Ordering::Relaxed) || abort.load(Ordering::Relaxed);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, pairs.len().max(1)) {
+            scope.spawn(|| loop {
+                if halt() {
+                    return;
+                }
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(pair) = pairs.get(i) else { return };
+                let r = backends()
+                    .and_then(|b| run_pair(scenario, sweep, pair, b, &halt))
+                    .and_then(|rows| match rows {
+                        Some(rows) => done(pair, rows).map(|()| true),
+                        None => Ok(false),
+                    });
+                match r {
+                    Ok(true) => {
+                        finished.fetch_add(1, Ordering::SeqCst);
+                    }
+                    Ok(false) => return,
+                    Err(e) => {
+                        abort.store(true, Ordering::SeqCst);
+                        errors.lock().expect("not poisoned").push((i, e));
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    let mut errors = errors.into_inner().expect("not poisoned");
+    errors.sort_by_key(|(i, _)| *i);
+    if let Some((_, e)) = errors.into_iter().next() {
+        return Err(e);
+    }
+    let finished = finished.into_inner();
+    Ok(RunsDone {
+        finished,
+        interrupted: finished < pairs.len(),
+    })
+}
+
+/// Median, 10th and 90th percentile of a set of values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spread {
+    /// The median (50th percentile).
+    pub median: f64,
+    /// The 10th percentile.
+    pub p10: f64,
+    /// The 90th percentile.
+    pub p90: f64,
+}
+
+impl Spread {
+    /// The spread of `values` (not empty; `inf` allowed, no NaN).
+    pub fn of(values: &[f64]) -> Spread {
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        Spread {
+            median: percentile(&v, 0.5),
+            p10: percentile(&v, 0.1),
+            p90: percentile(&v, 0.9),
+        }
+    }
+}
+
+/// The `p`-th quantile (`p` in `[0, 1]`) of `sorted` (ascending, not empty), numpy's default
+/// method ("linear"): with `h = (n - 1) p`, `x[floor(h)] + (h - floor(h)) (x[floor(h) + 1] -
+/// x[floor(h)])`, evaluated in exactly this form (numpy's own evaluation may differ in the
+/// last bit). Infinite values stay infinite (never NaN): a quantile that interpolates towards
+/// `inf` is `inf`, and one that falls on an order statistic is that statistic.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    assert!(!sorted.is_empty(), "percentile of no values");
+    let h = (sorted.len() - 1) as f64 * p.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let frac = h - lo as f64;
+    let a = sorted[lo];
+    if frac == 0.0 || lo + 1 >= sorted.len() {
+        return a;
+    }
+    let b = sorted[lo + 1];
+    if a == b {
+        a
+    } else {
+        a + frac * (b - a)
+    }
+}
+
+/// The median of `values` ([`percentile`] 0.5); `None` when there are none.
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    Some(percentile(&v, 0.5))
+}
+
+/// A run's value of `get` at time `t`: that of its last row with `time <= t` (0 before the
+/// first). `rows` in iteration order.
+pub fn value_at(rows: &[Row], t: f64, get: impl Fn(&Row) -> f64) -> f64 {
+    let n = rows.partition_point(|r| r.time <= t);
+    if n == 0 {
+        0.0
+    } else {
+        get(&rows[n - 1])
+    }
+}
+
+/// The time of a run's first row up to `budget` whose detected fraction reaches `level`
+/// (`inf` when none does).
+pub fn time_to(rows: &[Row], level: f64, budget: f64) -> f64 {
+    rows.iter()
+        .take_while(|r| r.time <= budget)
+        .find(|r| r.detected_fraction >= level)
+        .map_or(f64::INFINITY, |r| r.time)
+}
+
+/// Per strategy: what `summary.csv` and the table hold ([`summarize`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StrategySummary {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// Runs (seeds).
+    pub n_seeds: usize,
+    /// Detected fraction at 25 %, 50 % and 100 % of the time budget ([`BUDGET_FRACTIONS`]).
+    pub fraction: [Spread; 3],
+    /// Median time to 50 % of the mass (`inf` when fewer than half of the runs got there).
+    pub t50: f64,
+    /// Runs that reached 50 % within the budget.
+    pub t50_reached: usize,
+    /// Median time to 90 % of the mass.
+    pub t90: f64,
+    /// Runs that reached 90 % within the budget.
+    pub t90_reached: usize,
+    /// Median over the runs of the team distance at the budget / the fraction detected by then.
+    pub distance_per_mass: f64,
+    /// Median detection time of all runs' hidden targets pooled (`inf` when at most half were
+    /// detected; `None` without hidden targets).
+    pub target_time: Option<f64>,
+    /// Hidden targets detected within the budget, all runs.
+    pub targets_detected: usize,
+    /// Hidden targets, all runs.
+    pub targets_hidden: usize,
+    /// Median over the runs of each run's closest robot-robot distance (`inf` with one robot).
+    pub min_separation: f64,
+    /// Iterations, all runs, with two robots closer than [`CLOSE_ENCOUNTER`].
+    pub close_encounters: usize,
+}
+
+/// The rows of each pair of `sweep`, in canonical pair order; an error when a pair's rows are
+/// missing or broken ([`check_run`]) or a row is of no pair of the sweep. `rows` in any order.
+pub fn group_runs(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Vec<Row>>, String> {
+    let pairs = sweep.pairs();
+    let mut runs: Vec<Vec<Row>> = vec![Vec::new(); pairs.len()];
+    for r in rows {
+        let p = sweep
+            .position(&r.pair())
+            .ok_or_else(|| format!("a row of {}, which is not in the sweep", r.pair().stem()))?;
+        runs[p].push(*r);
+    }
+    for (pair, run) in pairs.iter().zip(&mut runs) {
+        run.sort_by_key(|r| r.iteration);
+        check_run(pair, run)?;
+    }
+    Ok(runs)
+}
+
+/// `rows` sorted canonically: pairs in [`Sweep::pairs`] order, iterations ascending (rows of
+/// pairs not in the sweep last, in the order given).
+pub fn sort_rows(sweep: &Sweep, rows: &mut [Row]) {
+    rows.sort_by_key(|r| (sweep.position(&r.pair()).unwrap_or(usize::MAX), r.iteration));
+}
+
+/// The statistics of every strategy of `sweep` (in its order) from the rows of all its pairs
+/// (see the module documentation for the definitions).
+pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<StrategySummary>, String> {
+    let runs = group_runs(sweep, rows)?;
+    let t = sweep.time_budget;
+    let k = sweep.seeds as usize;
+    Ok(sweep
+        .strategies
+        .iter()
+        .enumerate()
+        .map(|(s, &strategy)| {
+            let runs = &runs[s * k..(s + 1) * k];
+            let fraction = BUDGET_FRACTIONS.map(|f| {
+                let v: Vec<f64> = runs
+                    .iter()
+                    .map(|r| value_at(r, f * t, |x| x.detected_fraction))
+                    .collect();
+                Spread::of(&v)
+            });
+            let times = |level: f64| -> (f64, usize) {
+                let v: Vec<f64> = runs.iter().map(|r| time_to(r, level, t)).collect();
+                let reached = v.iter().filter(|x| x.is_finite()).count();
+                (median(&v).expect("K >= 1"), reached)
+            };
+            let (t50, t50_reached) = times(0.5);
+            let (t90, t90_reached) = times(0.9);
+            let per_mass: Vec<f64> = runs
+                .iter()
+                .map(|r| {
+                    let d = value_at(r, t, |x| x.distance);
+                    let f = value_at(r, t, |x| x.detected_fraction);
+                    if f > 0.0 {
+                        d / f
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect();
+            let mut detections = Vec::with_capacity(k * sweep.targets);
+            for r in runs {
+                let within: Vec<&Row> = r.iter().take_while(|x| x.time <= t).collect();
+                for j in 1..=sweep.targets as u32 {
+                    detections.push(
+                        within
+                            .iter()
+                            .find(|x| x.targets_found >= j)
+                            .map_or(f64::INFINITY, |x| x.time),
+                    );
+                }
+            }
+            let minima: Vec<f64> = runs
+                .iter()
+                .map(|r| {
+                    r.iter()
+                        .take_while(|x| x.time <= t)
+                        .map(|x| x.min_separation)
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect();
+            let close_encounters = runs
+                .iter()
+                .flat_map(|r| r.iter().take_while(|x| x.time <= t))
+                .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
+                .count();
+            StrategySummary {
+                strategy,
+                n_seeds: runs.len(),
+                fraction,
+                t50,
+                t50_reached,
+                t90,
+                t90_reached,
+                distance_per_mass: median(&per_mass).expect("K >= 1"),
+                target_time: median(&detections),
+                targets_detected: detections.iter().filter(|x| x.is_finite()).count(),
+                targets_hidden: detections.len(),
+                min_separation: median(&minima).expect("K >= 1"),
+                close_encounters,
+            }
+        })
+        .collect())
+}
+
+/// The header of `summary.csv`.
+pub const SUMMARY_HEADER: &str = "strategy,n_seeds,\
+fraction_25_median,fraction_25_p10,fraction_25_p90,\
+fraction_50_median,fraction_50_p10,fraction_50_p90,\
+fraction_100_median,fraction_100_p10,fraction_100_p90,\
+t50_median,t50_reached,t90_median,t90_reached,distance_per_mass_median,\
+target_time_median,targets_detected,targets_hidden,min_separation_median,close_encounters";
+
+/// `summary.csv`'s text: [`SUMMARY_HEADER`], then one line per strategy (floating-point
+/// values as in [`Row::csv_line`]; `target_time_median` empty without hidden targets).
+pub fn summary_csv(summaries: &[StrategySummary]) -> String {
+    let mut s = String::new();
+    s.push_str(SUMMARY_HEADER);
+    s.push('\n');
+    for m in summaries {
+        let _ = write!(s, "{},{}", m.strategy, m.n_seeds);
+        for f in &m.fraction {
+            let _ = write!(s, ",{},{},{}", f.median, f.p10, f.p90);
+        }
+        let _ = writeln!(
+            s,
+            ",{},{},{},{},{},{},{},{},{},{}",
+            m.t50,
+            m.t50_reached,
+            m.t90,
+            m.t90_reached,
+            m.distance_per_mass,
+            m.target_time.map(|t| t.to_string()).unwrap_or_default(),
+            m.targets_detected,
+            m.targets_hidden,
+            m.min_separation,
+            m.close_encounters
+        );
+    }
+    s
+}
+
+/// What a shard directory's `shard.json` holds: the sweep, where its scenario was, the backend
+/// that ran it, which slice it is and its pairs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ShardManifest {
+    /// Always [`SHARD_FORMAT`].
+    pub format: String,
+    /// The scenario file (absolute path, on the machine that ran the shard).
+    pub scenario: std::path::PathBuf,
+    /// The sweep.
+    #[serde(flatten)]
+    pub sweep: Sweep,
+    /// The backend kind that ran it (`cpu`, `gpu`): every backend computes the same numbers,
+    /// so shards of one sweep may differ in it.
+    pub backend: String,
+    /// Which slice.
+    pub shard: Shard,
+    /// Its pairs, in canonical order.
+    pub pairs: Vec<Pair>,
+}
+
+/// The `format` of a `shard.json`.
+pub const SHARD_FORMAT: &str = "podsearch-compare-shard/1";
+
+impl ShardManifest {
+    /// The manifest of slice `shard` of `sweep`.
+    pub fn new(scenario: std::path::PathBuf, sweep: Sweep, backend: String, shard: Shard) -> Self {
+        let pairs = shard.select(&sweep.pairs());
+        ShardManifest {
+            format: SHARD_FORMAT.into(),
+            scenario,
+            sweep,
+            backend,
+            shard,
+            pairs,
+        }
+    }
+}
+
+/// One shard as `merge` reads it: where it came from, its manifest and its rows.
+#[derive(Clone, Debug)]
+pub struct ShardInput {
+    /// Its directory (for messages).
+    pub dir: std::path::PathBuf,
+    /// Its `shard.json`.
+    pub manifest: ShardManifest,
+    /// Its `compare.csv`.
+    pub rows: Vec<Row>,
+}
+
+/// Combines the shards of one sweep into the rows of the whole sweep, in canonical order.
+/// Refuses shards of different sweeps (the field that differs is named), of different `N`, a
+/// shard given twice, a missing one, and a shard whose rows are not exactly its pairs' whole
+/// runs.
+pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
+    let first = shards
+        .first()
+        .ok_or_else(|| Error::Usage("merge: no shard directories given".into()))?;
+    let at = |s: &ShardInput| s.dir.join("shard.json");
+    let sweep = &first.manifest.sweep;
+    let n = first.manifest.shard.count;
+    let mut seen: Vec<Option<&ShardInput>> = vec![None; n as usize];
+    for s in shards {
+        let m = &s.manifest;
+        if m.format != SHARD_FORMAT {
+            return Err(Error::format(
+                at(s),
+                format!("format `{}`, expected `{SHARD_FORMAT}`", m.format),
+            ));
+        }
+        if let Some((field, a, b)) = sweep.difference(&m.sweep) {
+            return Err(Error::Usage(format!(
+                "merge: {} is of another sweep than {}: {field} is {b} there, {a} here (shards of one sweep share scenario file, strategies, seeds, targets and time budget)",
+                s.dir.display(),
+                first.dir.display()
+            )));
+        }
+        if m.shard.count != n {
+            return Err(Error::Usage(format!(
+                "merge: {} is shard {} but {} is shard {}: shards of one sweep share N",
+                s.dir.display(),
+                m.shard,
+                first.dir.display(),
+                first.manifest.shard
+            )));
+        }
+        if m.shard.index >= n {
+            return Err(Error::format(
+                at(s),
+                format!("shard {} is not in 0..{n}", m.shard),
+            ));
+        }
+        if let Some(other) = seen[m.shard.index as usize] {
+            return Err(Error::Usage(format!(
+                "merge: shard {} is given twice: {} and {}",
+                m.shard,
+                other.dir.display(),
+                s.dir.display()
+            )));
+        }
+        seen[m.shard.index as usize] = Some(s);
+        if m.pairs != m.shard.select(&sweep.pairs()) {
+            return Err(Error::format(
+                at(s),
+                format!("its pairs are not those of shard {} of the sweep", m.shard),
+            ));
+        }
+    }
+    let missing: Vec<String> = (0..n)
+        .filter(|&i| seen[i as usize].is_none())
+        .map(|i| format!("{i}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        let have: Vec<String> = shards
+            .iter()
+            .map(|s| s.manifest.shard.to_string())
+            .collect();
+        return Err(Error::Usage(format!(
+            "merge: shard{} {} missing (given: {}); every shard 0..{} of the sweep is needed",
+            if missing.len() == 1 { "" } else { "s" },
+            missing.join(", "),
+            have.join(", "),
+            n - 1
+        )));
+    }
+    let mut rows = Vec::new();
+    for s in shards {
+        let csv = s.dir.join("compare.csv");
+        let mut runs: std::collections::BTreeMap<usize, Vec<Row>> = Default::default();
+        for r in &s.rows {
+            let p = sweep
+                .position(&r.pair())
+                .filter(|_| s.manifest.pairs.contains(&r.pair()))
+                .ok_or_else(|| {
+                    Error::format(
+                        &csv,
+                        format!(
+                            "holds rows of {}, which is not a pair of shard {}",
+                            r.pair().stem(),
+                            s.manifest.shard
+                        ),
+                    )
+                })?;
+            runs.entry(p).or_default().push(*r);
+        }
+        for pair in &s.manifest.pairs {
+            let p = sweep.position(pair).expect("a pair of the sweep");
+            let mut run = runs.remove(&p).unwrap_or_default();
+            run.sort_by_key(|r| r.iteration);
+            check_run(pair, &run).map_err(|e| Error::format(&csv, e))?;
+            rows.extend(run);
+        }
+    }
+    sort_rows(sweep, &mut rows);
+    Ok((sweep.clone(), rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_numpys_and_keep_infinity() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(percentile(&v, 0.5), 2.5);
+        assert!((percentile(&v, 0.1) - 1.3).abs() < 1e-12);
+        assert!((percentile(&v, 0.9) - 3.7).abs() < 1e-12);
+        assert_eq!(percentile(&v, 1.0), 4.0);
+        assert_eq!(percentile(&v, 0.0), 1.0);
+        assert_eq!(percentile(&[5.0], 0.9), 5.0);
+        let inf = f64::INFINITY;
+        assert_eq!(percentile(&[1.0, inf], 0.5), inf);
+        assert_eq!(percentile(&[1.0, 2.0, inf], 0.5), 2.0);
+        assert_eq!(percentile(&[inf, inf], 0.5), inf);
+        assert_eq!(median(&[]), None);
+    }
+
+    #[test]
+    fn shards_partition_the_pairs() {
+        let sweep = Sweep {
+            scenario_name: "s".into(),
+            scenario_sha256: "x".into(),
+            strategies: vec![Strategy::Greedy, Strategy::VoronoiMc],
+            base_seed: u64::MAX,
+            seeds: 3,
+            targets: 0,
+            time_budget: 1.0,
+        };
+        let pairs = sweep.pairs();
+        assert_eq!(pairs[0].seed, u64::MAX);
+        assert_eq!(pairs[1].seed, 0, "seeds wrap");
+        assert_eq!(pairs[3].strategy, Strategy::VoronoiMc);
+        for (p, pair) in pairs.iter().enumerate() {
+            assert_eq!(sweep.position(pair), Some(p));
+        }
+        let mut all: Vec<Pair> = (0..4)
+            .flat_map(|i| Shard { index: i, count: 4 }.select(&pairs))
+            .collect();
+        all.sort_by_key(|p| sweep.position(p));
+        assert_eq!(all, pairs);
+        assert_eq!("2/4".parse::<Shard>(), Ok(Shard { index: 2, count: 4 }));
+        for bad in ["4/4", "0/0", "x/2", "1", "", "1/2/3"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn rows_read_back_to_the_same_bits() {
+        let r = Row {
+            strategy: Strategy::Lloyd,
+            seed: 7,
+            iteration: -1,
+            time: 0.1 + 0.2,
+            detected_fraction: 1.0 / 3.0,
+            distance: 1e-300,
+            min_separation: f64::INFINITY,
+            targets_found: 3,
+        };
+        let back = Row::parse(&r.csv_line()).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(back.time.to_bits(), r.time.to_bits());
+        assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0").is_err());
+        let text = rows_csv(&[r, r]);
+        assert_eq!(parse_rows(&text, Path::new("t.csv")).unwrap(), vec![r, r]);
+    }
+
+    #[test]
+    fn min_separation_is_the_closest_pair_at_one_step() {
+        // robot 1 arrives after one step and holds its place; robot 0 passes it at step 3
+        let paths = vec![
+            vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [4.0, 0.0]],
+            vec![[9.0, 1.0], [3.0, 0.5]],
+            vec![[20.0, 20.0]],
+        ];
+        assert_eq!(min_separation(&paths), 0.5);
+        assert_eq!(min_separation(&paths[..1]), f64::INFINITY);
+        // brute force on random points
+        let mut x = 1u64;
+        let mut rnd = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 50.0
+        };
+        let paths: Vec<Vec<[f64; 2]>> = (0..30)
+            .map(|i| (0..(i % 5 + 1)).map(|_| [rnd(), rnd()]).collect())
+            .collect();
+        let mut best = f64::INFINITY;
+        for s in 0..5 {
+            for i in 0..30 {
+                for j in i + 1..30 {
+                    let a = paths[i][s.min(paths[i].len() - 1)];
+                    let b = paths[j][s.min(paths[j].len() - 1)];
+                    best = best.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+                }
+            }
+        }
+        assert_eq!(min_separation(&paths), best);
+    }
+}

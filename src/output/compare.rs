@@ -1,0 +1,502 @@
+//! `podsearch compare` and `podsearch merge` on disk: the sweep's directory, its tables and
+//! its figure. The runs and the statistics are [`crate::compare`]'s.
+//!
+//! # What a compare directory holds
+//! * `shard.json` — written first: the sweep ([`ShardManifest`]); a directory holds one sweep,
+//!   and the same command again continues it;
+//! * `podsearch.lock` — while a compare is writing it;
+//! * `runs/<strategy>-<seed>.csv` — each (strategy, seed) pair's rows, written (atomically) as
+//!   the pair finishes: a killed compare loses only the pairs in flight, and the same command
+//!   again skips the pairs whose file is there;
+//! * `compare.csv` — every row of the shard's pairs, in canonical order;
+//! * for a whole sweep (no `--shard`, or `0/1`) also `summary.csv` and `compare.png`;
+//!   `podsearch merge` writes these three files from the shards' `compare.csv`, byte for byte
+//!   what the unsharded compare writes (both go through [`write_results`] with the same rows).
+
+use super::figures::{self, PALETTE};
+use super::{write_atomic, write_json};
+use crate::backend::Backend;
+use crate::compare::{self, Pair, Row, Shard, ShardInput, ShardManifest, StrategySummary, Sweep};
+use crate::error::{Error, Result};
+use crate::scenario::Scenario;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// The sweep's manifest in a compare directory.
+pub const SHARD_MANIFEST: &str = "shard.json";
+/// The rows.
+pub const ROWS: &str = "compare.csv";
+/// The per-strategy statistics.
+pub const SUMMARY: &str = "summary.csv";
+/// The figure.
+pub const FIGURE: &str = "compare.png";
+/// The folder of the finished pairs' rows.
+pub const RUNS: &str = "runs";
+
+/// Where and how to run a compare.
+#[derive(Clone, Debug)]
+pub struct CompareOptions {
+    /// Output directory (created when missing).
+    pub out: PathBuf,
+    /// Pairs run at a time (at least 1).
+    pub jobs: usize,
+    /// Show a progress bar on stderr (when it is a terminal).
+    pub progress: bool,
+    /// Set (by a signal handler) to stop: the pairs in flight are abandoned.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl CompareOptions {
+    /// Options for `out`: one pair at a time, no progress bar.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        CompareOptions {
+            out: out.into(),
+            jobs: 1,
+            progress: false,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// What a compare did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CompareReport {
+    /// Pairs of the shard.
+    pub pairs: usize,
+    /// Pairs run now.
+    pub ran: usize,
+    /// Pairs whose rows an earlier invocation had left in `runs/`.
+    pub reused: usize,
+    /// The statistics (a whole sweep only; a shard's are `merge`'s).
+    pub summaries: Option<Vec<StrategySummary>>,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// The file of `pair`'s rows in `dir`.
+pub fn run_file(dir: &Path, pair: &Pair) -> PathBuf {
+    dir.join(RUNS).join(format!("{}.csv", pair.stem()))
+}
+
+/// Reads a compare table (`compare.csv`, a pair's file).
+pub fn read_rows(path: &Path) -> Result<Vec<Row>> {
+    use crate::scenario::input::{read_input, text, InputKind};
+    let bytes = read_input(path, InputKind::RunState)?;
+    compare::parse_rows(text(path, &bytes)?, path)
+}
+
+/// Reads `dir/shard.json`.
+pub fn read_manifest(dir: &Path) -> Result<ShardManifest> {
+    use crate::scenario::input::{read_input, text, InputKind};
+    let p = dir.join(SHARD_MANIFEST);
+    let bytes = read_input(&p, InputKind::RunState)?;
+    serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
+}
+
+/// The SHA-256 (hex) of the file at `path` (a scenario), read as [`read_rows`] reads.
+pub fn file_sha256(path: &Path) -> Result<String> {
+    use crate::scenario::input::{read_input, InputKind};
+    use sha2::Digest;
+    let bytes = read_input(path, InputKind::Toml)?;
+    Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
+}
+
+/// Makes `dir` ready for `manifest`'s sweep: an empty or new directory, or one holding the
+/// same sweep (which it continues); anything else is refused.
+fn prepare_dir(dir: &Path, manifest: &ShardManifest) -> Result<()> {
+    if dir.join(SHARD_MANIFEST).exists() {
+        let old = read_manifest(dir)?;
+        if let Some((field, was, now)) = old.sweep.difference(&manifest.sweep) {
+            return Err(Error::Usage(format!(
+                "{}: holds another sweep ({field} {was} there, {now} now); choose another --out, or remove it to start over",
+                dir.display()
+            )));
+        }
+        return Ok(());
+    }
+    let entries: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != super::run::LOCK)
+        .collect();
+    if !entries.is_empty() {
+        return Err(Error::Usage(format!(
+            "{}: not empty and not a podsearch compare directory (no {SHARD_MANIFEST}); choose a new or empty --out",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Runs the pairs of `manifest` (its shard of its sweep) on `scenario` that `opts.out` does
+/// not hold yet, `opts.jobs` at a time, each on a backend from `backends`, and writes the
+/// directory (see the module documentation). On a stop request it returns
+/// [`Error::CompareInterrupted`] once the pairs in flight are abandoned; what finished is on
+/// disk.
+pub fn compare(
+    scenario: &Scenario,
+    manifest: &ShardManifest,
+    backends: &(dyn Fn() -> Result<Box<dyn Backend>> + Sync),
+    opts: &CompareOptions,
+) -> Result<CompareReport> {
+    let sweep = &manifest.sweep;
+    sweep.validate()?;
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let _lock = super::run::Lock::take(out)?;
+    prepare_dir(out, manifest)?;
+    write_json(&out.join(SHARD_MANIFEST), manifest)?;
+    let runs = out.join(RUNS);
+    std::fs::create_dir_all(&runs).map_err(|e| Error::io(&runs, e))?;
+    let mut pending = Vec::new();
+    for pair in &manifest.pairs {
+        let f = run_file(out, pair);
+        if f.exists() {
+            let rows = read_rows(&f)?;
+            compare::check_run(pair, &rows).map_err(|e| Error::format(&f, e))?;
+        } else {
+            pending.push(*pair);
+        }
+    }
+    let total = manifest.pairs.len();
+    let reused = total - pending.len();
+    let bar = progress_bar(total as u64, reused as u64, opts.progress);
+    let done = |pair: &Pair, rows: Vec<Row>| -> Result<()> {
+        write_atomic(&run_file(out, pair), compare::rows_csv(&rows).as_bytes())?;
+        bar.inc(1);
+        Ok(())
+    };
+    let stop = &*opts.stop;
+    let r = compare::run_pairs(scenario, sweep, &pending, opts.jobs, backends, stop, &done);
+    bar.finish_and_clear();
+    let r = r?;
+    if r.interrupted {
+        return Err(Error::CompareInterrupted {
+            done: reused + r.finished,
+            total,
+            dir: out.display().to_string(),
+        });
+    }
+    // every pair's rows from its file: the same parsed rows that `merge` reads back
+    let mut rows = Vec::new();
+    for pair in &manifest.pairs {
+        rows.extend(read_rows(&run_file(out, pair))?);
+    }
+    let mut report = CompareReport {
+        pairs: total,
+        ran: r.finished,
+        reused,
+        summaries: None,
+        files: Vec::new(),
+    };
+    if manifest.shard == Shard::ALL {
+        let (files, summaries) = write_results(out, sweep, &rows)?;
+        report.files = files;
+        report.summaries = Some(summaries);
+    } else {
+        write_rows(&out.join(ROWS), &rows)?;
+        report.files.push(out.join(ROWS));
+        // a whole sweep's results from an earlier invocation would not be this shard's
+        for f in [SUMMARY, FIGURE] {
+            let p = out.join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
+    }
+    report.files.push(out.join(SHARD_MANIFEST));
+    Ok(report)
+}
+
+/// Writes `rows` as `compare.csv` text, atomically.
+pub fn write_rows(path: &Path, rows: &[Row]) -> Result<()> {
+    write_atomic(path, compare::rows_csv(rows).as_bytes())
+}
+
+/// Writes a whole sweep's `compare.csv`, `summary.csv` and `compare.png` into `dir` from its
+/// rows (in any order: written in canonical order, [`compare::sort_rows`]); returns the files
+/// and the statistics.
+pub fn write_results(
+    dir: &Path,
+    sweep: &Sweep,
+    rows: &[Row],
+) -> Result<(Vec<PathBuf>, Vec<StrategySummary>)> {
+    let mut rows = rows.to_vec();
+    compare::sort_rows(sweep, &mut rows);
+    let rows = &rows[..];
+    let rows_path = dir.join(ROWS);
+    let summaries = compare::summarize(sweep, rows).map_err(|e| Error::format(&rows_path, e))?;
+    let runs = compare::group_runs(sweep, rows).map_err(|e| Error::format(&rows_path, e))?;
+    write_rows(&rows_path, rows)?;
+    let summary = dir.join(SUMMARY);
+    write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
+    let fig = dir.join(FIGURE);
+    super::with_atomic_path(&fig, |p| figure(p, sweep, &runs))?;
+    Ok((vec![rows_path, summary, fig], summaries))
+}
+
+/// Reads the shard directories `dirs`, checks that they are exactly the shards of one sweep
+/// ([`compare::merge`]) and writes the whole sweep's results into `out` ([`write_results`]).
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<StrategySummary>)> {
+    let canon = |p: &Path| std::fs::canonicalize(p).ok();
+    let out_c = canon(out);
+    let mut shards = Vec::with_capacity(dirs.len());
+    for d in dirs {
+        if out_c.is_some() && canon(d) == out_c {
+            return Err(Error::Usage(format!(
+                "merge --out {}: is one of the shard directories; choose another",
+                out.display()
+            )));
+        }
+        if !d.join(SHARD_MANIFEST).exists() {
+            return Err(Error::Usage(format!(
+                "merge: {} is not a compare directory (no {SHARD_MANIFEST})",
+                d.display()
+            )));
+        }
+        let manifest = read_manifest(d)?;
+        let csv = d.join(ROWS);
+        if !csv.exists() {
+            return Err(Error::Usage(format!(
+                "merge: {} has no {ROWS}: shard {} has not finished (run its compare again)",
+                d.display(),
+                manifest.shard
+            )));
+        }
+        shards.push(ShardInput {
+            dir: d.clone(),
+            rows: read_rows(&csv)?,
+            manifest,
+        });
+    }
+    let (sweep, rows) = compare::merge(&shards)?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let (files, summaries) = write_results(out, &sweep, &rows)?;
+    Ok((sweep, files, summaries))
+}
+
+fn progress_bar(total: u64, done: u64, show: bool) -> indicatif::ProgressBar {
+    let target = if show {
+        indicatif::ProgressDrawTarget::stderr()
+    } else {
+        indicatif::ProgressDrawTarget::hidden()
+    };
+    let bar = indicatif::ProgressBar::with_draw_target(Some(total), target);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs (strategy x seed)  [{elapsed} < {eta}]",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position(done);
+    bar.reset_eta();
+    bar
+}
+
+/// `n` and the noun for it.
+pub(crate) fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// The seeds of `sweep`: `4` or `1-10`.
+fn seed_range(sweep: &Sweep) -> String {
+    let last = sweep.seed(sweep.seeds - 1);
+    if sweep.seeds == 1 {
+        last.to_string()
+    } else {
+        format!("{}-{last}", sweep.base_seed)
+    }
+}
+
+/// The time of `t` with one decimal, or `inf`.
+fn time_cell(t: f64) -> String {
+    if t.is_finite() {
+        format!("{t:.1}")
+    } else {
+        "inf".into()
+    }
+}
+
+/// The statistics as a table for a terminal: a heading line, one line per strategy, and a
+/// legend of the columns.
+pub fn summary_table(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
+    let pct = |v: f64| format!("{:.1}", v * 100.0);
+    let k = sweep.seeds;
+    let mut rows: Vec<Vec<String>> = vec![vec![
+        "strategy".into(),
+        "25% of T".into(),
+        "50% of T".into(),
+        "100% of T".into(),
+        "T50 (runs)".into(),
+        "T90 (runs)".into(),
+        "dist/mass".into(),
+        "target t (found)".into(),
+        "min sep".into(),
+        "close".into(),
+    ]];
+    for m in summaries {
+        let mut line = vec![m.strategy.to_string()];
+        for f in &m.fraction {
+            line.push(format!("{} [{}-{}]", pct(f.median), pct(f.p10), pct(f.p90)));
+        }
+        line.push(format!("{} ({}/{k})", time_cell(m.t50), m.t50_reached));
+        line.push(format!("{} ({}/{k})", time_cell(m.t90), m.t90_reached));
+        line.push(time_cell(m.distance_per_mass));
+        line.push(match m.target_time {
+            Some(t) => format!(
+                "{} ({}/{})",
+                time_cell(t),
+                m.targets_detected,
+                m.targets_hidden
+            ),
+            None => "-".into(),
+        });
+        line.push(if m.min_separation.is_finite() {
+            format!("{:.2}", m.min_separation)
+        } else {
+            "-".into()
+        });
+        line.push(m.close_encounters.to_string());
+        rows.push(line);
+    }
+    let widths: Vec<usize> = (0..rows[0].len())
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut s = format!(
+        "{}: {} x {} ({}), time budget T = {}, {} per run\n",
+        sweep.scenario_name,
+        plural(sweep.strategies.len(), "strategy", "strategies"),
+        plural(k as usize, "seed", "seeds"),
+        seed_range(sweep),
+        figures::tick(sweep.time_budget),
+        plural(sweep.targets, "hidden target", "hidden targets"),
+    );
+    for r in &rows {
+        let cells: Vec<String> = r
+            .iter()
+            .zip(&widths)
+            .enumerate()
+            .map(|(c, (v, &w))| {
+                if c == 0 {
+                    format!("{v:<w$}")
+                } else {
+                    format!("{v:>w$}")
+                }
+            })
+            .collect();
+        s.push_str(cells.join("  ").trim_end());
+        s.push('\n');
+    }
+    s.push_str(
+        "detected % of the POD mass at 25/50/100 % of T: median [10th-90th percentile] over seeds;\n\
+         T50/T90: median time to 50/90 % (runs that reached it within T; inf: fewer than half);\n\
+         dist/mass: team distance at T per detected fraction (cells); target t: median detection time of\n\
+         all runs' hidden targets (detected/hidden); min sep: median of the runs' closest robot-robot\n\
+         distance (cells); close: iterations with two robots under 1 cell apart (all runs)\n",
+    );
+    s
+}
+
+/// Intervals of the common time grid of [`figure`] (it evaluates `GRID_POINTS + 1` times).
+pub const GRID_POINTS: usize = 400;
+
+/// `compare.png`: the detected fraction against search time up to the budget, per strategy
+/// the median over the seeds (line) and the 10-90 % band (shaded), on a common time grid of
+/// [`GRID_POINTS`] + 1 times (each run's value at `t`: [`compare::value_at`]).
+pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
+    figures::register_font();
+    let e =
+        |e: &dyn std::fmt::Display| Error::format(path, format!("drawing the figure failed: {e}"));
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let t_end = sweep.time_budget;
+    let k = sweep.seeds as usize;
+    let title = format!(
+        "{}: detected fraction, {} {}: median and 10-90 % band",
+        sweep.scenario_name,
+        if k == 1 { "seed" } else { "seeds" },
+        seed_range(sweep)
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 17))
+        .margin(14)
+        .margin_right(26)
+        .x_label_area_size(44)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..t_end, 0f64..1.02f64)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .x_desc("search time (cells / u_max)")
+        .y_desc("detected fraction of the POD mass")
+        .x_label_formatter(&|v| figures::tick(*v))
+        .y_label_formatter(&|v| format!("{:.0}%", v * 100.0))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
+        .map_err(|x| e(&x))?;
+    let grid: Vec<f64> = (0..=GRID_POINTS)
+        .map(|g| t_end * g as f64 / GRID_POINTS as f64)
+        .collect();
+    let curves: Vec<Vec<compare::Spread>> = (0..sweep.strategies.len())
+        .map(|s| {
+            grid.iter()
+                .map(|&t| {
+                    let v: Vec<f64> = runs[s * k..(s + 1) * k]
+                        .iter()
+                        .map(|r| compare::value_at(r, t, |x| x.detected_fraction))
+                        .collect();
+                    compare::Spread::of(&v)
+                })
+                .collect()
+        })
+        .collect();
+    let colour = |s: usize| {
+        let c = PALETTE[s % PALETTE.len()];
+        RGBColor(c[0], c[1], c[2])
+    };
+    // the bands first, so that every median line stays on top
+    for (s, curve) in curves.iter().enumerate() {
+        let band: Vec<(f64, f64)> = grid
+            .iter()
+            .zip(curve)
+            .map(|(&t, p)| (t, p.p90))
+            .chain(grid.iter().zip(curve).rev().map(|(&t, p)| (t, p.p10)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                band,
+                colour(s).mix(0.18).filled(),
+            )))
+            .map_err(|x| e(&x))?;
+    }
+    for (s, curve) in curves.iter().enumerate() {
+        let c = colour(s);
+        chart
+            .draw_series(LineSeries::new(
+                grid.iter().zip(curve).map(|(&t, p)| (t, p.median)),
+                c.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label(sweep.strategies[s].name())
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + Rectangle::new([(0, -6), (20, 6)], c.mix(0.18).filled())
+                    + PathElement::new(vec![(0, 0), (20, 0)], c.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))
+}

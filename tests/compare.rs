@@ -1,0 +1,804 @@
+//! `podsearch compare` and `podsearch merge` through the CLI: a compare is deterministic, shards
+//! merged give the unsharded files byte for byte, every row obeys the invariants and equals
+//! what `podsearch run` records for the same seed, the summary equals an independent
+//! computation from the rows, an interrupted compare loses only the runs in flight, and bad
+//! options and mismatched shards are one-line errors.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The strategies the sweeps of these tests compare. (Until the baselines are implemented
+/// only the paper's strategy runs; every test holds for any list.)
+const STRATEGIES: &str = "voronoi-mc";
+
+/// The three files a whole sweep writes.
+const RESULTS: [&str; 3] = ["compare.csv", "summary.csv", "compare.png"];
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_podsearch"))
+}
+
+fn paper() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/paper-30x30.toml")
+}
+
+/// `podsearch compare SCENARIO --out OUT --strategies STRATEGIES --backend cpu EXTRA...`
+/// (without `--strategies STRATEGIES` when `extra` has its own).
+fn compare(sc: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut cmd = bin();
+    cmd.args([
+        "compare",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .args(["--backend", "cpu"]);
+    if !extra.contains(&"--strategies") {
+        cmd.args(["--strategies", STRATEGIES]);
+    }
+    cmd.args(extra).output().unwrap()
+}
+
+fn merge(dirs: &[&Path], out: &Path) -> Output {
+    bin()
+        .arg("merge")
+        .args(dirs)
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap()
+}
+
+#[track_caller]
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "status {:?}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The error of a command that must fail with status 1 and one line on stderr.
+#[track_caller]
+fn fails(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.starts_with("error: ") && !err.contains("panicked"),
+        "{err}"
+    );
+    err
+}
+
+fn file(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// A CSV file as its header and rows of fields.
+fn csv(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = String::from_utf8(file(p)).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// One row of compare.csv, parsed here (not with the library).
+#[derive(Clone, Debug)]
+struct R {
+    strategy: String,
+    seed: u64,
+    iteration: i64,
+    time: f64,
+    fraction: f64,
+    distance: f64,
+    min_sep: f64,
+    found: u32,
+}
+
+/// compare.csv's runs, keyed by (position of the strategy in STRATEGIES, seed), rows in file
+/// order.
+fn runs(p: &Path) -> BTreeMap<(usize, u64), Vec<R>> {
+    let (h, rows) = csv(p);
+    assert_eq!(
+        h.join(","),
+        "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found"
+    );
+    let order: Vec<&str> = STRATEGIES.split(',').collect();
+    let mut out: BTreeMap<(usize, u64), Vec<R>> = BTreeMap::new();
+    let mut last_key = None;
+    for f in rows {
+        assert_eq!(f.len(), 8, "{f:?}");
+        let r = R {
+            strategy: f[0].clone(),
+            seed: f[1].parse().unwrap(),
+            iteration: f[2].parse().unwrap(),
+            time: f[3].parse().unwrap(),
+            fraction: f[4].parse().unwrap(),
+            distance: f[5].parse().unwrap(),
+            min_sep: f[6].parse().unwrap(),
+            found: f[7].parse().unwrap(),
+        };
+        let s = order.iter().position(|&x| x == r.strategy).unwrap();
+        let key = (s, r.seed);
+        // canonical order: strategy as given, seed ascending, iteration ascending
+        if let Some(prev) = last_key {
+            assert!(key >= prev, "rows out of order: {key:?} after {prev:?}");
+        }
+        last_key = Some(key);
+        out.entry(key).or_default().push(r);
+    }
+    out
+}
+
+#[test]
+fn compare_is_deterministic_and_merged_shards_equal_the_unsharded_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = ["--seeds", "5", "--targets", "8", "--time-budget", "300"];
+    let (a, b) = (d.join("a"), d.join("b"));
+    let table = ok(&compare(&paper(), &a, &args));
+    ok(&compare(
+        &paper(),
+        &b,
+        &[&args[..], &["--jobs", "1"]].concat(),
+    ));
+    for f in RESULTS {
+        assert!(
+            file(&a.join(f)) == file(&b.join(f)),
+            "{f} differs between two compares"
+        );
+    }
+    // three shards: each writes its slice of the pairs (pair p goes to shard p % 3)
+    let shards: Vec<PathBuf> = (0..3).map(|i| d.join(format!("shard-{i}"))).collect();
+    let all = runs(&a.join("compare.csv"));
+    let keys: Vec<(usize, u64)> = all.keys().copied().collect();
+    for (i, s) in shards.iter().enumerate() {
+        ok(&compare(
+            &paper(),
+            s,
+            &[&args[..], &["--shard", &format!("{i}/3")]].concat(),
+        ));
+        assert!(s.join("compare.csv").is_file() && s.join("shard.json").is_file());
+        assert!(!s.join("summary.csv").exists() && !s.join("compare.png").exists());
+        let mine: Vec<(usize, u64)> = runs(&s.join("compare.csv")).keys().copied().collect();
+        let expect: Vec<(usize, u64)> = keys
+            .iter()
+            .enumerate()
+            .filter(|(p, _)| p % 3 == i)
+            .map(|(_, &k)| k)
+            .collect();
+        assert_eq!(mine, expect, "shard {i}/3");
+    }
+    // merged in any order: the unsharded files, byte for byte, and the same table
+    let m = d.join("merged");
+    let merged_table = ok(&merge(&[&shards[2], &shards[0], &shards[1]], &m));
+    for f in RESULTS {
+        assert!(
+            file(&a.join(f)) == file(&m.join(f)),
+            "{f}: merged shards differ from the unsharded compare"
+        );
+    }
+    let head = |t: &str| {
+        t.lines()
+            .take_while(|l| !l.starts_with("wrote") && !l.starts_with("merged"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(head(&table), head(&merged_table));
+    assert!(table.contains("voronoi-mc"), "{table}");
+    // the same command again does nothing new and writes the same bytes
+    let again = ok(&compare(&paper(), &a, &args));
+    assert!(again.contains("0 runs now, 5 runs from before"), "{again}");
+    for f in RESULTS {
+        assert!(
+            file(&a.join(f)) == file(&b.join(f)),
+            "{f} differs after a rerun"
+        );
+    }
+    // a shard's rerun likewise
+    let before = file(&shards[1].join("compare.csv"));
+    ok(&compare(
+        &paper(),
+        &shards[1],
+        &[&args[..], &["--shard", "1/3"]].concat(),
+    ));
+    assert!(before == file(&shards[1].join("compare.csv")));
+}
+
+/// A generated scenario of `robots` robots.
+fn generated(dir: &Path, robots: usize) -> PathBuf {
+    let p = dir.join(format!("gen-{robots}.toml"));
+    let o = bin()
+        .args(["generate", "--size", "24", "--robots", &robots.to_string()])
+        .args([
+            "--seed",
+            "3",
+            "--iterations",
+            "20",
+            "--out",
+            p.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    ok(&o);
+    p
+}
+
+#[test]
+fn rows_hold_their_invariants_and_equal_what_run_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (k, budget) = (20u32, 250.0);
+    let out = d.join("c");
+    ok(&compare(
+        &paper(),
+        &out,
+        &["--seeds", "3", "--targets", "20", "--time-budget", "250"],
+    ));
+    let all = runs(&out.join("compare.csv"));
+    let n_strategies = STRATEGIES.split(',').count();
+    assert_eq!(all.len(), 3 * n_strategies);
+    for (&(_, seed), rows) in &all {
+        assert!(
+            (1..=3).contains(&seed),
+            "seeds are the scenario's 1 + k: {seed}"
+        );
+        let r0 = &rows[0];
+        assert_eq!(
+            (r0.iteration, r0.time, r0.fraction, r0.distance, r0.found),
+            (-1, 0.0, 0.0, 0.0, 0)
+        );
+        for (i, w) in rows.windows(2).enumerate() {
+            let (p, r) = (&w[0], &w[1]);
+            assert_eq!(r.iteration, i as i64, "iterations in order");
+            assert!(r.time > p.time, "time increases: {r:?}");
+            assert!(
+                (0.0..=1.0).contains(&r.fraction) && r.fraction >= p.fraction,
+                "{r:?}"
+            );
+            assert!(r.distance >= p.distance, "{r:?}");
+            assert!(r.found >= p.found && r.found <= k, "{r:?}");
+        }
+        for r in rows {
+            assert!(r.min_sep.is_finite() && r.min_sep > 0.0, "{r:?}");
+        }
+        // it searched until the budget, and not an iteration longer
+        let n = rows.len();
+        assert!(rows[n - 1].time >= budget && rows[n - 2].time < budget);
+    }
+    // the paper strategy's rows are what `run` records with that seed and targets
+    let (_, rows) = all.iter().next().unwrap();
+    let seed = rows[0].seed;
+    assert_eq!(rows[0].strategy, "voronoi-mc");
+    let iterations = rows.len() - 1;
+    let r = d.join("run");
+    let o = bin()
+        .args([
+            "run",
+            paper().to_str().unwrap(),
+            "--out",
+            r.to_str().unwrap(),
+        ])
+        .args([
+            "--backend",
+            "cpu",
+            "--no-figures",
+            "--seed",
+            &seed.to_string(),
+        ])
+        .args(["--targets", "20", "--iterations", &iterations.to_string()])
+        .output()
+        .unwrap();
+    ok(&o);
+    let text = String::from_utf8(file(&r.join("metrics.jsonl"))).unwrap();
+    let mut distance = 0.0;
+    let mut steps: BTreeMap<(i64, u64), Vec<[f64; 2]>> = BTreeMap::new();
+    let (_, traj) = csv(&r.join("trajectories.csv"));
+    for f in &traj {
+        let (it, robot): (i64, u64) = (f[0].parse().unwrap(), f[2].parse().unwrap());
+        steps
+            .entry((it, robot))
+            .or_default()
+            .push([f[3].parse().unwrap(), f[4].parse().unwrap()]);
+    }
+    for (line, row) in text.lines().zip(&rows[1..]) {
+        let rec: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(rec["iteration"].as_i64().unwrap(), row.iteration);
+        assert_eq!(rec["cumulative_time"].as_f64().unwrap(), row.time);
+        assert_eq!(rec["detected_fraction"].as_f64().unwrap(), row.fraction);
+        assert_eq!(rec["targets_found"].as_u64().unwrap(), row.found as u64);
+        distance += rec["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["distance"].as_f64().unwrap())
+            .sum::<f64>();
+        assert_eq!(distance, row.distance, "iteration {}", row.iteration);
+        // the closest two robots at one control step (a robot that arrived holds its place),
+        // by brute force over the trajectories
+        let paths: Vec<&Vec<[f64; 2]>> = (0..4).map(|i| &steps[&(row.iteration, i)]).collect();
+        let most = paths.iter().map(|p| p.len()).max().unwrap();
+        let mut best = f64::INFINITY;
+        for s in 0..most {
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    let (a, b) = (
+                        paths[i][s.min(paths[i].len() - 1)],
+                        paths[j][s.min(paths[j].len() - 1)],
+                    );
+                    best = best.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+                }
+            }
+        }
+        assert!(
+            (best - row.min_sep).abs() <= 1e-12,
+            "iteration {}: min separation {} vs {best}",
+            row.iteration,
+            row.min_sep
+        );
+    }
+    assert_eq!(text.lines().count(), iterations);
+    // one robot: no separation to speak of, written as inf, and no close encounters
+    let one = d.join("one");
+    ok(&compare(
+        &generated(d, 1),
+        &one,
+        &["--seeds", "2", "--time-budget", "60"],
+    ));
+    for rows in runs(&one.join("compare.csv")).values() {
+        assert!(rows.iter().all(|r| r.min_sep == f64::INFINITY));
+    }
+    let (h, s) = csv(&one.join("summary.csv"));
+    let col = |name: &str| h.iter().position(|x| x == name).unwrap();
+    assert_eq!(s[0][col("min_separation_median")], "inf");
+    assert_eq!(s[0][col("close_encounters")], "0");
+    assert_eq!(s[0][col("target_time_median")], "", "no targets hidden");
+}
+
+/// numpy's default percentile: linear interpolation between the order statistics.
+fn np_percentile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let h = (v.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    if lo == hi || v[lo] == v[hi] {
+        return v[lo];
+    }
+    v[lo] + (h - lo as f64) * (v[hi] - v[lo])
+}
+
+#[track_caller]
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        a == b || (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+        "{what}: summary says {a}, the rows give {b}"
+    );
+}
+
+#[test]
+fn summary_equals_an_independent_computation_from_the_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c");
+    let (k, m, t) = (7usize, 15u32, 400.0);
+    let table = ok(&compare(
+        &paper(),
+        &out,
+        &["--seeds", "7", "--targets", "15", "--time-budget", "400"],
+    ));
+    let all = runs(&out.join("compare.csv"));
+    let (h, sums) = csv(&out.join("summary.csv"));
+    let names: Vec<&str> = STRATEGIES.split(',').collect();
+    assert_eq!(sums.len(), names.len());
+    for (si, row) in sums.iter().enumerate() {
+        let get = |name: &str| -> &str { &row[h.iter().position(|x| x == name).unwrap()] };
+        let num = |name: &str| -> f64 { get(name).parse().unwrap() };
+        assert_eq!(get("strategy"), names[si]);
+        assert_eq!(num("n_seeds") as usize, k);
+        let seeds: Vec<&Vec<R>> = all.range((si, 0)..(si + 1, 0)).map(|(_, v)| v).collect();
+        assert_eq!(seeds.len(), k);
+        // within the budget
+        let rows_in: Vec<Vec<&R>> = seeds
+            .iter()
+            .map(|r| r.iter().filter(|x| x.time <= t).collect())
+            .collect();
+        let at = |r: &Vec<&R>, time: f64, f: &dyn Fn(&R) -> f64| {
+            r.iter()
+                .rev()
+                .find(|x| x.time <= time)
+                .map_or(0.0, |x| f(x))
+        };
+        for (pct, name) in [(0.25, "25"), (0.5, "50"), (1.0, "100")] {
+            let v: Vec<f64> = rows_in
+                .iter()
+                .map(|r| at(r, pct * t, &|x| x.fraction))
+                .collect();
+            for (q, stat) in [(0.5, "median"), (0.1, "p10"), (0.9, "p90")] {
+                close(
+                    num(&format!("fraction_{name}_{stat}")),
+                    np_percentile(&v, q),
+                    &format!("fraction_{name}_{stat}"),
+                );
+            }
+        }
+        for (level, name) in [(0.5, "t50"), (0.9, "t90")] {
+            let v: Vec<f64> = rows_in
+                .iter()
+                .map(|r| {
+                    r.iter()
+                        .find(|x| x.fraction >= level)
+                        .map_or(f64::INFINITY, |x| x.time)
+                })
+                .collect();
+            let reached = v.iter().filter(|x| x.is_finite()).count();
+            assert_eq!(num(&format!("{name}_reached")) as usize, reached);
+            close(num(&format!("{name}_median")), np_percentile(&v, 0.5), name);
+            assert!(table.contains(&format!("({reached}/{k})")), "{table}");
+        }
+        let per_mass: Vec<f64> = rows_in
+            .iter()
+            .map(|r| at(r, t, &|x| x.distance) / at(r, t, &|x| x.fraction))
+            .collect();
+        close(
+            num("distance_per_mass_median"),
+            np_percentile(&per_mass, 0.5),
+            "distance per mass",
+        );
+        // every target of every run: the time its count was first reached
+        let mut times = Vec::new();
+        for r in &rows_in {
+            for j in 1..=m {
+                times.push(
+                    r.iter()
+                        .find(|x| x.found >= j)
+                        .map_or(f64::INFINITY, |x| x.time),
+                );
+            }
+        }
+        close(
+            num("target_time_median"),
+            np_percentile(&times, 0.5),
+            "target time",
+        );
+        assert_eq!(num("targets_hidden") as usize, k * m as usize);
+        assert_eq!(
+            num("targets_detected") as usize,
+            times.iter().filter(|x| x.is_finite()).count()
+        );
+        let minima: Vec<f64> = rows_in
+            .iter()
+            .map(|r| r.iter().map(|x| x.min_sep).fold(f64::INFINITY, f64::min))
+            .collect();
+        close(
+            num("min_separation_median"),
+            np_percentile(&minima, 0.5),
+            "min separation",
+        );
+        let encounters = rows_in
+            .iter()
+            .flatten()
+            .filter(|x| x.iteration >= 0 && x.min_sep < 1.0)
+            .count();
+        assert_eq!(num("close_encounters") as usize, encounters);
+        assert!(table.lines().any(|l| l.starts_with(names[si])), "{table}");
+    }
+}
+
+fn count_runs(dir: &Path) -> usize {
+    std::fs::read_dir(dir.join("runs"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .filter(|e| {
+                    e.file_name().to_string_lossy().ends_with(".csv")
+                        && !e.file_name().to_string_lossy().contains(".partial")
+                })
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn an_interrupted_compare_loses_only_the_runs_in_flight() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // runs of a few tenths of a second each (many samples)
+    let sc = d.join("slow.toml");
+    let text = podsearch::scenario::synthetic_toml(80, 4, 5, 50)
+        .replace("alpha = 0.01\nconfidence = 0.98", "samples = 20000");
+    assert!(text.contains("samples = 20000"));
+    std::fs::write(&sc, text).unwrap();
+    let args = ["--seeds", "12", "--time-budget", "3000", "--jobs", "2"];
+    let full = d.join("full");
+    ok(&compare(&sc, &full, &args));
+    let part = d.join("part");
+    for sig in ["-INT", "-TERM", "-KILL"] {
+        let child = bin()
+            .args([
+                "compare",
+                sc.to_str().unwrap(),
+                "--out",
+                part.to_str().unwrap(),
+            ])
+            .args(["--strategies", STRATEGIES, "--backend", "cpu"])
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let before = count_runs(&part);
+        let wait_for = before + if sig == "-KILL" { 1 } else { 2 };
+        let t0 = Instant::now();
+        while count_runs(&part) < wait_for {
+            assert!(
+                t0.elapsed() < Duration::from_secs(120),
+                "no progress on disk"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let ok_kill = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok_kill.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        let done = count_runs(&part);
+        assert!(done >= wait_for, "{sig}: finished runs are kept");
+        if sig == "-KILL" {
+            assert!(o.status.code().is_none());
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(130), "{sig}: {err}");
+        assert!(
+            err.contains(&format!("interrupted after {done} of 12 runs"))
+                && err.contains("run the same command again"),
+            "{sig}: {err}"
+        );
+        assert!(done < 12, "{sig}: stopped before the end ({done})");
+        assert!(!part.join("compare.csv").exists() && !part.join("podsearch.lock").exists());
+    }
+    // the same command finishes the rest (taking over the killed one's lock) with the bytes
+    // of an uninterrupted compare
+    let kept = count_runs(&part);
+    let out = ok(&compare(&sc, &part, &args));
+    let runs = |n: usize| format!("{n} run{}", if n == 1 { "" } else { "s" });
+    assert!(
+        out.contains(&format!(
+            "({} now, {} from before",
+            runs(12 - kept),
+            runs(kept)
+        )),
+        "{out}"
+    );
+    for f in RESULTS {
+        assert!(file(&full.join(f)) == file(&part.join(f)), "{f} differs");
+    }
+}
+
+#[test]
+fn bad_options_and_mismatched_shards_are_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let quick = ["--seeds", "3", "--time-budget", "40"];
+    let c =
+        |out: &str, extra: &[&str]| compare(&paper(), &d.join(out), &[&quick[..], extra].concat());
+    for (spec, says) in [
+        ("3/3", "I must be in 0..=2"),
+        ("0/0", "N must be at least 1"),
+        ("a/b", "expected I/N"),
+        ("1", "expected I/N"),
+        ("-1/3", "expected I/N"),
+    ] {
+        let err = fails(&c("x", &[&format!("--shard={spec}")]));
+        assert!(
+            err.contains(&format!("--shard `{spec}`")) && err.contains(says),
+            "{err}"
+        );
+    }
+    let err = fails(&c("x", &["--strategies", "voronoi-mc,sweep"]));
+    assert!(
+        err.contains("--strategies `sweep`")
+            && err.contains("voronoi-argmax, lawnmower, lloyd, greedy, random"),
+        "{err}"
+    );
+    let err = fails(&c("x", &["--strategies", "voronoi-mc,voronoi-mc"]));
+    assert!(err.contains("voronoi-mc is given twice"), "{err}");
+    let x = d.join("x");
+    let err = fails(&compare(
+        &paper(),
+        &x,
+        &["--seeds", "0", "--time-budget", "40"],
+    ));
+    assert!(err.contains("--seeds 0"), "{err}");
+    let err = fails(&compare(
+        &paper(),
+        &x,
+        &["--seeds", "2", "--time-budget", "0"],
+    ));
+    assert!(err.contains("--time-budget 0"), "{err}");
+    let err = fails(&compare(
+        &paper(),
+        &x,
+        &["--seeds", "2", "--time-budget=-3"],
+    ));
+    assert!(err.contains("--time-budget -3"), "{err}");
+    let err = fails(&c("x", &["--jobs", "0"]));
+    assert!(err.contains("--jobs 0"), "{err}");
+    assert!(!d.join("x").exists(), "nothing written for bad options");
+    // "until the goal" has no time budget of its own
+    let until = d.join("until.toml");
+    let text = std::fs::read_to_string(paper()).unwrap().replace(
+        "sensing = \"at_goal\"",
+        "sensing = \"at_goal\"\nmax_control_steps = 0",
+    );
+    std::fs::write(&until, text).unwrap();
+    let err = fails(&compare(&until, &d.join("x"), &["--seeds", "2"]));
+    assert!(
+        err.contains("max_control_steps = 0") && err.contains("--time-budget T"),
+        "{err}"
+    );
+    ok(&compare(
+        &until,
+        &d.join("u"),
+        &["--seeds", "2", "--time-budget", "100"],
+    ));
+    // `run --strategy` names the valid ones too
+    let o = bin()
+        .args([
+            "run",
+            paper().to_str().unwrap(),
+            "--out",
+            d.join("r").to_str().unwrap(),
+        ])
+        .args(["--strategy", "best"])
+        .output()
+        .unwrap();
+    let err = fails(&o);
+    assert!(
+        err.contains("--strategy `best`") && err.contains("voronoi-mc, voronoi-argmax"),
+        "{err}"
+    );
+
+    // shards: 0/3, 1/3, 2/3 of one sweep, and look-alikes of other sweeps
+    let shard = |name: &str, spec: &str, extra: &[&str]| -> PathBuf {
+        ok(&c(name, &[&["--shard", spec][..], extra].concat()));
+        d.join(name)
+    };
+    let s: Vec<PathBuf> = (0..3)
+        .map(|i| shard(&format!("s{i}"), &format!("{i}/3"), &[]))
+        .collect();
+    let m = d.join("m");
+    let err = fails(&merge(&[&s[0], &s[2]], &m));
+    assert!(err.contains("shard 1/3 missing"), "{err}");
+    let err = fails(&merge(&[&s[0], &s[1], &s[1], &s[2]], &m));
+    assert!(err.contains("shard 1/3 is given twice"), "{err}");
+    let copy = d.join("s1-copy");
+    std::fs::create_dir(&copy).unwrap();
+    for f in ["shard.json", "compare.csv"] {
+        std::fs::copy(s[1].join(f), copy.join(f)).unwrap();
+    }
+    let err = fails(&merge(&[&s[0], &s[1], &copy, &s[2]], &m));
+    assert!(err.contains("given twice"), "{err}");
+    // another scenario file (the same but for a comment) is another sweep
+    let other = d.join("other.toml");
+    let text = std::fs::read_to_string(paper()).unwrap() + "\n# changed\n";
+    std::fs::write(&other, text).unwrap();
+    ok(&compare(
+        &other,
+        &d.join("o1"),
+        &[&quick[..], &["--shard", "1/3"]].concat(),
+    ));
+    let err = fails(&merge(&[&s[0], &d.join("o1"), &s[2]], &m));
+    assert!(
+        err.contains("another sweep") && err.contains("scenario_sha256"),
+        "{err}"
+    );
+    // other seeds, other targets, another N
+    let seeds4 = d.join("seeds4");
+    ok(&compare(
+        &paper(),
+        &seeds4,
+        &["--seeds", "4", "--time-budget", "40", "--shard", "1/3"],
+    ));
+    let err = fails(&merge(&[&s[0], &seeds4, &s[2]], &m));
+    assert!(
+        err.contains("another sweep") && err.contains("seeds is 4 there, 3 here"),
+        "{err}"
+    );
+    let t2 = shard("t2", "1/3", &["--targets", "2"]);
+    let err = fails(&merge(&[&s[0], &t2, &s[2]], &m));
+    assert!(err.contains("targets"), "{err}");
+    let n2 = shard("n2", "1/2", &[]);
+    let err = fails(&merge(&[&s[0], &n2, &s[2]], &m));
+    assert!(err.contains("share N"), "{err}");
+    // a shard that has not finished, a directory that is no shard, writing over a shard
+    let unfinished = d.join("unfinished");
+    std::fs::create_dir(&unfinished).unwrap();
+    std::fs::copy(s[1].join("shard.json"), unfinished.join("shard.json")).unwrap();
+    let err = fails(&merge(&[&s[0], &unfinished, &s[2]], &m));
+    assert!(err.contains("has no compare.csv"), "{err}");
+    let err = fails(&merge(&[&s[0], &d.join("x"), &s[2]], &m));
+    assert!(err.contains("not a compare directory"), "{err}");
+    let err = fails(&merge(&[&s[0], &s[1], &s[2]], &s[0]));
+    assert!(err.contains("is one of the shard directories"), "{err}");
+    assert!(!m.exists(), "nothing merged from bad shards");
+    ok(&merge(&[&s[0], &s[1], &s[2]], &m));
+    // a compare directory holds one sweep; other files make it no compare directory
+    let err = fails(&c("s0", &["--shard", "0/3", "--targets", "1"]));
+    assert!(
+        err.contains("holds another sweep") && err.contains("targets 0 there, 1 now"),
+        "{err}"
+    );
+    let mine = d.join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "x").unwrap();
+    let err = fails(&c("mine", &[]));
+    assert!(err.contains("not a podsearch compare directory"), "{err}");
+}
+
+#[test]
+fn shards_on_the_gpu_and_the_cpu_merge_to_the_cpu_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = ["--seeds", "4", "--targets", "6", "--time-budget", "150"];
+    let cpu = d.join("cpu");
+    ok(&compare(&paper(), &cpu, &args));
+    // shard 0 on the CPU, shards 1 and 2 on the GPU (two runs at a time on its one device)
+    let s0 = d.join("s0");
+    ok(&compare(
+        &paper(),
+        &s0,
+        &[&args[..], &["--shard", "0/3"]].concat(),
+    ));
+    let gpu_shard = |i: usize| -> Option<PathBuf> {
+        let s = d.join(format!("s{i}"));
+        let o = bin()
+            .args([
+                "compare",
+                paper().to_str().unwrap(),
+                "--out",
+                s.to_str().unwrap(),
+            ])
+            .args([
+                "--strategies",
+                STRATEGIES,
+                "--backend",
+                "gpu",
+                "--jobs",
+                "2",
+            ])
+            .args(args)
+            .args(["--shard", &format!("{i}/3")])
+            .output()
+            .unwrap();
+        if o.status.success() {
+            return Some(s);
+        }
+        let err = String::from_utf8_lossy(&o.stderr);
+        if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
+            panic!("PODSEARCH_REQUIRE_GPU=1 but compare --backend gpu failed: {err}");
+        }
+        assert!(err.contains("GPU"), "not a missing adapter: {err}");
+        eprintln!("compare: GPU case skipped: {err}");
+        None
+    };
+    let Some(s1) = gpu_shard(1) else { return };
+    let s2 = gpu_shard(2).expect("the adapter of shard 1");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&file(&s1.join("shard.json"))).unwrap();
+    assert_eq!(manifest["backend"], "gpu");
+    let m = d.join("m");
+    ok(&merge(&[&s0, &s1, &s2], &m));
+    for f in RESULTS {
+        assert!(
+            file(&cpu.join(f)) == file(&m.join(f)),
+            "{f}: GPU shards differ from the CPU"
+        );
+    }
+}
