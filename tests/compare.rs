@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 /// The strategies the sweeps of these tests compare. (Until the baselines are implemented
 /// only the paper's strategy runs; every test holds for any list.)
-const STRATEGIES: &str = "voronoi-mc";
+const STRATEGIES: &str = "voronoi-mc,greedy,lawnmower";
 
 /// The three files a whole sweep writes.
 const RESULTS: [&str; 3] = ["compare.csv", "summary.csv", "compare.png"];
@@ -195,7 +195,11 @@ fn compare_is_deterministic_and_merged_shards_equal_the_unsharded_files() {
     assert!(table.contains("voronoi-mc"), "{table}");
     // the same command again does nothing new and writes the same bytes
     let again = ok(&compare(&paper(), &a, &args));
-    assert!(again.contains("0 runs now, 5 runs from before"), "{again}");
+    let pairs = 5 * STRATEGIES.split(',').count();
+    assert!(
+        again.contains(&format!("0 runs now, {pairs} runs from before")),
+        "{again}"
+    );
     for f in RESULTS {
         assert!(
             file(&a.join(f)) == file(&b.join(f)),
@@ -266,8 +270,15 @@ fn rows_hold_their_invariants_and_equal_what_run_records() {
             assert!(r.distance >= p.distance, "{r:?}");
             assert!(r.found >= p.found && r.found <= k, "{r:?}");
         }
+        // robots of a partition strategy never share a point; greedy ones may
+        let partitioned = r0
+            .strategy
+            .parse::<podsearch::Strategy>()
+            .unwrap()
+            .is_partitioned();
         for r in rows {
-            assert!(r.min_sep.is_finite() && r.min_sep > 0.0, "{r:?}");
+            assert!(r.min_sep.is_finite() && r.min_sep >= 0.0, "{r:?}");
+            assert!(!partitioned || r.min_sep > 0.0, "{r:?}");
         }
         // it searched until the budget, and not an iteration longer
         let n = rows.len();
@@ -513,7 +524,17 @@ fn an_interrupted_compare_loses_only_the_runs_in_flight() {
         .replace("alpha = 0.01\nconfidence = 0.98", "samples = 20000");
     assert!(text.contains("samples = 20000"));
     std::fs::write(&sc, text).unwrap();
-    let args = ["--seeds", "12", "--time-budget", "3000", "--jobs", "2"];
+    // one strategy: 12 runs of about the same length
+    let args = [
+        "--seeds",
+        "12",
+        "--time-budget",
+        "3000",
+        "--jobs",
+        "2",
+        "--strategies",
+        "voronoi-mc",
+    ];
     let full = d.join("full");
     ok(&compare(&sc, &full, &args));
     let part = d.join("part");
@@ -525,7 +546,7 @@ fn an_interrupted_compare_loses_only_the_runs_in_flight() {
                 "--out",
                 part.to_str().unwrap(),
             ])
-            .args(["--strategies", STRATEGIES, "--backend", "cpu"])
+            .args(["--backend", "cpu"])
             .args(args)
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
