@@ -2,9 +2,16 @@
 //! adapter exists) the GPU backend, at a 1000 x 1000 grid with 4, 64 and 1024 robots
 //! (`podsearch generate --size 1000 --robots N --seed 1`), throughput in cells.
 //!
+//! `motion/...`: one sub-step of the motion model ([`podsearch::motion`]: flux + transport) on
+//! the same map, for uniform drift and diffusion (`uniform`) and a per-cell velocity field
+//! (`field`). The GPU entries run 16 sub-steps in one submission and wait for them (a mass
+//! read-back), so their time divided by 16 is one sub-step.
+//!
 //! `PODSEARCH_BENCH_BACKEND=cpu` (or `gpu`) measures one backend only.
 //! `PODSEARCH_BENCH_SMALL=1` runs a 128 x 128 grid with 4 and 16 robots so that CI can
-//! smoke-run every benchmark in seconds (`cargo bench --bench iteration -- --test`).
+//! smoke-run every benchmark in seconds (`cargo bench --bench iteration -- --test`). Without a
+//! GPU adapter the GPU entries are skipped with a note, except under `PODSEARCH_REQUIRE_GPU=1`
+//! (CI), where that is a failure.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use podsearch::backend::{Backend, CpuBackend};
@@ -42,7 +49,12 @@ fn backends() -> Vec<(&'static str, Factory)> {
                 Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter"))),
             ));
         }
-        Err(e) => eprintln!("benchmarks: no GPU backend ({e}); CPU only"),
+        Err(e) => {
+            if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
+            }
+            eprintln!("benchmarks: no GPU backend ({e}); CPU only")
+        }
     }
     v
 }
@@ -88,5 +100,59 @@ fn stages(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, stages);
+/// One motion sub-step at 1000 x 1000 (128 x 128 with `PODSEARCH_BENCH_SMALL=1`).
+fn motion(c: &mut Criterion) {
+    use podsearch::motion::{MotionModel, MotionRates};
+    let size = if small() { 128 } else { 1000 };
+    let sc = scenario(size, 4);
+    let (w, h) = (sc.grid.width, sc.grid.height);
+    // a smooth swirl for the field case
+    let field: Vec<[f32; 2]> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (
+                (i % w) as f64 / w as f64 - 0.5,
+                (i / w) as f64 / h as f64 - 0.5,
+            );
+            [(-y * 0.8) as f32, (x * 0.8) as f32]
+        })
+        .collect();
+    let models = [
+        ("uniform", MotionModel::uniform([0.3, -0.2], 0.05)),
+        ("field", MotionModel::field(field, 0.05)),
+    ];
+    for (name, make) in backends() {
+        let mut g = c.benchmark_group(format!("{name}/{size}x{size}/motion"));
+        let per_call = if name == "gpu" { 16 } else { 1 };
+        g.throughput(Throughput::Elements((w * h) as u64 * per_call as u64));
+        if small() {
+            g.sample_size(10)
+                .warm_up_time(Duration::from_millis(100))
+                .measurement_time(Duration::from_millis(300));
+        } else {
+            g.sample_size(50)
+                .warm_up_time(Duration::from_millis(500))
+                .measurement_time(Duration::from_secs(3));
+        }
+        for (model_name, model) in &models {
+            let rates = MotionRates::new(&sc.grid, model);
+            let mut b = make();
+            b.prepare(&sc.grid, &sc.pod, 4, 16, 16).expect("prepare");
+            b.prepare_motion(&rates).expect("rates");
+            let mut step = rates.substeps(1.0).expect("steps").expect("moves");
+            step.substeps = per_call;
+            let mut blocks = Vec::new();
+            g.bench_function(*model_name, |bench| {
+                bench.iter(|| {
+                    b.advance(step).unwrap();
+                    if per_call > 1 {
+                        b.mass_blocks(&mut blocks).unwrap();
+                    }
+                })
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, stages, motion);
 criterion_main!(benches);

@@ -24,6 +24,10 @@
 //!    came within `R` of the cell centre; all robots decay the one global map (step 7 of the
 //!    paper). (`shaders/sensing.wgsl`)
 //!
+//! 7. [`motion`] — optional (`[pod.motion]`): the targets drift and diffuse; the map is advanced
+//!    by the iteration's time with a conservative finite-volume scheme, and so are the hidden
+//!    targets. (`shaders/motion.wgsl`)
+//!
 //! Time is physical: an iteration lasts `max_i steps_i * dt`
 //! ([`sim::IterationRecord::time`]). Robots may fail mid-run ([`scenario::Failure`]) and a
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
@@ -53,6 +57,7 @@ pub mod backend;
 pub mod control;
 pub mod error;
 pub mod grid;
+pub mod motion;
 pub mod navfn;
 pub mod output;
 pub mod rng;

@@ -331,8 +331,13 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         sum.backend.kind,
         sum.backend.device,
     );
+    let motion = if sc.motion.is_some() {
+        format!("  motion {:.3}", m.motion * 1e3)
+    } else {
+        String::new()
+    };
     say!(
-        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}  total {:.3}",
+        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}{motion}  total {:.3}",
         m.labels * 1e3,
         m.sampling * 1e3,
         m.navfn * 1e3,

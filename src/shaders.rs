@@ -12,14 +12,19 @@ pub const VORONOI: &str = include_str!("../shaders/voronoi.wgsl");
 pub const SAMPLING: &str = include_str!("../shaders/sampling.wgsl");
 /// `shaders/sensing.wgsl`: stage 6.
 pub const SENSING: &str = include_str!("../shaders/sensing.wgsl");
+/// `shaders/motion.wgsl`: the motion model's sub-steps ([`crate::motion`]).
+pub const MOTION: &str = include_str!("../shaders/motion.wgsl");
 
 /// Threads of the one-dimensional workgroups that loop over robots or samples
 /// (`apply_homes`, `draw_samples`, `top_k`).
 pub const ROBOT_GROUP: u32 = 64;
 /// Threads of the `scatter` workgroup, which strides over one sweep's box of cells.
 pub const SWEEP_GROUP: u32 = 64;
-/// Cells per `apply` workgroup.
+/// Cells per `apply` (and motion `flux`) workgroup.
 pub const CELL_GROUP: u32 = 256;
+/// Side of the motion `transport` tile: one `MOTION_TILE x MOTION_TILE` workgroup per tile,
+/// its fluxes and a one-cell halo's in workgroup memory.
+pub const MOTION_TILE: u32 = 16;
 /// Most candidate robots a Voronoi tile keeps before it falls back to all robots (one slot
 /// per thread of the `TILE x TILE` workgroup).
 pub const CAND_MAX: u32 = (crate::voronoi::TILE * crate::voronoi::TILE) as u32;
@@ -49,7 +54,9 @@ pub fn constants() -> String {
          const CELL_GROUP: u32 = {cell}u;\n\
          const MASS_BLOCK: u32 = {mass}u;\n\
          const FIXED_ONE: i32 = {one};\n\
-         const FIXED_HALF: i32 = {half};\n",
+         const FIXED_HALF: i32 = {half};\n\
+         const MOTION_TILE: u32 = {motion_tile}u;\n\
+         const MOTION_FLUSH_BITS: u32 = {flush}u;\n",
         tile = crate::voronoi::TILE,
         cand = CAND_MAX,
         robot = ROBOT_GROUP,
@@ -58,6 +65,8 @@ pub fn constants() -> String {
         mass = crate::sensing::MASS_BLOCK,
         one = one,
         half = one / 2,
+        motion_tile = MOTION_TILE,
+        flush = crate::motion::FLUSH_BELOW.to_bits(),
     )
 }
 
@@ -88,7 +97,16 @@ pub fn sensing() -> ShaderModule {
     }
 }
 
+/// The motion model: `shaders/motion.wgsl`.
+pub fn motion() -> ShaderModule {
+    ShaderModule {
+        name: "motion",
+        source: format!("{}\n{MOTION}", constants()),
+        entry_points: &["flux", "transport"],
+    }
+}
+
 /// Every compiled module.
 pub fn modules() -> Vec<ShaderModule> {
-    vec![voronoi(), sampling(), sensing()]
+    vec![voronoi(), sampling(), sensing(), motion()]
 }

@@ -6,6 +6,7 @@ use crate::backend::{Backend, BackendInfo, CpuBackend};
 use crate::control::{self, ControlParams};
 use crate::error::{Error, Result};
 use crate::grid::{cell_centre, to_fixed, Grid};
+use crate::motion::{self, MotionRates};
 use crate::navfn::{nearest_corner, NavField, Stop};
 use crate::sampling::{self, Candidates, SampleParams};
 use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
@@ -42,6 +43,9 @@ pub struct StageSeconds {
     pub control: f64,
     /// Sensing decay and the remaining-mass reduction.
     pub sensing: f64,
+    /// The motion model's sub-steps and the remaining mass after them (zero without one).
+    #[serde(default)]
+    pub motion: f64,
     /// The whole iteration.
     pub total: f64,
 }
@@ -153,6 +157,8 @@ pub struct Simulation {
     /// The scenario's starting sites and homes (the lawnmower's fixed partition).
     initial_sites: Vec<[i32; 2]>,
     initial_homes: Vec<u32>,
+    /// The motion model's rates (`[pod.motion]`), uploaded to the backend once.
+    motion: Option<MotionRates>,
 }
 
 /// A search's state between iterations ([`Simulation::checkpoint`], [`Simulation::resume`]).
@@ -290,6 +296,10 @@ impl Simulation {
             .collect();
         let initial_sites = robots.iter().map(|r| to_fixed(r.position)).collect();
         let initial_homes = robots.iter().map(|r| r.home).collect();
+        let motion = scenario.motion.as_ref().map(|m| MotionRates::new(&grid, m));
+        if let Some(rates) = &motion {
+            backend.prepare_motion(rates)?;
+        }
         let mut blocks = Vec::new();
         backend.mass_blocks(&mut blocks)?;
         let mass = sensing::total_mass(&blocks);
@@ -331,6 +341,7 @@ impl Simulation {
             progress: vec![0; n],
             initial_sites,
             initial_homes,
+            motion,
         })
     }
 
@@ -932,9 +943,17 @@ impl Simulation {
             self.flags.push((left, blocked));
             self.next_homes[i] = home_cell(&self.grid, labels, i as i32, end, r.home);
         }
+        self.motion_step(elapsed)?;
         self.stage_sensing()?;
         let t4 = Instant::now();
-        Ok(self.commit(elapsed, 0.0, (t4 - t3).as_secs_f64()))
+        self.stage_motion(elapsed)?;
+        let t5 = Instant::now();
+        Ok(self.commit(
+            elapsed,
+            0.0,
+            (t4 - t3).as_secs_f64(),
+            (t5 - t4).as_secs_f64(),
+        ))
     }
 
     /// Runs one iteration: labels, samples, feasibility and navigation functions
@@ -944,17 +963,57 @@ impl Simulation {
         let t3 = Instant::now();
         self.stage_control();
         let t4 = Instant::now();
-        self.stage_sensing()?;
-        let t5 = Instant::now();
         let most_steps = self.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
         let elapsed = most_steps as f64 * self.params.dt;
+        self.motion_step(elapsed)?;
+        self.stage_sensing()?;
+        let t5 = Instant::now();
+        self.stage_motion(elapsed)?;
+        let t6 = Instant::now();
         self.flags.clear();
         self.flags.resize(self.robots.len(), (false, false));
-        Ok(self.commit(elapsed, (t4 - t3).as_secs_f64(), (t5 - t4).as_secs_f64()))
+        Ok(self.commit(
+            elapsed,
+            (t4 - t3).as_secs_f64(),
+            (t5 - t4).as_secs_f64(),
+            (t6 - t5).as_secs_f64(),
+        ))
+    }
+
+    /// The sub-steps the motion model takes for an iteration of `elapsed` time units (`None`
+    /// without a model or when nothing moves); an error, before anything changes, when they
+    /// are more than [`motion::MAX_SUBSTEPS`].
+    fn motion_step(&self, elapsed: f64) -> Result<Option<motion::MotionStep>> {
+        match &self.motion {
+            Some(rates) => rates.substeps(elapsed),
+            None => Ok(None),
+        }
+    }
+
+    /// Stage 7 ([`crate::motion`], only with `[pod.motion]`): advances the map by the
+    /// iteration's `elapsed` time on the backend, moves the hidden targets not yet detected
+    /// with the same model ([`motion::move_targets`]) and sums the remaining mass again.
+    pub fn stage_motion(&mut self, elapsed: f64) -> Result<()> {
+        let Some(step) = self.motion_step(elapsed)? else {
+            return Ok(());
+        };
+        let rates = self.motion.as_ref().expect("a step needs rates");
+        self.backend.advance(step)?;
+        let (it, seed) = (self.iteration, self.params.seed);
+        motion::move_targets(rates, step, &mut self.hidden, it, seed);
+        self.backend.mass_blocks(&mut self.blocks)?;
+        self.mass = sensing::total_mass(&self.blocks);
+        Ok(())
     }
 
     /// Records the iteration whose paths and sensing are done and clears the plan.
-    fn commit(&mut self, elapsed: f64, control_s: f64, sensing_s: f64) -> &IterationRecord {
+    fn commit(
+        &mut self,
+        elapsed: f64,
+        control_s: f64,
+        sensing_s: f64,
+        motion_s: f64,
+    ) -> &IterationRecord {
         let plan = self.planned.take().expect("planned");
         let n = self.robots.len();
         self.time += elapsed;
@@ -998,7 +1057,8 @@ impl Simulation {
                 navfn,
                 control: control_s,
                 sensing: sensing_s,
-                total: labels + sampling + navfn + control_s + sensing_s,
+                motion: motion_s,
+                total: labels + sampling + navfn + control_s + sensing_s + motion_s,
             },
         };
         self.iteration += 1;

@@ -273,6 +273,7 @@ fn fits_names_the_limit_a_workload_exceeds() {
         cells: 1000,
         robots: 4,
         samples: 390,
+        motion: false,
     };
     assert!(GpuBackend::fits(ctx, ok).is_ok());
     let big = Workload {
@@ -282,6 +283,15 @@ fn fits_names_the_limit_a_workload_exceeds() {
     assert!(GpuBackend::fits(ctx, big)
         .unwrap_err()
         .contains("map buffer"));
+    // a moving map also needs its rates (16 bytes a cell)
+    let moving = Workload {
+        cells: (l.max_storage_buffer_binding_size / 16 + 1) as usize,
+        motion: true,
+        ..ok
+    };
+    assert!(GpuBackend::fits(ctx, moving)
+        .unwrap_err()
+        .contains("motion rates buffer"));
     let many = Workload {
         robots: l.max_compute_workgroups_per_dimension as usize + 1,
         samples: 1,

@@ -429,3 +429,104 @@ fn a_point_is_exactly_two_numbers() {
         assert!(e.contains(field) && e.contains("two numbers"), "{e}");
     }
 }
+
+/// A float32 `.npy` array of any shape.
+fn npy_f32(path: &Path, shape: &[u64], vals: &[f32]) {
+    use npyz::WriterBuilder;
+    let f = std::fs::File::create(path).unwrap();
+    let mut wr = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(f)
+        .begin_nd()
+        .unwrap();
+    wr.extend(vals.iter().copied()).unwrap();
+    wr.finish().unwrap();
+}
+
+#[test]
+fn bad_motion_tables() {
+    let with = |motion: &str| format!("{GOOD}[pod.motion]\n{motion}\n");
+    expect_error(
+        &with("drift = [0.1, 0.2, 0.3]"),
+        &["s.toml", "pod.motion.drift", "[vx, vy]", "got 3"],
+    );
+    expect_error(
+        &with("drift = [0.1]"),
+        &["s.toml", "pod.motion.drift", "got 1"],
+    );
+    expect_error(
+        &with("drift = [0.1, nan]"),
+        &["s.toml", "pod.motion.drift", "NaN"],
+    );
+    expect_error(
+        &with("drift = [5000.0, 0.0]"),
+        &["s.toml", "pod.motion.drift", "5000"],
+    );
+    expect_error(
+        &with("diffusion = -0.5"),
+        &["s.toml", "pod.motion.diffusion", "-0.5"],
+    );
+    expect_error(
+        &with("diffusion = nan"),
+        &["s.toml", "pod.motion.diffusion", "NaN"],
+    );
+    expect_error(
+        &with("drift = [0.1, 0.0]\nfield = \"current.npy\""),
+        &["s.toml", "pod.motion", "not both"],
+    );
+    expect_error(&with(""), &["s.toml", "pod.motion", "drift"]);
+    expect_error(&with("drift = [0.1, 0.0]\nspeed = 3"), &["s.toml", "speed"]);
+    expect_error(
+        &with("field = \"missing.npy\""),
+        &["s.toml", "pod.motion.field", "missing.npy", "not found"],
+    );
+    // 40 control steps of 0.5 at the largest diffusion: 80,000 sub-steps an iteration
+    expect_error(
+        &with("diffusion = 1000.0"),
+        &["s.toml", "pod.motion", "sub-steps", "4096"],
+    );
+}
+
+#[test]
+fn bad_motion_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!("{GOOD}[pod.motion]\nfield = \"current.npy\"\ndiffusion = 0.01\n");
+    let p = write(dir.path(), "s.toml", &text);
+    let f = dir.path().join("current.npy");
+    let load = || Scenario::load(&p).unwrap_err().to_string();
+    // wrong shapes: 2-D, transposed, three components
+    npy_f32(&f, &[10, 20], &[0.0; 200]);
+    let e = load();
+    assert!(
+        e.contains("current.npy") && e.contains("pod.motion.field") && e.contains("[10, 20]"),
+        "{e}"
+    );
+    assert!(e.contains("[10, 20, 2]"), "{e}");
+    npy_f32(&f, &[20, 10, 2], &[0.0; 400]);
+    assert!(load().contains("[20, 10, 2]"));
+    npy_f32(&f, &[10, 20, 3], &[0.0; 600]);
+    assert!(load().contains("[10, 20, 3]"));
+    // not float32
+    npy_f64(&f, 10, 40, &[0.0; 400]);
+    let e = load();
+    assert!(e.contains("current.npy") && e.contains("float32"), "{e}");
+    // a non-finite value, named by its index
+    let mut v = vec![0.1f32; 400];
+    v[2 * 40 + 2 * 3 + 1] = f32::INFINITY;
+    npy_f32(&f, &[10, 20, 2], &v);
+    let e = load();
+    assert!(
+        e.contains("pod.motion.field") && e.contains("inf") && e.contains("[2, 3, 1]"),
+        "{e}"
+    );
+    // a good one loads: row 2, col 3 holds [vx, vy]
+    v[2 * 40 + 2 * 3] = 0.25;
+    v[2 * 40 + 2 * 3 + 1] = -0.5;
+    npy_f32(&f, &[10, 20, 2], &v);
+    let sc = Scenario::load(&p).unwrap();
+    let m = sc.motion.unwrap();
+    assert_eq!(m.field.as_ref().unwrap()[2 * 20 + 3], [0.25, -0.5]);
+    assert_eq!(m.diffusion, 0.01);
+    assert_eq!(m.drift, [0.0, 0.0]);
+}

@@ -136,6 +136,16 @@ fn fifo_as_scenario_map_npy_yaml_and_image_is_refused_without_hanging() {
     let s = scenario_with(d, None, Some("pod.npy"));
     assert_has(&load_err(&s), &["pod.npy", "FIFO"]);
 
+    // a motion field
+    mkfifo(&d.join("current.npy"));
+    let s = write(
+        d,
+        "s.toml",
+        format!("{GOOD}[pod.motion]\nfield = \"current.npy\"\n"),
+    );
+    assert_has(&load_err(&s), &["current.npy", "FIFO"]);
+    std::fs::remove_file(d.join("s.toml")).unwrap();
+
     mkfifo(&d.join("r.yaml"));
     let y = d.join("r.yaml");
     let e = within("read_ros", move || read_ros(&y, false)).unwrap_err();
@@ -222,6 +232,23 @@ fn npy_header_claiming_more_data_than_the_file_has_is_refused() {
     write(d, "pod.npy", npy_bytes("<f8", "10, 20", &vals));
     let sc = Scenario::load(&s).unwrap();
     assert_eq!(sc.pod[0], 0.5);
+
+    // a motion field whose 3-D header claims 2^60 floats
+    let s = write(
+        d,
+        "m.toml",
+        format!("{GOOD}[pod.motion]\nfield = \"f.npy\"\n"),
+    );
+    write(
+        d,
+        "f.npy",
+        npy_bytes("<f4", "1073741824, 1073741824, 2", &[0u8; 64]),
+    );
+    assert_has(&load_err(&s), &["f.npy", "1073741824", "claims"]);
+    let vals: Vec<u8> = (0..400).flat_map(|_| 0.5f32.to_le_bytes()).collect();
+    write(d, "f.npy", npy_bytes("<f4", "10, 20, 2", &vals));
+    let sc = Scenario::load(&s).unwrap();
+    assert_eq!(sc.motion.unwrap().field.unwrap()[7], [0.5, 0.5]);
 }
 
 #[test]

@@ -244,6 +244,78 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
     }
 }
 
+/// A smooth swirl plus noise, one velocity per cell (a motion field).
+fn swirl(w: usize, h: usize, seed: u64) -> Vec<[f32; 2]> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (
+                (i % w) as f64 / w as f64 - 0.5,
+                (i / w) as f64 / h as f64 - 0.5,
+            );
+            [
+                (-y * 1.5 + rng.random_range(-0.4..0.4)) as f32,
+                (x * 1.5 + rng.random_range(-0.4..0.4)) as f32,
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn motion_is_bit_identical_on_every_backend() {
+    use podsearch::motion::{MotionModel, MotionRates};
+    let all = backends();
+    for sc in scenarios().into_iter().take(6) {
+        let (w, h) = (sc.grid.width, sc.grid.height);
+        // part of the map near the flush threshold, so that the flushes are exercised
+        let mut pod = sc.pod.clone();
+        for (i, v) in pod.iter_mut().enumerate() {
+            if (i / w) % 5 == 0 {
+                *v *= 2e-36;
+            }
+        }
+        let models = [
+            (
+                "drift and diffusion",
+                MotionModel::uniform([0.45, -0.3], 0.06),
+            ),
+            ("diffusion", MotionModel::uniform([0.0, 0.0], 0.21)),
+            ("drift", MotionModel::uniform([-1.7, 0.9], 0.0)),
+            ("field", MotionModel::field(swirl(w, h, w as u64), 0.03)),
+        ];
+        for (model, model_name) in models.iter().map(|(n, m)| (m, n)) {
+            let rates = MotionRates::new(&sc.grid, model);
+            let mut bs: Vec<Box<dyn Backend>> = all.iter().map(|(_, make)| make()).collect();
+            for b in bs.iter_mut() {
+                b.prepare(&sc.grid, &pod, 4, 8, 8).unwrap();
+                b.prepare_motion(&rates).unwrap();
+            }
+            for (round, elapsed) in [0.5, 3.0, 20.0, 0.01].into_iter().enumerate() {
+                let step = rates.substeps(elapsed).unwrap().unwrap();
+                let mut results = Vec::new();
+                for b in bs.iter_mut() {
+                    b.advance(step).unwrap();
+                    let (mut a, mut m) = (Vec::new(), Vec::new());
+                    b.read_pod(&mut a).unwrap();
+                    b.mass_blocks(&mut m).unwrap();
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    results.push((bits(&a), bits(&m)));
+                }
+                for (k, r) in results.iter().enumerate().skip(1) {
+                    assert!(
+                        r.0 == results[0].0,
+                        "{}: map of {} under {model_name} after round {round}",
+                        all[k].0,
+                        sc.name
+                    );
+                    assert!(r.1 == results[0].1, "{}: block sums", all[k].0);
+                }
+            }
+        }
+    }
+}
+
 /// Variants of the shipped and random scenarios that exercise every modelling option: the
 /// at-goal mode, small radii, "until the goal", a heterogeneous team with failures.
 fn variants() -> Vec<Scenario> {
@@ -279,6 +351,18 @@ fn variants() -> Vec<Scenario> {
         },
     ];
     v.push(c);
+    // moving targets: the paper's map under a uniform current, a random map under a field
+    let mut d = paper.clone();
+    d.name = "paper, drift and diffusion".into();
+    d.motion = Some(podsearch::motion::MotionModel::uniform([0.2, -0.15], 0.05));
+    v.push(d);
+    let mut e = random_scenario(13, 90, 70, 12, 0.25);
+    e.name = "random map, current field".into();
+    e.motion = Some(podsearch::motion::MotionModel::field(
+        swirl(90, 70, 5),
+        0.02,
+    ));
+    v.push(e);
     v
 }
 

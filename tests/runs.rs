@@ -396,3 +396,58 @@ fn output_that_outgrows_its_bound_during_the_run_stops_it() {
         "stopped after the iteration that crossed it: {len} bytes"
     );
 }
+
+#[test]
+fn an_interrupted_drift_run_resumes_to_what_an_uninterrupted_one_writes() {
+    // the moving map needs nothing new in the checkpoint: the map is the state
+    let dir = tempfile::tempdir().unwrap();
+    let n = 300;
+    let sc = dir.path().join("drift.toml");
+    let text = std::fs::read_to_string(scenario(dir.path(), n)).unwrap()
+        + "\n[pod.motion]\ndrift = [0.04, -0.03]\ndiffusion = 0.02\n";
+    std::fs::write(&sc, text).unwrap();
+    let full = dir.path().join("full");
+    let o = run_cpu(&sc, &full, &["--no-figures"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let part = dir.path().join("part");
+    let (scs, parts) = (sc.to_str().unwrap(), part.to_str().unwrap());
+    let child = start_and_wait(&["run", scs, "--out", parts, "--no-figures"], &part, 60);
+    signal(&child, "-INT");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = bin()
+        .args(["run", "--resume", parts, "--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["final_pod.npy", "trajectories.csv"] {
+        assert!(
+            file(&full.join(f)) == file(&part.join(f)),
+            "{f} differs from the uninterrupted run"
+        );
+    }
+    let strip = |p: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("seconds");
+                v
+            })
+            .collect()
+    };
+    let records = strip(&full.join("metrics.jsonl"));
+    assert_eq!(records.len(), n);
+    assert_eq!(records, strip(&part.join("metrics.jsonl")));
+    // and the map did move: the final map differs from a run without motion
+    let still = dir.path().join("still");
+    let o = run_cpu(&scenario(dir.path(), n), &still, &["--no-figures"]);
+    assert!(o.status.success());
+    assert!(file(&still.join("final_pod.npy")) != file(&full.join("final_pod.npy")));
+}

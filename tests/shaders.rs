@@ -112,13 +112,27 @@ fn the_shared_constants_are_the_rust_values_and_defined_once() {
         const_value(&m, "FIXED_ONE"),
         podsearch::grid::FIXED_SCALE as i64
     );
+    let motion = module_named("motion");
+    assert_eq!(
+        const_value(&motion, "MOTION_TILE"),
+        podsearch::shaders::MOTION_TILE as i64
+    );
+    assert_eq!(
+        const_value(&motion, "CELL_GROUP"),
+        podsearch::shaders::CELL_GROUP as i64
+    );
+    assert_eq!(
+        const_value(&motion, "MOTION_FLUSH_BITS") as u32,
+        podsearch::motion::FLUSH_BELOW.to_bits()
+    );
     // no kernel file defines them again or sizes a workgroup with a literal
-    use podsearch::shaders::{RNG, SAMPLING, SENSING, VORONOI};
+    use podsearch::shaders::{MOTION, RNG, SAMPLING, SENSING, VORONOI};
     for (file, src) in [
         ("rng", RNG),
         ("voronoi", VORONOI),
         ("sampling", SAMPLING),
         ("sensing", SENSING),
+        ("motion", MOTION),
     ] {
         for line in src.lines() {
             let t = line.trim();
@@ -224,4 +238,65 @@ fn every_binding_is_declared_as_the_kernel_binds_it() {
             "shaders/{name}.wgsl vs its kernel's binding table"
         );
     }
+}
+
+/// The float binary operators (`+`/`-` as one class, `*` the other) of every function of
+/// `module`: `(function name, has float add/sub, has float mul)`.
+fn float_ops(module: &naga::Module) -> Vec<(String, bool, bool)> {
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(module)
+    .expect("validates");
+    let scan = |f: &naga::Function, fi: &naga::valid::FunctionInfo| {
+        let (mut add, mut mul) = (false, false);
+        for (_, e) in f.expressions.iter() {
+            if let naga::Expression::Binary { op, left, .. } = e {
+                let float = matches!(
+                    fi[*left].ty.inner_with(&module.types).scalar_kind(),
+                    Some(naga::ScalarKind::Float)
+                );
+                use naga::BinaryOperator as B;
+                add |= float && matches!(op, B::Add | B::Subtract);
+                mul |= float && matches!(op, B::Multiply | B::Divide);
+            }
+        }
+        (add, mul)
+    };
+    let mut v: Vec<(String, bool, bool)> = module
+        .functions
+        .iter()
+        .map(|(h, f)| {
+            let (a, m) = scan(f, &info[h]);
+            (f.name.clone().unwrap_or_default(), a, m)
+        })
+        .collect();
+    for (i, ep) in module.entry_points.iter().enumerate() {
+        let (a, m) = scan(&ep.function, info.get_entry_point(i));
+        v.push((ep.name.clone(), a, m));
+    }
+    v
+}
+
+#[test]
+fn no_motion_kernel_has_a_product_that_feeds_an_addition() {
+    // the exactness argument of src/motion.rs, checked on the shader itself: `flux` only
+    // multiplies, `transport` only adds and subtracts, the helpers do neither, so no compiler
+    // can contract a multiply-add
+    let ops = float_ops(&module_named("motion"));
+    for (name, add, mul) in &ops {
+        match name.as_str() {
+            "flux" => assert!(*mul && !*add, "flux: {ops:?}"),
+            "transport" => assert!(*add && !*mul, "transport: {ops:?}"),
+            _ => assert!(!*add && !*mul, "helper {name}: {ops:?}"),
+        }
+    }
+    assert!(ops.iter().any(|o| o.0 == "flux") && ops.iter().any(|o| o.0 == "transport"));
+    // and the check can fail: a kernel with a multiply-add is caught
+    let src = podsearch::shaders::motion()
+        .source
+        .replace("let sent = ((own.x + own.y)", "let sent = ((own.x * own.y)");
+    let bad = float_ops(&parse(&src));
+    assert!(bad.iter().any(|(n, a, m)| n == "transport" && *a && *m));
 }

@@ -3,6 +3,7 @@
 use super::{Backend, BackendInfo};
 use crate::error::Result;
 use crate::grid::Grid;
+use crate::motion::{self, MotionRates, MotionStep, RateLayout};
 use crate::sampling::{self, Candidates, Sample, SampleParams};
 use crate::sensing::{self, SweepList, MASS_BLOCK};
 use crate::voronoi::{self, LabelField};
@@ -19,6 +20,12 @@ pub struct CpuBackend {
     block_dirty: Vec<bool>,
     lists: Vec<Vec<u32>>,
     touched: Vec<u32>,
+    motion: Option<MotionRates>,
+    /// The other buffer of the motion sub-steps (swapped with `pod`).
+    scratch: Vec<f32>,
+    /// Set by [`Backend::advance`]: every block sum is out of date until the next
+    /// [`Backend::mass_blocks`].
+    stale: bool,
 }
 
 impl CpuBackend {
@@ -70,6 +77,8 @@ impl Backend for CpuBackend {
         self.block_dirty = vec![false; nb];
         self.dirty = (0..nb as u32).collect();
         self.resum_dirty();
+        self.motion = None;
+        self.stale = false;
         Ok(())
     }
 
@@ -174,7 +183,49 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
+    fn prepare_motion(&mut self, rates: &MotionRates) -> Result<()> {
+        if (rates.width, rates.height) != (self.grid.width, self.grid.height) {
+            return Err(crate::Error::Usage(format!(
+                "motion rates for a {} x {} grid, but the backend holds {} x {}",
+                rates.width, rates.height, self.grid.width, self.grid.height
+            )));
+        }
+        self.motion = Some(rates.clone());
+        self.scratch = vec![0.0; self.pod.len()];
+        Ok(())
+    }
+
+    fn advance(&mut self, step: MotionStep) -> Result<()> {
+        let rates = self
+            .motion
+            .as_ref()
+            .ok_or_else(|| crate::Error::Usage("advance before prepare_motion".into()))?;
+        if step.substeps == 0 {
+            return Ok(());
+        }
+        let w = self.grid.width;
+        for _ in 0..step.substeps {
+            match &rates.layout {
+                RateLayout::Uniform { rates, open } => {
+                    motion::advance_uniform(w, *rates, open, step.dt, &self.pod, &mut self.scratch)
+                }
+                RateLayout::Field { rates } => {
+                    motion::advance_field(w, rates, step.dt, &self.pod, &mut self.scratch)
+                }
+            }
+            std::mem::swap(&mut self.pod, &mut self.scratch);
+        }
+        self.stale = true;
+        Ok(())
+    }
+
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
+        if self.stale {
+            self.dirty.clear();
+            self.dirty.extend(0..self.blocks.len() as u32);
+            self.resum_dirty();
+            self.stale = false;
+        }
         out.clear();
         out.extend_from_slice(&self.blocks);
         Ok(())

@@ -16,6 +16,7 @@ pub use gpu::{GpuBackend, GpuContext};
 
 use crate::error::Result;
 use crate::grid::Grid;
+use crate::motion::{MotionRates, MotionStep};
 use crate::sampling::{Candidates, Sample, SampleParams};
 use crate::sensing::SweepList;
 use crate::voronoi::LabelField;
@@ -78,6 +79,14 @@ pub trait Backend: Send {
     /// ([`crate::sensing`]).
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()>;
 
+    /// Takes the motion model's rates ([`crate::motion`]), once after [`Backend::prepare`];
+    /// on the GPU they stay resident.
+    fn prepare_motion(&mut self, rates: &MotionRates) -> Result<()>;
+
+    /// Advances the map by `step.substeps` sub-steps of `step.dt` under the rates of
+    /// [`Backend::prepare_motion`] ([`crate::motion`]: the same bits on every backend).
+    fn advance(&mut self, step: MotionStep) -> Result<()>;
+
     /// Per-block sums of the map ([`crate::sensing::block_sum`]).
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()>;
 
@@ -106,6 +115,8 @@ pub struct Workload {
     pub robots: usize,
     /// Monte Carlo samples per robot.
     pub samples: usize,
+    /// True with a motion model (`[pod.motion]`: rates and fluxes, 16 bytes a cell each).
+    pub motion: bool,
 }
 
 impl Workload {
@@ -115,6 +126,7 @@ impl Workload {
             cells: scenario.grid.cells(),
             robots: scenario.robots.len(),
             samples: scenario.params.samples,
+            motion: scenario.motion.is_some(),
         }
     }
 }

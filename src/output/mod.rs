@@ -34,6 +34,7 @@ pub fn stage_medians(seconds: &[StageSeconds]) -> StageSeconds {
         navfn: med(|s| s.navfn),
         control: med(|s| s.control),
         sensing: med(|s| s.sensing),
+        motion: med(|s| s.motion),
         total: med(|s| s.total),
     }
 }
@@ -59,6 +60,9 @@ pub struct Metrics<'a> {
     pub team: &'a TeamParams,
     /// Robot failures.
     pub failures: &'a [Failure],
+    /// How the targets move (`[pod.motion]`; absent when they stay put).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion: Option<&'a crate::motion::MotionModel>,
     /// POD mass at the start.
     pub initial_mass: f64,
     /// Search time at the end (the sum of the iterations' `time`).

@@ -714,6 +714,7 @@ pub fn run(
         params: &sc.params,
         team: &sc.team,
         failures: &sc.failures,
+        motion: sc.motion.as_ref(),
         initial_mass: sim.initial_mass(),
         search_time: sim.time(),
         stage_median_seconds: medians,
@@ -965,21 +966,31 @@ fn draw_last(
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
     let units = figures::Units::for_scenario(sc);
+    // a moving map ([pod.motion]) says so, and when each panel was
+    let moving = sc.motion.is_some();
+    let at_time = |k: usize| {
+        let t = curve.points.get(k.wrapping_sub(1)).map_or(0.0, |p| p.time);
+        if moving {
+            format!(", t = {t:.0} (moving targets)")
+        } else {
+            String::new()
+        }
+    };
     let mut panels = vec![figures::PodPanel {
         pod: m.initial,
-        title: "POD map M(q), initial".into(),
+        title: format!("POD map M(q), initial{}", at_time(0)),
         robots: sc.robots.clone(),
     }];
     if let Some((at, pod, pos)) = m.mid {
         panels.push(figures::PodPanel {
             pod,
-            title: format!("after {at} iterations"),
+            title: format!("after {at} iterations{}", at_time(at)),
             robots: pos.to_vec(),
         });
     }
     panels.push(figures::PodPanel {
         pod: m.final_pod,
-        title: format!("after {done} iterations"),
+        title: format!("after {done} iterations{}", at_time(done)),
         robots: m.final_robots.clone(),
     });
     let p = out.join("fig1_pod.png");
@@ -994,10 +1005,11 @@ fn draw_last(
             &curve.points,
             &curve.failures,
             &format!(
-                "{}: detected fraction ({} sensing, {} iterations)",
+                "{}: detected fraction ({} sensing, {} iterations{})",
                 sc.name,
                 sc.params.sensing.name(),
-                done
+                done,
+                if moving { ", moving targets" } else { "" }
             ),
         )
     })?;

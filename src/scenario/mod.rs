@@ -28,6 +28,9 @@
 //! [[failures]]              # optional, any number: robot 2 stops before iteration 30
 //! robot = 2
 //! iteration = 30
+//! [pod.motion]              # optional: the targets move (crate::motion)
+//! drift = [0.3, -0.1]       # cells per time unit [vx, vy]; or: field = "current.npy"
+//! diffusion = 0.05          #   (float32 (H, W, 2), [vx, vy] per cell); cells^2 per time unit
 //! ```
 //! Paths are relative to the scenario file; every file (the scenario, its map, image and POD
 //! array) is admitted by [`input`] first (regular files only, a size cap per kind). A cell is
@@ -44,6 +47,7 @@ pub use polygon::rasterize_polygon;
 
 use crate::error::{Error, Result};
 use crate::grid::Grid;
+use crate::motion::MotionModel;
 use crate::rng::{below, stream, PhiloxRng};
 pub use crate::sensing::SensingMode;
 use serde::Deserialize;
@@ -73,6 +77,10 @@ pub const MAX_ROBOTS: u64 = 1 << 20;
 pub const MAX_POD_MASS: f64 = 1e37;
 /// Most hidden targets a run may draw (`run --targets`, `compare --targets`).
 pub const MAX_TARGETS: usize = 1 << 20;
+/// Largest drift speed (`pod.motion.drift` components and `field` values), cells per time unit.
+pub const MAX_DRIFT_SPEED: f64 = 1e3;
+/// Largest diffusion coefficient (`pod.motion.diffusion`), cells^2 per time unit.
+pub const MAX_DIFFUSION: f64 = 1e3;
 
 /// The search parameters (the `[search]` table).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -180,6 +188,8 @@ pub struct Scenario {
     pub source: Option<PathBuf>,
     /// Where the grid lies in the world, for ROS maps.
     pub ros: Option<maps::RosMapInfo>,
+    /// How the targets move (`[pod.motion]`); `None`: they stay put.
+    pub motion: Option<MotionModel>,
 }
 
 /// One Gaussian of a POD mixture: `weight * exp(-|q - (x, y)|^2 / (2 sigma^2))`.
@@ -260,6 +270,15 @@ struct FilePod {
     gaussians: Option<Vec<Gaussian>>,
     #[serde(default)]
     floor: f64,
+    motion: Option<FileMotion>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileMotion {
+    drift: Option<Vec<f64>>,
+    diffusion: Option<f64>,
+    field: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -390,6 +409,7 @@ impl Scenario {
             failures: Vec::new(),
             source: None,
             ros: None,
+            motion: None,
         }
     }
 
@@ -441,6 +461,10 @@ impl Scenario {
         let (mut grid, ros) = parse_grid(&f.grid, path, dir)?;
         parse_obstacles(&f.obstacles, path, &mut grid)?;
         let pod = parse_pod(&f.pod, path, dir, &grid)?;
+        let motion = match &f.pod.motion {
+            Some(m) => Some(parse_motion(m, path, dir, &grid)?),
+            None => None,
+        };
         let params = parse_search(&f.search, path)?;
         let (robots, team) = parse_robots(f.robots, path, &grid, params.seed)?;
         let mut sc = Scenario::new(grid, pod, robots, params);
@@ -453,6 +477,7 @@ impl Scenario {
         });
         sc.source = Some(path.to_path_buf());
         sc.ros = ros;
+        sc.motion = motion;
         sc.validate()?;
         Ok(sc)
     }
@@ -637,6 +662,9 @@ impl Scenario {
         }
         if self.robots.is_empty() {
             return inv("robots", "at least one robot is needed".into());
+        }
+        if let Some(m) = &self.motion {
+            check_motion(&file, m, g, p)?;
         }
         let mut cells = std::collections::HashMap::new();
         for (i, r) in self.robots.iter().enumerate() {
@@ -841,6 +869,149 @@ fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f3
         ));
     }
     Ok(pod)
+}
+
+/// The `[pod.motion]` table: `drift` or `field` (exclusive), and `diffusion`.
+fn parse_motion(m: &FileMotion, path: &Path, dir: &Path, grid: &Grid) -> Result<MotionModel> {
+    if m.drift.is_none() && m.field.is_none() && m.diffusion.is_none() {
+        return Err(Error::invalid(
+            path,
+            "pod.motion",
+            "give `drift` or `field`, and/or `diffusion`",
+        ));
+    }
+    if m.drift.is_some() && m.field.is_some() {
+        return Err(Error::invalid(
+            path,
+            "pod.motion",
+            "give either `drift` (uniform) or `field` (per cell), not both",
+        ));
+    }
+    let diffusion = m.diffusion.unwrap_or(0.0);
+    check_diffusion(path, diffusion)?;
+    let mut model = MotionModel::uniform([0.0, 0.0], diffusion);
+    if let Some(d) = &m.drift {
+        let [vx, vy] = d[..] else {
+            return Err(Error::invalid(
+                path,
+                "pod.motion.drift",
+                format!("is [vx, vy]: two numbers, got {}", d.len()),
+            ));
+        };
+        model.drift = [vx, vy];
+        check_drift(path, model.drift)?;
+    }
+    if let Some(file) = &m.field {
+        let pp = dir.join(file);
+        if !pp.exists() {
+            return Err(Error::invalid(
+                path,
+                "pod.motion.field",
+                format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
+            ));
+        }
+        let (shape, vals) = npy::read_f32_nd(&pp)?;
+        let (w, h) = (grid.width, grid.height);
+        if shape != [h, w, 2] {
+            return Err(Error::invalid(
+                &pp,
+                "pod.motion.field",
+                format!(
+                    "shape {shape:?} does not match the grid: expected [{h}, {w}, 2] (rows, cols, [vx, vy])"
+                ),
+            ));
+        }
+        let field: Vec<[f32; 2]> = vals.chunks_exact(2).map(|v| [v[0], v[1]]).collect();
+        check_field(&pp, &field, w)?;
+        model.field = Some(field);
+        model.field_file = Some(pp);
+    }
+    Ok(model)
+}
+
+fn check_diffusion(file: &Path, d: f64) -> Result<()> {
+    if !(0.0..=MAX_DIFFUSION).contains(&d) {
+        return Err(Error::invalid(
+            file,
+            "pod.motion.diffusion",
+            format!(
+                "must be in [0, {MAX_DIFFUSION}] cells^2 per time unit, got {}",
+                num(d)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn check_drift(file: &Path, v: [f64; 2]) -> Result<()> {
+    if let Some(x) = v
+        .iter()
+        .find(|x| !(0.0..=MAX_DRIFT_SPEED).contains(&x.abs()))
+    {
+        return Err(Error::invalid(
+            file,
+            "pod.motion.drift",
+            format!(
+                "components must be finite, of magnitude at most {MAX_DRIFT_SPEED} cells per time unit, got {}",
+                num(*x)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn check_field(file: &Path, field: &[[f32; 2]], w: usize) -> Result<()> {
+    let bad = field.iter().enumerate().find_map(|(i, v)| {
+        (0..2)
+            .find(|&k| !(0.0..=MAX_DRIFT_SPEED).contains(&(v[k] as f64).abs()))
+            .map(|k| (i, k, v[k]))
+    });
+    if let Some((i, k, v)) = bad {
+        return Err(Error::invalid(
+            file,
+            "pod.motion.field",
+            format!(
+                "value {} at [{}, {}, {k}] is not finite or of magnitude above {MAX_DRIFT_SPEED} cells per time unit",
+                num(v as f64),
+                i / w,
+                i % w
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks a motion model built in code (values, the field's size) and that the longest
+/// iteration the control law can take ([`SearchParams::max_control_steps`] x `dt`) needs at
+/// most [`crate::motion::MAX_SUBSTEPS`] sub-steps.
+fn check_motion(file: &Path, m: &MotionModel, grid: &Grid, p: &SearchParams) -> Result<()> {
+    check_diffusion(file, m.diffusion)?;
+    check_drift(file, m.drift)?;
+    if let Some(f) = &m.field {
+        let at = m.field_file.as_deref().unwrap_or(file);
+        if f.len() != grid.cells() {
+            return Err(Error::invalid(
+                at,
+                "pod.motion.field",
+                format!("{} velocities for {} cells", f.len(), grid.cells()),
+            ));
+        }
+        if m.drift != [0.0, 0.0] {
+            return Err(Error::invalid(
+                file,
+                "pod.motion",
+                "give either `drift` (uniform) or `field` (per cell), not both",
+            ));
+        }
+        check_field(at, f, grid.width)?;
+    }
+    if p.max_control_steps > 0 {
+        let longest = p.max_control_steps as f64 * p.dt;
+        crate::motion::MotionRates::new(grid, m)
+            .substeps(longest)
+            .map_err(|e| Error::invalid(file, "pod.motion", e.to_string()))?;
+    }
+    Ok(())
 }
 
 /// The `[search]` table.

@@ -180,11 +180,9 @@ fn parse_header(h: &str, path: &Path) -> Result<Header> {
     }
 }
 
-/// Parses the bytes of a 2-D `float32`/`float64` (little-endian) C-order `.npy` array as if
-/// read from `path` (errors name it). The header is parsed strictly (at most 10,000 bytes, a
-/// flat dictionary), and the data size it implies (shape x dtype) must agree with the bytes
-/// there are (up to a small slack) before any value is allocated.
-pub fn f64_2d_from_bytes(bytes: &[u8], path: &Path) -> Result<([usize; 2], Vec<f64>)> {
+/// The header of an `.npy` file in `bytes` (strictly parsed, at most [`MAX_HEADER`] bytes)
+/// and the offset of its data.
+fn header_of(bytes: &[u8], path: &Path) -> Result<(Header, usize)> {
     let off = data_offset(bytes, path)?;
     let hstart = if bytes[6] == 1 { 10 } else { 12 };
     if off - hstart > MAX_HEADER {
@@ -198,7 +196,81 @@ pub fn f64_2d_from_bytes(bytes: &[u8], path: &Path) -> Result<([usize; 2], Vec<f
     }
     let htext = std::str::from_utf8(&bytes[hstart..off])
         .map_err(|_| Error::format(path, ".npy header is not text"))?;
-    let header = parse_header(htext, path)?;
+    Ok((parse_header(htext, path)?, off))
+}
+
+/// The number of values of `shape`, when the data after `off` holds them (`size` bytes each,
+/// up to a small slack) — checked before anything is allocated.
+fn checked_count(
+    bytes: &[u8],
+    off: usize,
+    shape: &[u64],
+    size: u64,
+    descr: &str,
+    path: &Path,
+) -> Result<usize> {
+    let need = shape
+        .iter()
+        .try_fold(size, |n, &d| n.checked_mul(d))
+        .filter(|&n| n <= usize::MAX as u64 / 2);
+    let have = (bytes.len() - off) as u64;
+    match need {
+        Some(n) if have >= n && have - n <= TRAILING_SLACK as u64 => {
+            Ok(shape.iter().product::<u64>() as usize)
+        }
+        _ => Err(Error::format(
+            path,
+            format!(
+                ".npy header claims shape {shape:?} of {descr} ({} bytes) but the file has \
+                 {have} bytes of data",
+                need.map_or("too many".to_string(), |n| n.to_string())
+            ),
+        )),
+    }
+}
+
+/// Reads a `float32` C-order array of any shape, returning `(shape, values)`: the strict
+/// reader of [`read_f64_2d`] for arrays such as a motion field (`(H, W, 2)`). The file is
+/// admitted first ([`super::input`]).
+pub fn read_f32_nd(path: &Path) -> Result<(Vec<usize>, Vec<f32>)> {
+    let bytes = read_input(path, InputKind::Npy)?;
+    f32_nd_from_bytes(&bytes, path)
+}
+
+/// Parses the bytes of a little-endian `float32` C-order `.npy` array of any shape as if read
+/// from `path` (the checks of [`f64_2d_from_bytes`]; other dtypes are refused).
+pub fn f32_nd_from_bytes(bytes: &[u8], path: &Path) -> Result<(Vec<usize>, Vec<f32>)> {
+    let (header, off) = header_of(bytes, path)?;
+    if header.fortran {
+        return Err(Error::format(
+            path,
+            "Fortran-order arrays are not supported; save in C order",
+        ));
+    }
+    if header.descr != "<f4" {
+        return Err(Error::format(
+            path,
+            format!(
+                "dtype `{}` not supported here: use float32 (little-endian, `<f4`)",
+                quote(&header.descr)
+            ),
+        ));
+    }
+    let count = checked_count(bytes, off, &header.shape, 4, &header.descr, path)?;
+    let values = bytes[off..]
+        .chunks_exact(4)
+        .take(count)
+        .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect();
+    Ok((header.shape.iter().map(|&d| d as usize).collect(), values))
+}
+
+/// Parses the bytes of a 2-D `float32`/`float64` (little-endian) C-order `.npy` array as if
+/// read from `path` (errors name it). The header is parsed strictly (at most 10,000 bytes, a
+/// flat dictionary), and the data size it implies (shape x dtype) must agree with the bytes
+/// there are (up to a small slack) before any value is allocated.
+pub fn f64_2d_from_bytes(bytes: &[u8], path: &Path) -> Result<([usize; 2], Vec<f64>)> {
+    let (header, off) = header_of(bytes, path)?;
     let shape = header.shape;
     if shape.len() != 2 {
         return Err(Error::format(
@@ -226,27 +298,7 @@ pub fn f64_2d_from_bytes(bytes: &[u8], path: &Path) -> Result<([usize; 2], Vec<f
             ))
         }
     };
-    let need = shape[0]
-        .checked_mul(shape[1])
-        .and_then(|n| n.checked_mul(size))
-        .filter(|&n| n <= usize::MAX as u64 / 2);
-    let have = (bytes.len() - off) as u64;
-    match need {
-        Some(n) if have >= n && have - n <= TRAILING_SLACK as u64 => {}
-        _ => {
-            return Err(Error::format(
-                path,
-                format!(
-                    ".npy header claims shape [{}, {}] of {descr} ({} bytes) but the file has \
-                     {have} bytes of data",
-                    shape[0],
-                    shape[1],
-                    need.map_or("too many".to_string(), |n| n.to_string())
-                ),
-            ))
-        }
-    }
-    let count = (shape[0] * shape[1]) as usize;
+    let count = checked_count(bytes, off, &shape, size, &descr, path)?;
     let data = &bytes[off..];
     let values: Vec<f64> = if size == 8 {
         data.chunks_exact(8)

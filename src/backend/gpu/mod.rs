@@ -6,6 +6,7 @@
 //! | 1. Voronoi | [`voronoi::VoronoiKernel`] | `shaders/voronoi.wgsl` | [`crate::voronoi`] |
 //! | 2. sampling | [`sampling::SamplingKernel`] | `shaders/sampling.wgsl` | [`crate::sampling`] |
 //! | 6. sensing, mass | [`sensing::SensingKernel`] | `shaders/sensing.wgsl` | [`crate::sensing`] |
+//! | 7. motion | [`motion::MotionKernel`] | `shaders/motion.wgsl` | [`crate::motion`] |
 //!
 //! Each kernel is a small struct that owns its pipelines (one named field per entry point), its
 //! own buffers and bind group, a `dispatch` that records its passes, and a `run`/`sense` that
@@ -15,17 +16,21 @@
 //! WGSL uses come from Rust ([`crate::shaders::constants`]).
 //!
 //! The obstacle mask, the labels, the boxes and the POD map ([`Resident`]) are uploaded once
-//! ([`Backend::prepare`]) and stay on the device; an iteration uploads the robot sites and the
-//! sensing sweeps and reads back the labels, the boxes and the best `k` candidates per robot.
+//! ([`Backend::prepare`]) and stay on the device, and so do a motion model's rates
+//! ([`Backend::prepare_motion`]); an iteration uploads the robot sites and the sensing sweeps
+//! and reads back the labels, the boxes, the best `k` candidates per robot and the mass blocks
+//! (the motion sub-steps read nothing back).
 //! [`GpuBackend`] only delegates to the kernels, like the CPU backend to the stage functions.
 
 mod context;
+pub mod motion;
 mod program;
 pub mod sampling;
 pub mod sensing;
 pub mod voronoi;
 
 pub use context::{GpuContext, STORAGE};
+pub use motion::MotionKernel;
 pub use program::{grid2d, Binding, BindingKind, Program, Staging, StructLayout};
 pub use sampling::SamplingKernel;
 pub use sensing::SensingKernel;
@@ -34,6 +39,7 @@ pub use voronoi::VoronoiKernel;
 use super::{Backend, BackendInfo};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
+use crate::motion::{MotionRates, MotionStep};
 use crate::sampling::{Candidates, Sample, SampleParams};
 use crate::sensing::SweepList;
 use crate::shaders::ROBOT_GROUP;
@@ -62,6 +68,7 @@ pub fn layouts() -> Vec<StructLayout> {
     let mut v = voronoi::layouts();
     v.extend(sampling::layouts());
     v.extend(sensing::layouts());
+    v.extend(motion::layouts());
     v
 }
 
@@ -71,6 +78,7 @@ pub fn bindings() -> Vec<(&'static str, &'static [Binding])> {
         ("voronoi", voronoi::BINDINGS),
         ("sampling", sampling::BINDINGS),
         ("sensing", sensing::BINDINGS),
+        ("motion", motion::BINDINGS),
     ]
 }
 
@@ -80,6 +88,7 @@ pub struct GpuBackend {
     voronoi: VoronoiKernel,
     sampling: SamplingKernel,
     sensing: SensingKernel,
+    motion: MotionKernel,
     staging: Staging,
     resident: Option<Resident>,
 }
@@ -96,6 +105,7 @@ impl GpuBackend {
             voronoi: VoronoiKernel::new(&ctx)?,
             sampling: SamplingKernel::new(&ctx)?,
             sensing: SensingKernel::new(&ctx)?,
+            motion: MotionKernel::new(&ctx)?,
             staging: Staging::new(),
             resident: None,
             ctx,
@@ -112,9 +122,15 @@ impl GpuBackend {
     pub fn fits(ctx: &GpuContext, work: super::Workload) -> std::result::Result<(), String> {
         let l = ctx.device.limits();
         let binding = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+        let motion = if work.motion {
+            work.cells as u64 * 16
+        } else {
+            0
+        };
         let buffers = [
             ("map", work.cells as u64 * 4),
             ("samples", (work.robots * work.samples) as u64 * 8),
+            ("motion rates", motion),
         ];
         for (name, bytes) in buffers {
             if bytes > binding {
@@ -205,6 +221,7 @@ impl Backend for GpuBackend {
         self.sampling
             .prepare(ctx, &res, samples, samples.clamp(1, 16))?;
         self.sensing.prepare(ctx, &res, max_points)?;
+        self.motion.reset();
         self.resident = Some(res);
         Ok(())
     }
@@ -242,6 +259,15 @@ impl Backend for GpuBackend {
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {
         let res = resident(&self.resident, list.sweeps.len())?;
         self.sensing.sense(&self.ctx, res, list, beta)
+    }
+
+    fn prepare_motion(&mut self, rates: &MotionRates) -> Result<()> {
+        let res = resident(&self.resident, 0)?;
+        self.motion.prepare(&self.ctx, res, rates)
+    }
+
+    fn advance(&mut self, step: MotionStep) -> Result<()> {
+        self.motion.advance(&self.ctx, step)
     }
 
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
