@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Regenerates the figures under docs/figures/ (shown in README.md, "Figures"): runs three scenarios on
-# the CPU backend (the GPU computes the same numbers) and copies their PNG figures, and the
-# paper scenario's animation, into docs/figures/<scenario>/.
+# Regenerates the figures under docs/figures/ (shown in README.md, "Figures" and "Moving targets"):
+# runs five scenarios on the CPU backend (the GPU computes the same numbers) and copies their PNG
+# figures, and the animations of the paper scenario and the moving-target ones, into
+# docs/figures/<scenario>/.
 #
 #   docs/make-figures.sh            (from anywhere; about a minute with the build)
 #
-# paper-30x30 and room-64 run their full length; warehouse-ros (1006 x 1674 cells, 64 robots)
-# runs 20 iterations. Navigation-function figures: all four robots of the paper scenario, the
-# first two of the others.
+# paper-30x30, room-64 and the moving-target scenarios drift-castaway and drift-den312d run their
+# full length; warehouse-ros (1006 x 1674 cells, 64 robots) runs 20 iterations.
+# Navigation-function figures: all four robots of the paper scenario, the first two of the others.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -29,4 +30,6 @@ run() { # scenario, extra arguments
 run paper-30x30 --animate
 run room-64 --navfn-figures 2 --no-animate
 run warehouse-ros --iterations 20 --navfn-figures 2 --no-animate
+run drift-castaway --navfn-figures 2 --animate
+run drift-den312d --navfn-figures 2 --animate --fig1-iteration 8
 du -sh docs/figures
