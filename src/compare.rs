@@ -7,7 +7,9 @@
 //! A [`Sweep`] is everything that determines the numbers: the scenario (by the SHA-256 of its
 //! file), the strategies in the order given, `K` seeds, the hidden targets `M` and the time
 //! budget `T`. Seed `k` (`k = 0..K-1`) is the scenario's `[search] seed + k` (wrapping): it
-//! seeds the Monte Carlo samples, the hidden targets and their detections. Its [`Pair`]s are
+//! seeds the Monte Carlo samples, the hidden targets and their detections, the `random`
+//! strategy's goals, and the placement of robots the file places at random
+//! ([`crate::Scenario::with_seed`]). Its [`Pair`]s are
 //! the strategies x the seeds, strategy-major in the order given, seeds ascending by `k`
 //! ([`Sweep::pairs`]); [`Shard`] `I/N` takes the pairs whose position in that list is `I`
 //! modulo `N`.
@@ -491,8 +493,7 @@ pub fn run_pair(
             pair.strategy, pair.seed
         ))
     };
-    let mut sc = scenario.clone();
-    sc.params.seed = pair.seed;
+    let sc = scenario.clone().with_seed(pair.seed);
     let mut sim = Simulation::with_backend(&sc, backend).map_err(ctx)?;
     sim.set_strategy(pair.strategy).map_err(ctx)?;
     sim.hide_targets(sweep.targets).map_err(ctx)?;

@@ -422,7 +422,8 @@ struct RunArgs {
     /// Iterations (default: the scenario's `search.iterations`).
     #[arg(long)]
     iterations: Option<usize>,
-    /// Seed (default: the scenario's `search.seed`).
+    /// Seed (default: the scenario's `search.seed`); robots placed at random (`robots.random`)
+    /// are drawn again from it.
     #[arg(long)]
     seed: Option<u64>,
     /// Backend.

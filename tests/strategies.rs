@@ -360,3 +360,30 @@ fn hidden_targets_are_drawn_from_the_prior() {
         );
     }
 }
+
+#[test]
+fn a_new_seed_draws_random_placements_again_and_keeps_given_ones() {
+    let room = load("room-64.toml"); // robots.random = 8
+    assert_eq!(room.random_robots, Some(room.robots.len()));
+    let same = room.clone().with_seed(room.params.seed);
+    assert_eq!(
+        same.robots, room.robots,
+        "the file's own seed gives the file's placement"
+    );
+    let (a, b) = (room.clone().with_seed(1000), room.clone().with_seed(1000));
+    assert_eq!(a.robots, b.robots, "deterministic per seed");
+    assert_eq!(a.params.seed, 1000);
+    assert_ne!(a.robots, room.robots, "another seed, another placement");
+    let mut cells: Vec<usize> = a
+        .robots
+        .iter()
+        .map(|p| p[1] as usize * a.grid.width + p[0] as usize)
+        .collect();
+    assert!(cells.iter().all(|&c| !a.grid.blocked[c]), "on free cells");
+    cells.sort_unstable();
+    cells.dedup();
+    assert_eq!(cells.len(), a.robots.len(), "distinct cells");
+    let paper = load("paper-30x30.toml"); // positions given
+    assert_eq!(paper.random_robots, None);
+    assert_eq!(paper.clone().with_seed(77).robots, paper.robots);
+}

@@ -135,7 +135,7 @@ impl RunManifest {
     pub fn scenario(&self) -> Result<Scenario> {
         let mut sc = Scenario::load(&self.scenario)?;
         if let Some(s) = self.seed {
-            sc.params.seed = s;
+            sc = sc.with_seed(s);
         }
         if let Some(n) = self.iterations {
             sc.params.iterations = n;

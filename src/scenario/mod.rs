@@ -190,6 +190,9 @@ pub struct Scenario {
     pub ros: Option<maps::RosMapInfo>,
     /// How the targets move (`[pod.motion]`); `None`: they stay put.
     pub motion: Option<MotionModel>,
+    /// `Some(n)` when the file placed its `n` robots at random (`robots.random`): then
+    /// [`Scenario::with_seed`] draws them again for the new seed.
+    pub random_robots: Option<usize>,
 }
 
 /// One Gaussian of a POD mixture: `weight * exp(-|q - (x, y)|^2 / (2 sigma^2))`.
@@ -410,7 +413,21 @@ impl Scenario {
             source: None,
             ros: None,
             motion: None,
+            random_robots: None,
         }
+    }
+
+    /// The scenario with `search.seed = seed`; robots the file placed at random
+    /// (`robots.random`) are drawn again from the new seed, so that every seed of a sweep
+    /// (`run --seed`, `compare --seeds`) also starts the team somewhere else.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.params.seed = seed;
+        if let Some(n) = self.random_robots {
+            if let Some(p) = random_positions(&self.grid, n, seed) {
+                self.robots = p;
+            }
+        }
+        self
     }
 
     /// Blocks every cell whose centre lies inside the simple polygon `polygon` (grid
@@ -466,8 +483,11 @@ impl Scenario {
             None => None,
         };
         let params = parse_search(&f.search, path)?;
+        let random = f.robots.random.is_some();
         let (robots, team) = parse_robots(f.robots, path, &grid, params.seed)?;
+        let n = robots.len();
         let mut sc = Scenario::new(grid, pod, robots, params);
+        sc.random_robots = random.then_some(n);
         sc.team = team;
         sc.failures = f.failures;
         sc.name = f.name.unwrap_or_else(|| {
