@@ -102,7 +102,7 @@ pub struct IterationRecord {
     pub failed: Vec<u32>,
     /// POD mass left after the iteration's sensing.
     pub mass: f64,
-    /// `1 - mass / initial mass`.
+    /// `max(0, 1 - mass / initial mass)` (motion may add an f32 rounding of mass).
     pub detected_fraction: f64,
     /// Per robot.
     pub robots: Vec<RobotRecord>,
@@ -1188,8 +1188,9 @@ impl Simulation {
             cumulative_time: self.time,
             failed: plan.failed,
             mass: self.mass,
+            // at least 0: motion may add an f32 rounding's worth of mass (`crate::motion`)
             detected_fraction: if self.initial_mass > 0.0 {
-                1.0 - self.mass / self.initial_mass
+                (1.0 - self.mass / self.initial_mass).max(0.0)
             } else {
                 0.0
             },
