@@ -690,22 +690,24 @@ impl Simulation {
                 let (labels, me) = region_in(strategy, fixed, free, partition, r.id, i);
                 field.prepare(labels, me, labels.boxes[me]);
                 let mut lane_start = 0;
-                let cands: Vec<u32> = match strategy {
-                    Strategy::VoronoiArgmax => st::argmax_order(labels, me, pod),
-                    Strategy::Lloyd => st::centroid_order(labels, me, pod),
-                    Strategy::Greedy => shared.clone(),
-                    Strategy::Random => st::random_goals(&shared, seed, r.id, it),
+                // greedy: every robot walks the one shared order (no copy per robot)
+                let cands: std::borrow::Cow<'_, [u32]> = match strategy {
+                    Strategy::VoronoiArgmax => st::argmax_order(labels, me, pod).into(),
+                    Strategy::Lloyd => st::centroid_order(labels, me, pod).into(),
+                    Strategy::Greedy => shared.as_slice().into(),
+                    Strategy::Random => st::random_goals(&shared, seed, r.id, it).into(),
                     Strategy::Lawnmower => {
                         let lanes = &fixed.as_ref().expect("prepared").1[r.id as usize];
                         if lanes.is_empty() {
-                            Vec::new()
+                            Vec::new().into()
                         } else {
                             lane_start = progress[r.id as usize] as usize % lanes.len();
-                            lanes[lane_start..]
+                            let v: Vec<u32> = lanes[lane_start..]
                                 .iter()
                                 .chain(&lanes[..lane_start])
                                 .copied()
-                                .collect()
+                                .collect();
+                            v.into()
                         }
                     }
                     Strategy::VoronoiMc => unreachable!("planned by stage_navfn"),
