@@ -23,7 +23,6 @@
 //!    ([`sensing::SensingMode::Swept`]) or final position ([`sensing::SensingMode::AtGoal`])
 //!    came within `R` of the cell centre; all robots decay the one global map (step 7 of the
 //!    paper). (`shaders/sensing.wgsl`)
-//!
 //! 7. [`motion`] — optional (`[pod.motion]`): the targets drift and diffuse; the map is advanced
 //!    by the iteration's time with a conservative finite-volume scheme, and so are the hidden
 //!    targets. (`shaders/motion.wgsl`)
@@ -33,20 +32,20 @@
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
 //! ## Strategies and hidden targets
-//! [`strategy`] lists the paper's algorithm and the baselines it is compared against
-//! (`voronoi-argmax`, `lawnmower`, `lloyd`, `greedy`, `random`; [`Simulation::set_strategy`]);
-//! all share the control law, navigation function and sensing. [`targets`] hides targets drawn
+//! [`strategy`] has the paper's algorithm ([`Strategy::VoronoiMc`]) and the baselines it is
+//! compared against: [`Strategy::VoronoiArgmax`] (exact maximum over `D_i`),
+//! [`Strategy::Lawnmower`] (boustrophedon sweep), [`Strategy::Lloyd`] (weighted-centroid
+//! coverage), [`Strategy::Greedy`] and [`Strategy::Random`] (no partition); chosen with
+//! [`Simulation::set_strategy`], all share the control law, navigation function and sensing. [`targets`] hides targets drawn
 //! from the prior and detects each sensing of one with probability `1 - beta`
-//! ([`Simulation::hide_targets`]).
+//! ([`Simulation::hide_targets`]). [`compare`] runs a scenario with several [`Strategy`]s over
+//! several seeds for one time budget and computes the statistics that compare them (`podsearch
+//! compare`, sharded across machines and combined again by `podsearch merge`).
 //!
 //! The stages that touch every cell sit behind [`backend::Backend`]: [`backend::CpuBackend`]
 //! and, with the default `gpu` feature, `backend::GpuBackend` (device and queue made by it or
 //! handed in by the caller). Output (JSON, CSV, npy, PNG figures) is in [`output`], kept out of
 //! the core.
-//!
-//! [`compare`] runs a scenario with several [`Strategy`]s over several seeds for one time
-//! budget and computes the statistics that compare them (`podsearch compare`, sharded across
-//! machines and combined again by `podsearch merge`).
 //!
 //! ## Quick start
 //! ```
