@@ -5,7 +5,7 @@
 //!
 //! # A sweep
 //! A [`Sweep`] is everything that determines the numbers: the scenario (by the SHA-256 of its
-//! file), the strategies in the order given, `K` seeds, the hidden targets `M` and the time
+//! file and of what it loads, [`crate::Scenario::file_digest`]), the strategies in the order given, `K` seeds, the hidden targets `M` and the time
 //! budget `T`. Seed `k` (`k = 0..K-1`) is the scenario's `[search] seed + k` (wrapping): it
 //! seeds the Monte Carlo samples, the hidden targets and their detections, the `random`
 //! strategy's goals, and the placement of robots the file places at random
@@ -61,7 +61,7 @@ pub const MAX_SEEDS: u32 = 1 << 20;
 pub struct Sweep {
     /// The scenario's `name`.
     pub scenario_name: String,
-    /// SHA-256 (hex) of the scenario file's bytes.
+    /// SHA-256 (hex) of the scenario file and everything it loads ([`crate::Scenario::file_digest`]).
     pub scenario_sha256: String,
     /// The strategies, in the order given (the order of the rows and of the tables).
     pub strategies: Vec<Strategy>,

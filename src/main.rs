@@ -207,7 +207,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let abs = std::fs::canonicalize(&scenario).map_err(|e| Error::io(&scenario, e))?;
     let sweep = podsearch::compare::Sweep {
         scenario_name: sc.name.clone(),
-        scenario_sha256: output::compare::file_sha256(&abs)?,
+        scenario_sha256: Scenario::file_digest(&abs)?,
         strategies,
         base_seed: sc.params.seed,
         seeds,

@@ -823,3 +823,37 @@ fn shards_on_the_gpu_and_the_cpu_merge_to_the_cpu_files() {
         );
     }
 }
+
+#[test]
+fn a_sweep_is_recognised_by_what_its_scenario_loads_not_only_its_file() {
+    // the same TOML naming a map that changed in between: another sweep, refused
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    let map = std::fs::read_to_string(root.join("maps/room-64-64-16.map")).unwrap();
+    std::fs::write(d.join("room.map"), &map).unwrap();
+    let toml = std::fs::read_to_string(root.join("room-64.toml"))
+        .unwrap()
+        .replace("maps/room-64-64-16.map", "room.map")
+        .replace("iterations = 60", "iterations = 4");
+    let sc = d.join("room.toml");
+    std::fs::write(&sc, toml).unwrap();
+    let args = ["--seeds", "1", "--strategies", "voronoi-mc"];
+    let out = d.join("out");
+    ok(&compare(&sc, &out, &args));
+    let digest = podsearch::Scenario::file_digest(&sc).unwrap();
+    // block one more free cell (the first '.' of the grid), same size and TOML
+    let at = map.find("map\n").unwrap() + 4;
+    let dot = at + map[at..].find('.').unwrap();
+    let mut changed = map.clone();
+    changed.replace_range(dot..dot + 1, "@");
+    std::fs::write(d.join("room.map"), &changed).unwrap();
+    assert_ne!(podsearch::Scenario::file_digest(&sc).unwrap(), digest);
+    let err = fails(&compare(&sc, &out, &args));
+    assert!(err.contains("holds another sweep") && err.contains("scenario_sha256"), "{err}");
+    // and back: the same sweep again, continued (nothing to do)
+    std::fs::write(d.join("room.map"), &map).unwrap();
+    assert_eq!(podsearch::Scenario::file_digest(&sc).unwrap(), digest);
+    let again = ok(&compare(&sc, &out, &args));
+    assert!(again.contains("0 runs now, 1 run from before"), "{again}");
+}

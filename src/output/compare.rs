@@ -95,14 +95,6 @@ pub fn read_manifest(dir: &Path) -> Result<ShardManifest> {
     serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
 }
 
-/// The SHA-256 (hex) of the file at `path` (a scenario), read as [`read_rows`] reads.
-pub fn file_sha256(path: &Path) -> Result<String> {
-    use crate::scenario::input::{read_input, InputKind};
-    use sha2::Digest;
-    let bytes = read_input(path, InputKind::Toml)?;
-    Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
-}
-
 /// Makes `dir` ready for `manifest`'s sweep: an empty or new directory, or one holding the
 /// same sweep (which it continues); anything else is refused.
 fn prepare_dir(dir: &Path, manifest: &ShardManifest) -> Result<()> {

@@ -156,12 +156,10 @@ impl RunManifest {
         serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
     }
 
-    /// The SHA-256 of the scenario file as it is now (hex).
+    /// The SHA-256 of the scenario file and the maps and arrays it loads, as they are now (hex;
+    /// [`Scenario::file_digest`]).
     pub fn scenario_digest(&self) -> Result<String> {
-        use crate::scenario::input::{read_input, InputKind};
-        use sha2::Digest;
-        let bytes = read_input(&self.scenario, InputKind::Toml)?;
-        Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
+        Scenario::file_digest(&self.scenario)
     }
 }
 
@@ -678,7 +676,7 @@ pub fn run(
         let now = manifest.scenario_digest()?;
         if !manifest.scenario_sha256.is_empty() && now != manifest.scenario_sha256 {
             return Err(Error::Usage(format!(
-                "{}: the scenario file changed since the run in {} started; resuming would mix two scenarios (start a new run instead)",
+                "{}: the scenario (the file, or a map or array it loads) changed since the run in {} started; resuming would mix two scenarios (start a new run instead)",
                 manifest.scenario.display(),
                 out.display()
             )));

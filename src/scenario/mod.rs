@@ -417,6 +417,30 @@ impl Scenario {
         }
     }
 
+    /// The SHA-256 (hex) of the scenario file at `path` and of everything it loads: the TOML
+    /// bytes, then the grid (size and obstacles), the POD map and the motion model's field, as
+    /// parsed. Two files that give the same digest give the same runs, so a run directory or a
+    /// compare sweep is recognised by it even when a map or `.npy` file it names changed.
+    pub fn file_digest(path: &Path) -> Result<String> {
+        use sha2::Digest;
+        let bytes = input::read_input(path, input::InputKind::Toml)?;
+        let sc = Self::parse(input::text(path, &bytes)?, path)?;
+        let mut h = sha2::Sha256::new();
+        h.update(&bytes);
+        h.update((sc.grid.width as u64).to_le_bytes());
+        h.update((sc.grid.height as u64).to_le_bytes());
+        h.update(sc.grid.blocked.iter().map(|&b| b as u8).collect::<Vec<u8>>());
+        for v in &sc.pod {
+            h.update(v.to_bits().to_le_bytes());
+        }
+        if let Some(f) = sc.motion.as_ref().and_then(|m| m.field.as_ref()) {
+            for v in f.iter().flatten() {
+                h.update(v.to_bits().to_le_bytes());
+            }
+        }
+        Ok(format!("{:x}", h.finalize()))
+    }
+
     /// The scenario with `search.seed = seed`; robots the file placed at random
     /// (`robots.random`) are drawn again from the new seed, so that every seed of a sweep
     /// (`run --seed`, `compare --seeds`) also starts the team somewhere else.
