@@ -38,7 +38,7 @@
 
 use crate::backend::Backend;
 use crate::error::{Error, Result};
-use crate::scenario::{Scenario, MAX_ITERATIONS};
+use crate::scenario::Scenario;
 use crate::sim::Simulation;
 use crate::strategy::Strategy;
 use std::fmt::Write as _;
@@ -201,6 +201,29 @@ impl Sweep {
 /// `iterations x max_control_steps x dt`; an error when neither is there (`max_control_steps
 /// = 0`, "until the goal", has no such bound) or `given` is not a positive number.
 pub fn time_budget(params: &crate::SearchParams, given: Option<f64>) -> Result<f64> {
+    let t = budget_of(params, given)?;
+    let need = (t / params.dt).ceil() + 1.0;
+    if !(need <= MAX_RUN_ITERATIONS as f64) {
+        return Err(Error::Usage(format!(
+            "--time-budget {}: a run could take ceil(T / dt) + 1 = {need:e} iterations of dt = {}; at most {MAX_RUN_ITERATIONS} are allowed: give a smaller budget",
+            number(t),
+            params.dt
+        )));
+    }
+    Ok(t)
+}
+
+/// `v` for a message or a table: as Rust writes it, in exponent form when very large or small.
+pub fn number(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-3) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The budget given or the scenario's (see [`time_budget`]), not yet bounded.
+fn budget_of(params: &crate::SearchParams, given: Option<f64>) -> Result<f64> {
     match given {
         Some(t) if t.is_finite() && t > 0.0 => Ok(t),
         Some(t) => Err(Error::Usage(format!(
@@ -224,15 +247,20 @@ pub fn time_budget(params: &crate::SearchParams, given: Option<f64>) -> Result<f
 
 /// The most iterations a run of budget `budget` takes: every iteration lasts at least one
 /// control step `dt` when a robot moves, so `ceil(budget / dt) + 1` reach it; never more than
-/// [`MAX_ITERATIONS`] (a run that stops there before `budget` keeps what it has).
+/// [`MAX_RUN_ITERATIONS`], which [`time_budget`] keeps the budget within.
 pub fn iteration_cap(budget: f64, dt: f64) -> u64 {
     let steps = (budget / dt).ceil();
-    if steps.is_finite() && steps + 1.0 < MAX_ITERATIONS as f64 {
+    if steps.is_finite() && steps + 1.0 < MAX_RUN_ITERATIONS as f64 {
         steps as u64 + 1
     } else {
-        MAX_ITERATIONS
+        MAX_RUN_ITERATIONS
     }
 }
+
+/// The most iterations one run of a compare may need ([`iteration_cap`]): a run keeps its rows
+/// in memory until it finishes (about 70 bytes each), so a budget that could need more is
+/// refused up front ([`time_budget`]).
+pub const MAX_RUN_ITERATIONS: u64 = 1 << 20;
 
 /// `I/N`: the `I`-th (0-based) of `N` slices of a sweep's pairs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -410,11 +438,29 @@ pub fn parse_rows(text: &str, file: &Path) -> Result<Vec<Row>> {
         .collect()
 }
 
-/// Checks that `rows` are one whole run of `pair`: its rows only, iterations `-1, 0, 1, ...`
-/// in order, times and found targets non-decreasing.
-pub fn check_run(pair: &Pair, rows: &[Row]) -> std::result::Result<(), String> {
+/// Checks that `rows` are one whole run of `pair` with time budget `budget`: its rows only,
+/// iterations `-1, 0, 1, ...` in order, times and found targets non-decreasing, and complete:
+/// the last row reaches the budget and no earlier one does (a run always gets there within
+/// [`iteration_cap`] iterations, so a run that ends short was cut off).
+pub fn check_run(pair: &Pair, rows: &[Row], budget: f64) -> std::result::Result<(), String> {
     if rows.is_empty() {
         return Err(format!("no rows for {}", pair.stem()));
+    }
+    let n = rows.len();
+    if !(rows[n - 1].time >= budget) {
+        return Err(format!(
+            "{}: ends at iteration {}, search time {} < the time budget {budget}: the run is cut off",
+            pair.stem(),
+            rows[n - 1].iteration,
+            rows[n - 1].time
+        ));
+    }
+    if let Some(r) = rows[..n - 1].iter().find(|r| r.time >= budget) {
+        return Err(format!(
+            "{}: goes on after iteration {} reached the time budget {budget}",
+            pair.stem(),
+            r.iteration
+        ));
     }
     for (k, r) in rows.iter().enumerate() {
         if r.pair() != *pair {
@@ -728,7 +774,7 @@ pub fn group_runs(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Vec<Ro
     }
     for (pair, run) in pairs.iter().zip(&mut runs) {
         run.sort_by_key(|r| r.iteration);
-        check_run(pair, run)?;
+        check_run(pair, run, sweep.time_budget)?;
     }
     Ok(runs)
 }
@@ -1007,7 +1053,7 @@ pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
             let p = sweep.position(pair).expect("a pair of the sweep");
             let mut run = runs.remove(&p).unwrap_or_default();
             run.sort_by_key(|r| r.iteration);
-            check_run(pair, &run).map_err(|e| Error::format(&csv, e))?;
+            check_run(pair, &run, sweep.time_budget).map_err(|e| Error::format(&csv, e))?;
             rows.extend(run);
         }
     }

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 const STRATEGIES: &str = "voronoi-mc,greedy,lawnmower";
 
 /// The three files a whole sweep writes.
-const RESULTS: [&str; 3] = ["compare.csv", "summary.csv", "compare.png"];
+const RESULTS: [&str; 4] = ["compare.csv", "summary.csv", "summary.md", "compare.png"];
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_podsearch"))
@@ -651,6 +651,16 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     assert!(err.contains("--time-budget -3"), "{err}");
     let err = fails(&c("x", &["--jobs", "0"]));
     assert!(err.contains("--jobs 0"), "{err}");
+    // a budget that would need more iterations than a run may keep is refused up front
+    let err = fails(&compare(
+        &paper(),
+        &x,
+        &["--seeds", "1", "--time-budget", "1e300"],
+    ));
+    assert!(
+        err.contains("--time-budget 1e300") && err.contains("smaller budget"),
+        "{err}"
+    );
     assert!(!d.join("x").exists(), "nothing written for bad options");
     // "until the goal" has no time budget of its own
     let until = d.join("until.toml");
@@ -706,6 +716,19 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     }
     let err = fails(&merge(&[&s[0], &s[1], &copy, &s[2]], &m));
     assert!(err.contains("given twice"), "{err}");
+    // a shard whose compare.csv lost its last lines (a torn copy): a run cut off, refused
+    let torn = d.join("s1-torn");
+    std::fs::create_dir(&torn).unwrap();
+    std::fs::copy(s[1].join("shard.json"), torn.join("shard.json")).unwrap();
+    let csv = std::fs::read_to_string(s[1].join("compare.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    let cut = lines[..lines.len() - 2].join("\n") + "\n";
+    std::fs::write(torn.join("compare.csv"), cut).unwrap();
+    let err = fails(&merge(&[&s[0], &torn, &s[2]], &m));
+    assert!(
+        err.contains("cut off") && err.contains("compare.csv"),
+        "{err}"
+    );
     // another scenario file (the same but for a comment) is another sweep
     let other = d.join("other.toml");
     let text = std::fs::read_to_string(paper()).unwrap() + "\n# changed\n";
@@ -850,7 +873,10 @@ fn a_sweep_is_recognised_by_what_its_scenario_loads_not_only_its_file() {
     std::fs::write(d.join("room.map"), &changed).unwrap();
     assert_ne!(podsearch::Scenario::file_digest(&sc).unwrap(), digest);
     let err = fails(&compare(&sc, &out, &args));
-    assert!(err.contains("holds another sweep") && err.contains("scenario_sha256"), "{err}");
+    assert!(
+        err.contains("holds another sweep") && err.contains("scenario_sha256"),
+        "{err}"
+    );
     // and back: the same sweep again, continued (nothing to do)
     std::fs::write(d.join("room.map"), &map).unwrap();
     assert_eq!(podsearch::Scenario::file_digest(&sc).unwrap(), digest);

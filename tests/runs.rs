@@ -421,7 +421,10 @@ fn resume_refuses_what_would_mix_or_hang() {
     let o = resume(&[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
-    assert!(err.contains("scenario (the file, or a map or array it loads) changed"), "{err}");
+    assert!(
+        err.contains("scenario (the file, or a map or array it loads) changed"),
+        "{err}"
+    );
     std::fs::write(&sc, text).unwrap();
     // back as it was: the run completes, drops its checkpoint, and a second resume says so
     let o = resume(&[]);

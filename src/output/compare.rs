@@ -9,8 +9,8 @@
 //!   the pair finishes: a killed compare loses only the pairs in flight, and the same command
 //!   again skips the pairs whose file is there;
 //! * `compare.csv` — every row of the shard's pairs, in canonical order;
-//! * for a whole sweep (no `--shard`, or `0/1`) also `summary.csv` and `compare.png`;
-//!   `podsearch merge` writes these three files from the shards' `compare.csv`, byte for byte
+//! * for a whole sweep (no `--shard`, or `0/1`) also `summary.csv`, `summary.md` and
+//!   `compare.png`; `podsearch merge` writes these four files from the shards' `compare.csv`, byte for byte
 //!   what the unsharded compare writes (both go through [`write_results`] with the same rows).
 
 use super::figures::{self, PALETTE};
@@ -30,6 +30,8 @@ pub const SHARD_MANIFEST: &str = "shard.json";
 pub const ROWS: &str = "compare.csv";
 /// The per-strategy statistics.
 pub const SUMMARY: &str = "summary.csv";
+/// The table of [`summary_table`] as Markdown ([`summary_markdown`]), for reports.
+pub const SUMMARY_MD: &str = "summary.md";
 /// The figure.
 pub const FIGURE: &str = "compare.png";
 /// The folder of the finished pairs' rows.
@@ -148,7 +150,8 @@ pub fn compare(
         let f = run_file(out, pair);
         if f.exists() {
             let rows = read_rows(&f)?;
-            compare::check_run(pair, &rows).map_err(|e| Error::format(&f, e))?;
+            compare::check_run(pair, &rows, manifest.sweep.time_budget)
+                .map_err(|e| Error::format(&f, e))?;
         } else {
             pending.push(*pair);
         }
@@ -208,7 +211,7 @@ pub fn write_rows(path: &Path, rows: &[Row]) -> Result<()> {
     write_atomic(path, compare::rows_csv(rows).as_bytes())
 }
 
-/// Writes a whole sweep's `compare.csv`, `summary.csv` and `compare.png` into `dir` from its
+/// Writes a whole sweep's `compare.csv`, `summary.csv`, `summary.md` and `compare.png` into `dir` from its
 /// rows (in any order: written in canonical order, [`compare::sort_rows`]); returns the files
 /// and the statistics.
 pub fn write_results(
@@ -225,9 +228,11 @@ pub fn write_results(
     write_rows(&rows_path, rows)?;
     let summary = dir.join(SUMMARY);
     write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
+    let md = dir.join(SUMMARY_MD);
+    write_atomic(&md, summary_markdown(sweep, &summaries).as_bytes())?;
     let fig = dir.join(FIGURE);
     super::with_atomic_path(&fig, |p| figure(p, sweep, &runs))?;
-    Ok((vec![rows_path, summary, fig], summaries))
+    Ok((vec![rows_path, summary, md, fig], summaries))
 }
 
 /// Reads the shard directories `dirs`, checks that they are exactly the shards of one sweep
@@ -312,9 +317,80 @@ fn time_cell(t: f64) -> String {
     }
 }
 
+/// The legend of the table's columns.
+const LEGEND: &str = "detected % of the POD mass at 25/50/100 % of T: median [10th-90th percentile] over seeds;\n\
+     T50/T90: median time to 50/90 % (runs that reached it within T; inf: at most half did);\n\
+     dist/mass: team distance at T per detected fraction (cells); target t: median detection time of\n\
+     all runs' hidden targets (detected/hidden); min sep: median of the runs' closest robot-robot\n\
+     distance (cells); close: iterations with two robots under CLOSE cell apart (all runs)\n";
+
+/// The table's heading line: scenario, strategies, seeds, time budget, targets.
+fn table_heading(sweep: &Sweep) -> String {
+    format!(
+        "{}: {} x {} ({}), time budget T = {}, {} per run",
+        sweep.scenario_name,
+        plural(sweep.strategies.len(), "strategy", "strategies"),
+        plural(sweep.seeds as usize, "seed", "seeds"),
+        seed_range(sweep),
+        compare::number(sweep.time_budget),
+        plural(sweep.targets, "hidden target", "hidden targets"),
+    )
+}
+
+/// The legend, with the close-encounter distance filled in.
+fn legend() -> String {
+    LEGEND.replace("CLOSE", &figures::tick(compare::CLOSE_ENCOUNTER))
+}
+
+/// The statistics as a Markdown table (the cells of [`summary_table`]), with its heading and
+/// legend: what `summary.md` holds.
+pub fn summary_markdown(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
+    let rows = table_cells(sweep, summaries);
+    let mut s = format!("{}\n\n", table_heading(sweep));
+    let line = |r: &[String]| format!("| {} |\n", r.join(" | "));
+    s.push_str(&line(&rows[0]));
+    s.push_str(&line(&vec!["---".to_string(); rows[0].len()]));
+    for r in &rows[1..] {
+        let mut r = r.clone();
+        r[0] = format!("`{}`", r[0]);
+        s.push_str(&line(&r));
+    }
+    s.push('\n');
+    s.push_str(&legend().replace('\n', " ").trim_end().replace("  ", " "));
+    s.push('\n');
+    s
+}
+
 /// The statistics as a table for a terminal: a heading line, one line per strategy, and a
 /// legend of the columns.
 pub fn summary_table(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
+    let rows = table_cells(sweep, summaries);
+    let widths: Vec<usize> = (0..rows[0].len())
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut s = format!("{}\n", table_heading(sweep));
+    for r in &rows {
+        let cells: Vec<String> = r
+            .iter()
+            .zip(&widths)
+            .enumerate()
+            .map(|(c, (v, &w))| {
+                if c == 0 {
+                    format!("{v:<w$}")
+                } else {
+                    format!("{v:>w$}")
+                }
+            })
+            .collect();
+        s.push_str(cells.join("  ").trim_end());
+        s.push('\n');
+    }
+    s.push_str(&legend());
+    s
+}
+
+/// The table's cells: a header row, then one row per strategy.
+fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>> {
     let pct = |v: f64| format!("{:.1}", v * 100.0);
     let k = sweep.seeds;
     let mut rows: Vec<Vec<String>> = vec![vec![
@@ -354,42 +430,7 @@ pub fn summary_table(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
         line.push(m.close_encounters.to_string());
         rows.push(line);
     }
-    let widths: Vec<usize> = (0..rows[0].len())
-        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
-        .collect();
-    let mut s = format!(
-        "{}: {} x {} ({}), time budget T = {}, {} per run\n",
-        sweep.scenario_name,
-        plural(sweep.strategies.len(), "strategy", "strategies"),
-        plural(k as usize, "seed", "seeds"),
-        seed_range(sweep),
-        figures::tick(sweep.time_budget),
-        plural(sweep.targets, "hidden target", "hidden targets"),
-    );
-    for r in &rows {
-        let cells: Vec<String> = r
-            .iter()
-            .zip(&widths)
-            .enumerate()
-            .map(|(c, (v, &w))| {
-                if c == 0 {
-                    format!("{v:<w$}")
-                } else {
-                    format!("{v:>w$}")
-                }
-            })
-            .collect();
-        s.push_str(cells.join("  ").trim_end());
-        s.push('\n');
-    }
-    s.push_str(
-        "detected % of the POD mass at 25/50/100 % of T: median [10th-90th percentile] over seeds;\n\
-         T50/T90: median time to 50/90 % (runs that reached it within T; inf: fewer than half);\n\
-         dist/mass: team distance at T per detected fraction (cells); target t: median detection time of\n\
-         all runs' hidden targets (detected/hidden); min sep: median of the runs' closest robot-robot\n\
-         distance (cells); close: iterations with two robots under 1 cell apart (all runs)\n",
-    );
-    s
+    rows
 }
 
 /// Intervals of the common time grid of [`figure`] (it evaluates `GRID_POINTS + 1` times).

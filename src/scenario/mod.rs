@@ -429,7 +429,13 @@ impl Scenario {
         h.update(&bytes);
         h.update((sc.grid.width as u64).to_le_bytes());
         h.update((sc.grid.height as u64).to_le_bytes());
-        h.update(sc.grid.blocked.iter().map(|&b| b as u8).collect::<Vec<u8>>());
+        h.update(
+            sc.grid
+                .blocked
+                .iter()
+                .map(|&b| b as u8)
+                .collect::<Vec<u8>>(),
+        );
         for v in &sc.pod {
             h.update(v.to_bits().to_le_bytes());
         }
