@@ -397,6 +397,20 @@ fn resume_refuses_what_would_mix_or_hang() {
     // a checkpoint that is a FIFO or a device is refused at once, not waited on or read
     let ck = out.join("checkpoint.bin");
     let saved = std::fs::read(&ck).unwrap();
+    // one flipped bit anywhere (header or map) is refused by the checksum, not resumed from
+    for at in [20, saved.len() / 2, saved.len() - 40, saved.len() - 1] {
+        let mut bad = saved.clone();
+        bad[at] ^= 1;
+        std::fs::write(&ck, &bad).unwrap();
+        let o = resume(&[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "byte {at}: {err}");
+        assert!(
+            err.contains("checkpoint.bin") && err.contains("not a podsearch checkpoint"),
+            "byte {at}: {err}"
+        );
+    }
+    std::fs::write(&ck, &saved).unwrap();
     std::fs::remove_file(&ck).unwrap();
     assert!(Command::new("mkfifo").arg(&ck).status().unwrap().success());
     let t0 = Instant::now();

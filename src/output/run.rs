@@ -411,8 +411,13 @@ struct TargetBits {
 }
 
 /// The checkpoint format written: 2 adds the strategy, the hidden targets and the strategy's
-/// progress to version 1 (which reads back with the defaults: the paper's strategy, none).
-const CHECKPOINT_VERSION: u32 = 2;
+/// progress to version 1 (which reads back with the defaults: the paper's strategy, none); 3
+/// ends the file with the SHA-256 of everything before it ([`CHECKSUM`] bytes), so that any
+/// damaged byte is refused rather than resumed from.
+const CHECKPOINT_VERSION: u32 = 3;
+
+/// Bytes of the SHA-256 trailer of version-3 checkpoints.
+const CHECKSUM: usize = 32;
 
 const MAGIC: &[u8; 8] = b"PODSCKP1";
 
@@ -476,6 +481,9 @@ fn write_checkpoint(
             bytes.extend_from_slice(&v.to_bits().to_le_bytes());
         }
     }
+    use sha2::Digest;
+    let sum = sha2::Sha256::digest(&bytes);
+    bytes.extend_from_slice(&sum);
     write_atomic(&dir.join(CHECKPOINT), &bytes)
 }
 
@@ -488,8 +496,11 @@ fn read_checkpoint(
     // a regular file, and no larger than a header plus two maps: checked before reading (the
     // header holds at most MAX_TARGETS hidden targets of under 80 bytes each)
     let len = admit(&p, InputKind::RunState)?;
-    let most =
-        (1 << 20) + 8 * cells as u64 + 16 * (1 << 20) + 80 * crate::scenario::MAX_TARGETS as u64;
+    let most = (1 << 20)
+        + 8 * cells as u64
+        + 16 * (1 << 20)
+        + 80 * crate::scenario::MAX_TARGETS as u64
+        + CHECKSUM as u64;
     if len > most {
         return Err(Error::format(
             &p,
@@ -513,7 +524,17 @@ fn read_checkpoint(
         )));
     }
     let maps = 1 + head.mid as usize;
-    let rest = &bytes[16 + n..];
+    let mut rest = &bytes[16 + n..];
+    if head.version >= 3 {
+        use sha2::Digest;
+        let Some(body) = bytes.len().checked_sub(CHECKSUM).filter(|&b| b >= 16 + n) else {
+            return Err(bad("truncated (no checksum)"));
+        };
+        if sha2::Sha256::digest(&bytes[..body]).as_slice() != &bytes[body..] {
+            return Err(bad("its checksum does not match (the file is damaged)"));
+        }
+        rest = &bytes[16 + n..body];
+    }
     if rest.len() != maps * cells * 4 {
         return Err(bad(&format!(
             "{} map bytes for {} cells",
@@ -708,8 +729,18 @@ pub fn run(
                 ),
             ));
         }
-        let sim = Simulation::resume(sc, backend, &ck)?;
         let curve = Curve::from_jsonl(&out.join(JSONL), head.jsonl_len)?;
+        if curve.points.len() != ck.iteration as usize || ck.iteration as usize > iterations {
+            return Err(Error::format(
+                out.join(CHECKPOINT),
+                format!(
+                    "is at iteration {}, but {JSONL} records {} and the run plans {iterations}: the run directory is damaged",
+                    ck.iteration,
+                    curve.points.len()
+                ),
+            ));
+        }
+        let sim = Simulation::resume(sc, backend, &ck)?;
         let jsonl = Stream::reopen(out.join(JSONL), head.jsonl_len)?;
         let trajectories = Stream::reopen(out.join(TRAJECTORIES), head.trajectories_len)?;
         (sim, jsonl, trajectories, curve, mid)
