@@ -1,6 +1,6 @@
 // The motion model: one sub-step of drift and diffusion of the POD map is `flux` then
 // `transport`. CPU twin: src/motion.rs (`flux`, `transport`, `cell_update`). Needs the shared
-// constants (CELL_GROUP, MOTION_TILE, MOTION_FLUSH_BITS: src/shaders.rs).
+// constants (CELL_GROUP, MOTION_TILE, MOTION_FLUSH_BITS, FACE_E/W/S/N: src/shaders.rs).
 //
 // Exactness: `flux` only multiplies, `transport` only adds and subtracts values it loaded, in
 // one fixed association order. No product feeds an addition in any kernel, so no compiler can
@@ -17,7 +17,8 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-// Per cell, the outward rate of each face (E, W, S, N; zero on closed faces). Resident.
+// Per cell, the outward rate of each face (components FACE_E, FACE_W, FACE_S, FACE_N; zero on
+// closed faces). Resident.
 @group(0) @binding(1) var<storage, read> rates: array<vec4<f32>>;
 // The POD map, shared with sensing.wgsl (resident).
 @group(0) @binding(2) var<storage, read_write> pod: array<f32>;
@@ -75,7 +76,10 @@ fn transport(
     let cell = row * params.width + col;
     let h = (lid.y + 1u) * side + lid.x + 1u;
     let own = tile[h];
-    let sent = ((own.x + own.y) + own.z) + own.w;
+    let sent = ((own[FACE_E] + own[FACE_W]) + own[FACE_S]) + own[FACE_N];
     let kept = flush(pod[cell] - sent);
-    pod[cell] = (((kept + tile[h + 1u].y) + tile[h - 1u].x) + tile[h + side].w) + tile[h - side].z;
+    // what the east neighbour sends west, the west one east, the south one north, the north
+    // one south
+    pod[cell] = (((kept + tile[h + 1u][FACE_W]) + tile[h - 1u][FACE_E]) + tile[h + side][FACE_N])
+        + tile[h - side][FACE_S];
 }

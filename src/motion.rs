@@ -7,7 +7,7 @@
 //!
 //! # The model
 //! Every free cell has, per face `d` in the order **E, W, S, N** (`+x`, `-x`, `+y`, `-y`;
-//! `x` is the column, `y` the row, row 0 at the top; [`FACES`]), an outward rate in `f32`:
+//! `x` is the column, `y` the row, row 0 at the top; [`E`], [`W`], [`S`], [`N`]), an outward rate in `f32`:
 //!
 //! ```text
 //! rate[c][d] = max(u_d, 0) + D     (cells per time unit)
@@ -81,8 +81,8 @@ use crate::rng::{philox4x32_10, seed_key, stream};
 use crate::targets::HiddenTarget;
 use rayon::prelude::*;
 
-/// The faces of a cell, in the order every kernel uses: east, west, south, north.
-pub const FACES: [&str; 4] = ["E", "W", "S", "N"];
+// The faces of a cell, in the order every kernel uses: east, west, south, north (the WGSL
+// gets them as FACE_E .. FACE_N from `crate::shaders::constants`).
 /// East face (`+x`, the next column).
 pub const E: usize = 0;
 /// West face (`-x`).

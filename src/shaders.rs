@@ -56,7 +56,11 @@ pub fn constants() -> String {
          const FIXED_ONE: i32 = {one};\n\
          const FIXED_HALF: i32 = {half};\n\
          const MOTION_TILE: u32 = {motion_tile}u;\n\
-         const MOTION_FLUSH_BITS: u32 = {flush}u;\n",
+         const MOTION_FLUSH_BITS: u32 = {flush}u;\n\
+         const FACE_E: u32 = {e}u;\n\
+         const FACE_W: u32 = {w}u;\n\
+         const FACE_S: u32 = {s}u;\n\
+         const FACE_N: u32 = {n}u;\n",
         tile = crate::voronoi::TILE,
         cand = CAND_MAX,
         robot = ROBOT_GROUP,
@@ -67,6 +71,10 @@ pub fn constants() -> String {
         half = one / 2,
         motion_tile = MOTION_TILE,
         flush = crate::motion::FLUSH_BELOW.to_bits(),
+        e = crate::motion::E,
+        w = crate::motion::W,
+        s = crate::motion::S,
+        n = crate::motion::N,
     )
 }
 

@@ -125,6 +125,16 @@ fn the_shared_constants_are_the_rust_values_and_defined_once() {
         const_value(&motion, "MOTION_FLUSH_BITS") as u32,
         podsearch::motion::FLUSH_BELOW.to_bits()
     );
+    // the face order of the rate and flux vectors is Rust's
+    use podsearch::motion::{E, N, S, W};
+    for (name, face) in [("FACE_E", E), ("FACE_W", W), ("FACE_S", S), ("FACE_N", N)] {
+        assert_eq!(const_value(&motion, name), face as i64, "{name}");
+    }
+    // and the kernel indexes its vectors by those names, never by a swizzle
+    let kernel = podsearch::shaders::MOTION;
+    for swizzle in ["own.x", "own.y", "own.z", "own.w", "].x", "].y", "].z", "].w"] {
+        assert!(!kernel.contains(swizzle), "motion.wgsl uses `{swizzle}`");
+    }
     // no kernel file defines them again or sizes a workgroup with a literal
     use podsearch::shaders::{MOTION, RNG, SAMPLING, SENSING, VORONOI};
     for (file, src) in [
@@ -296,7 +306,7 @@ fn no_motion_kernel_has_a_product_that_feeds_an_addition() {
     // and the check can fail: a kernel with a multiply-add is caught
     let src = podsearch::shaders::motion()
         .source
-        .replace("let sent = ((own.x + own.y)", "let sent = ((own.x * own.y)");
+        .replace("let sent = ((own[FACE_E] + own[FACE_W])", "let sent = ((own[FACE_E] * own[FACE_W])");
     let bad = float_ops(&parse(&src));
     assert!(bad.iter().any(|(n, a, m)| n == "transport" && *a && *m));
 }
