@@ -13,6 +13,12 @@ use crate::error::{Error, Result};
 /// a `.npy` being read, with slack (measured: about 38 B/cell on a 4000 x 4000 run).
 pub const BYTES_PER_CELL: u64 = 48;
 
+/// Bytes per cell a motion model (`[pod.motion]`) adds: four `f32` rates (16), the per-cell
+/// upload of a field's rates for the GPU (16), the `[vx, vy]` field (8), scratch (4), slack.
+pub const BYTES_PER_MOTION_CELL: u64 = 48;
+/// Bytes per cell a baseline strategy ([`crate::Strategy`] other than `voronoi-mc`) adds: the
+/// map read back (4), its own label fields (8) and candidate order (4).
+pub const BYTES_PER_STRATEGY_CELL: u64 = 16;
 /// Bytes per Monte Carlo sample kept per robot (sample, order, candidate).
 pub const BYTES_PER_SAMPLE: u64 = 24;
 

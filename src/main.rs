@@ -223,8 +223,11 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         // the cores, but no more runs at a time than the memory holds
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let w = backend::Workload::of(&sc);
-        let need =
-            podsearch::admission::estimate(w.cells as u64, w.robots as u64, w.samples as u64);
+        let cells = w.cells as u64;
+        let per_cell = sc.motion.is_some() as u64 * podsearch::admission::BYTES_PER_MOTION_CELL
+            + podsearch::admission::BYTES_PER_STRATEGY_CELL;
+        let need = podsearch::admission::estimate(cells, w.robots as u64, w.samples as u64)
+            .saturating_add(cells.saturating_mul(per_cell));
         let fit = podsearch::admission::available().map_or(cores as u64, |a| a / need.max(1));
         cores.min(fit as usize).max(1)
     });

@@ -154,6 +154,10 @@ pub struct Simulation {
     hidden: Vec<HiddenTarget>,
     /// Per robot id: the strategy's own progress (see [`Checkpoint::progress`]).
     progress: Vec<u32>,
+    /// The scenario's file (for messages), or `<scenario>`.
+    source: std::path::PathBuf,
+    /// The memory the run was admitted with ([`crate::admission`]).
+    need: u64,
     /// The scenario's starting sites and homes (the lawnmower's fixed partition).
     initial_sites: Vec<[i32; 2]>,
     initial_homes: Vec<u32>,
@@ -253,11 +257,14 @@ impl Simulation {
     /// A simulation of `scenario` on `backend` (validates the scenario first).
     pub fn with_backend(scenario: &Scenario, mut backend: Box<dyn Backend>) -> Result<Self> {
         scenario.validate()?;
+        let cells = scenario.grid.cells() as u64;
+        let motion = scenario.motion.is_some() as u64 * crate::admission::BYTES_PER_MOTION_CELL;
         let need = crate::admission::estimate(
-            scenario.grid.cells() as u64,
+            cells,
             scenario.robots.len() as u64,
             scenario.params.samples as u64,
-        );
+        )
+        .saturating_add(cells.saturating_mul(motion));
         let file = scenario
             .source
             .clone()
@@ -352,6 +359,8 @@ impl Simulation {
             progress: vec![0; n],
             initial_sites,
             initial_homes,
+            source: file,
+            need,
             fixed: None,
             free: None,
             pod_cpu: Vec::new(),
@@ -543,6 +552,15 @@ impl Simulation {
                 "cannot change the strategy between plan() and observe(): finish the iteration first"
                     .into(),
             ));
+        }
+        if strategy != Strategy::VoronoiMc {
+            // the baselines hold a copy of the map and regions of their own
+            let cells = self.grid.cells() as u64;
+            let need = self
+                .need
+                .saturating_add(cells.saturating_mul(crate::admission::BYTES_PER_STRATEGY_CELL));
+            let what = format!("strategy {strategy}");
+            crate::admission::check(&self.source, &what, need)?;
         }
         self.strategy = strategy;
         Ok(())

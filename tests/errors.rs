@@ -530,3 +530,49 @@ fn bad_motion_fields() {
     assert_eq!(m.diffusion, 0.01);
     assert_eq!(m.drift, [0.0, 0.0]);
 }
+
+#[test]
+fn motion_and_baseline_strategies_count_in_the_memory_estimate() {
+    // drift-castaway (200 x 200): a limit that holds the static run but not the motion
+    // model's rates, and one that holds the run but not a baseline's copies of the map
+    use podsearch::admission::{estimate, BYTES_PER_MOTION_CELL, BYTES_PER_STRATEGY_CELL};
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    let sc = podsearch::Scenario::load(root.join("drift-castaway.toml")).unwrap();
+    let cells = sc.grid.cells() as u64;
+    let base = estimate(cells, sc.robots.len() as u64, sc.params.samples as u64);
+    let run = |limit: u64, extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
+            .env("PODSEARCH_MEMORY_LIMIT", limit.to_string())
+            .args(["run", root.join("drift-castaway.toml").to_str().unwrap()])
+            .args(["--out", dir.path().join("o").to_str().unwrap()])
+            .args(["--iterations", "1", "--no-figures", "--backend", "cpu"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let with_motion = base + cells * BYTES_PER_MOTION_CELL;
+    let o = run(with_motion - 1, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("drift-castaway.toml") && err.contains("memory"),
+        "{err}"
+    );
+    let o = run(with_motion, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // the baseline adds its own per-cell bytes on top of the static estimate
+    let o = run(with_motion, &["--strategy", "greedy"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("strategy greedy") && err.contains("memory"),
+        "{err}"
+    );
+    assert!(run(
+        with_motion.max(base + cells * BYTES_PER_STRATEGY_CELL),
+        &["--strategy", "voronoi-mc"]
+    )
+    .status
+    .success());
+}

@@ -132,7 +132,9 @@ fn the_shared_constants_are_the_rust_values_and_defined_once() {
     }
     // and the kernel indexes its vectors by those names, never by a swizzle
     let kernel = podsearch::shaders::MOTION;
-    for swizzle in ["own.x", "own.y", "own.z", "own.w", "].x", "].y", "].z", "].w"] {
+    for swizzle in [
+        "own.x", "own.y", "own.z", "own.w", "].x", "].y", "].z", "].w",
+    ] {
         assert!(!kernel.contains(swizzle), "motion.wgsl uses `{swizzle}`");
     }
     // no kernel file defines them again or sizes a workgroup with a literal
@@ -304,9 +306,10 @@ fn no_motion_kernel_has_a_product_that_feeds_an_addition() {
     }
     assert!(ops.iter().any(|o| o.0 == "flux") && ops.iter().any(|o| o.0 == "transport"));
     // and the check can fail: a kernel with a multiply-add is caught
-    let src = podsearch::shaders::motion()
-        .source
-        .replace("let sent = ((own[FACE_E] + own[FACE_W])", "let sent = ((own[FACE_E] * own[FACE_W])");
+    let src = podsearch::shaders::motion().source.replace(
+        "let sent = ((own[FACE_E] + own[FACE_W])",
+        "let sent = ((own[FACE_E] * own[FACE_W])",
+    );
     let bad = float_ops(&parse(&src));
     assert!(bad.iter().any(|(n, a, m)| n == "transport" && *a && *m));
 }
