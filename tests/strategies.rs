@@ -329,8 +329,9 @@ fn detection_times_follow_the_remaining_mass() {
     at_goal.params.beta = 0.3;
     detection_band(&at_goal, Strategy::VoronoiMc, 4000, 25);
     let room = load("room-64.toml");
-    detection_band(&room, Strategy::Lawnmower, 3000, 20);
-    detection_band(&room, Strategy::Greedy, 3000, 20);
+    for s in Strategy::ALL {
+        detection_band(&room, s, 3000, 20);
+    }
 }
 
 #[test]
