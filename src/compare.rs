@@ -738,7 +738,7 @@ pub struct StrategySummary {
     pub n_seeds: usize,
     /// Detected fraction at 25 %, 50 % and 100 % of the time budget ([`BUDGET_FRACTIONS`]).
     pub fraction: [Spread; 3],
-    /// Median time to 50 % of the mass (`inf` when fewer than half of the runs got there).
+    /// Median time to 50 % of the mass (`inf` when at most half of the runs got there).
     pub t50: f64,
     /// Runs that reached 50 % within the budget.
     pub t50_reached: usize,

@@ -89,27 +89,37 @@ struct CompareArgs {
     #[arg(long, value_name = "A,B,...")]
     strategies: Option<String>,
     /// Seeds per strategy: seed k is the scenario's `search.seed` + k, k = 0..K-1.
-    #[arg(long, value_name = "K", default_value_t = 10)]
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 10,
+        allow_negative_numbers = true
+    )]
     seeds: u32,
     /// Hidden targets per run, drawn from the initial POD map with the run's seed.
-    #[arg(long, value_name = "M", default_value_t = 0)]
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0,
+        allow_negative_numbers = true
+    )]
     targets: usize,
     /// Search time of every run, in time units (cells / u_max) (default: the scenario's
     /// iterations x max_control_steps x dt).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     time_budget: Option<f64>,
     /// Output directory (a rerun of the same command continues it).
     #[arg(long, default_value = "compare-out")]
     out: PathBuf,
     /// Run only slice I of N (0-based) of the (strategy, seed) pairs and write its
     /// compare.csv; combine the N directories with `podsearch merge`.
-    #[arg(long, value_name = "I/N")]
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
     shard: Option<String>,
     /// Backend (with a GPU the runs take turns on the one device).
     #[arg(long, value_enum, default_value = "cpu")]
     backend: BackendArg,
     /// Runs at a time (default: the CPU cores, as many as the memory holds; 1 on a GPU).
-    #[arg(long, value_name = "J")]
+    #[arg(long, value_name = "J", allow_negative_numbers = true)]
     jobs: Option<usize>,
     /// No progress bar and no notes on stderr (the table still goes to stdout).
     #[arg(long)]
@@ -192,7 +202,14 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         None => Strategy::ALL.to_vec(),
         Some(list) => list
             .split(',')
-            .map(|s| parse_strategy("--strategies", s))
+            .map(|s| {
+                if s.trim().is_empty() {
+                    return Err(Error::Usage(format!(
+                        "--strategies `{list}`: an empty name; give names separated by commas, e.g. voronoi-mc,greedy"
+                    )));
+                }
+                parse_strategy("--strategies", s)
+            })
             .collect::<Result<Vec<_>>>()?,
     };
     let shard = match &shard {
@@ -269,7 +286,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
 
 /// `n run(s)`.
 fn runs(n: usize) -> String {
-    format!("{n} run{}", if n == 1 { "" } else { "s" })
+    output::compare::plural(n, "run", "runs")
 }
 
 fn cmd_merge(a: MergeArgs) -> Result<()> {
@@ -281,8 +298,8 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
     say!(
-        "merged {} shards into {}: {}",
-        a.dirs.len(),
+        "merged {} into {}: {}",
+        output::compare::plural(a.dirs.len(), "shard", "shards"),
         a.out.display(),
         names.join(", ")
     );

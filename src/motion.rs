@@ -254,6 +254,10 @@ pub fn open_faces(grid: &Grid) -> Vec<u8> {
 
 impl MotionRates {
     /// The rates of `model` on `grid` (a field must hold one velocity per cell).
+    ///
+    /// # Panics
+    /// When `model.field` does not hold one velocity per cell of `grid` (a scenario checks
+    /// this when it is validated, [`crate::Scenario::validate`]).
     pub fn new(grid: &Grid, model: &MotionModel) -> Self {
         let (w, h) = (grid.width, grid.height);
         let open = open_faces(grid);

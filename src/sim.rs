@@ -37,7 +37,8 @@ pub struct StageSeconds {
     pub labels: f64,
     /// Monte Carlo samples and candidate selection.
     pub sampling: f64,
-    /// Feasibility and navigation functions.
+    /// Feasibility and navigation functions (for the baseline strategies, which draw no samples:
+    /// their goal choice and navigation functions).
     pub navfn: f64,
     /// Control-law integration.
     pub control: f64,

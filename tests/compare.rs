@@ -704,6 +704,23 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     let s: Vec<PathBuf> = (0..3)
         .map(|i| shard(&format!("s{i}"), &format!("{i}/3"), &[]))
         .collect();
+    // another shard of the same sweep into a shard's directory: refused (its runs would mix)
+    let err = fails(&c("s0", &["--shard", "1/3"]));
+    assert!(
+        err.contains("holds shard 0/3") && err.contains("not 1/3"),
+        "{err}"
+    );
+    // merge --out: not a file, not a directory holding other files
+    let file = d.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let err = fails(&merge(&[&s[0], &s[1], &s[2]], &file));
+    assert!(err.contains("is not a directory"), "{err}");
+    let busy = d.join("busy");
+    std::fs::create_dir(&busy).unwrap();
+    std::fs::write(busy.join("notes.txt"), "mine").unwrap();
+    let err = fails(&merge(&[&s[0], &s[1], &s[2]], &busy));
+    assert!(err.contains("holds notes.txt"), "{err}");
+    assert!(!busy.join("compare.csv").exists(), "nothing written there");
     let m = d.join("m");
     let err = fails(&merge(&[&s[0], &s[2]], &m));
     assert!(err.contains("shard 1/3 missing"), "{err}");

@@ -9,27 +9,8 @@ use podsearch::grid::Grid;
 use podsearch::motion::{self, MotionModel, MotionRates};
 use podsearch::{Scenario, SearchParams, Simulation};
 
-type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
-
-/// The CPU and, with an adapter, the GPU (`PODSEARCH_REQUIRE_GPU=1`: no adapter fails).
-#[cfg_attr(not(feature = "gpu"), allow(unused_mut))]
 fn backends() -> Vec<(&'static str, Factory)> {
-    let mut v: Vec<(&'static str, Factory)> =
-        vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];
-    #[cfg(feature = "gpu")]
-    match podsearch::backend::GpuBackend::new() {
-        Ok(_) => v.push((
-            "gpu",
-            Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter"))),
-        )),
-        Err(e) => {
-            if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
-            }
-            eprintln!("motion: GPU cases skipped, no adapter: {e}");
-        }
-    }
-    v
+    common::backends("motion")
 }
 
 /// f32 unit roundoff.

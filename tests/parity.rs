@@ -17,37 +17,9 @@ use podsearch::voronoi::LabelField;
 use podsearch::{Scenario, Simulation};
 use std::path::Path;
 
-type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
-
 /// The backends under test (the CPU is always first and is the reference).
-#[cfg_attr(not(feature = "gpu"), allow(unused_mut))]
 fn backends() -> Vec<(&'static str, Factory)> {
-    let mut v: Vec<(&'static str, Factory)> =
-        vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];
-    #[cfg(feature = "gpu")]
-    {
-        match podsearch::backend::GpuBackend::new() {
-            Ok(b) => {
-                eprintln!("parity: GPU adapter {}", b.info().device);
-                drop(b);
-                v.push((
-                    "gpu",
-                    Box::new(|| {
-                        Box::new(
-                            podsearch::backend::GpuBackend::new().expect("adapter seen before"),
-                        )
-                    }),
-                ));
-            }
-            Err(e) => {
-                if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
-                    panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
-                }
-                eprintln!("parity: GPU cases skipped, no adapter: {e}");
-            }
-        }
-    }
-    v
+    common::backends("parity")
 }
 
 fn scenarios() -> Vec<Scenario> {

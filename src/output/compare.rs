@@ -108,6 +108,14 @@ fn prepare_dir(dir: &Path, manifest: &ShardManifest) -> Result<()> {
                 dir.display()
             )));
         }
+        if old.shard != manifest.shard {
+            return Err(Error::Usage(format!(
+                "{}: holds shard {} of this sweep, not {}; give each shard its own --out",
+                dir.display(),
+                old.shard,
+                manifest.shard
+            )));
+        }
         return Ok(());
     }
     let entries: Vec<String> = std::fs::read_dir(dir)
@@ -240,6 +248,26 @@ pub fn write_results(
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<StrategySummary>)> {
     let canon = |p: &Path| std::fs::canonicalize(p).ok();
     let out_c = canon(out);
+    if out.is_dir() {
+        // a merge writes only the results: another directory's files would mix with them
+        let results = [ROWS, SUMMARY, SUMMARY_MD, FIGURE, SHARD_MANIFEST, RUNS];
+        let other = std::fs::read_dir(out)
+            .map_err(|e| Error::io(out, e))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .find(|n| !results.contains(&n.as_str()) && n != super::run::LOCK);
+        if let Some(n) = other {
+            return Err(Error::Usage(format!(
+                "merge --out {}: holds {n}, which a merge does not write; choose a new or empty directory",
+                out.display()
+            )));
+        }
+    } else if out.exists() {
+        return Err(Error::Usage(format!(
+            "merge --out {}: is not a directory",
+            out.display()
+        )));
+    }
     let mut shards = Vec::with_capacity(dirs.len());
     for d in dirs {
         if out_c.is_some() && canon(d) == out_c {
@@ -294,7 +322,7 @@ fn progress_bar(total: u64, done: u64, show: bool) -> indicatif::ProgressBar {
 }
 
 /// `n` and the noun for it.
-pub(crate) fn plural(n: usize, one: &str, many: &str) -> String {
+pub fn plural(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
 }
 

@@ -5,6 +5,44 @@ use podsearch::grid::{to_fixed, Grid};
 use podsearch::scenario::{gaussian_pod, Gaussian, Scenario, SearchParams};
 use rand::{Rng, SeedableRng};
 
+/// Makes a fresh backend.
+pub type Factory = Box<dyn Fn() -> Box<dyn podsearch::backend::Backend>>;
+
+/// The backends every suite runs on (cubecl-style: written once, run on each): the CPU (the
+/// reference, first) and, with the `gpu` feature and an adapter, the GPU. Without an adapter the
+/// GPU cases are skipped with a note naming `suite`, unless `PODSEARCH_REQUIRE_GPU=1` (set by
+/// `.ci/run`), which makes it a failure.
+#[cfg_attr(not(feature = "gpu"), allow(unused_mut, unused_variables))]
+pub fn backends(suite: &str) -> Vec<(&'static str, Factory)> {
+    let mut v: Vec<(&'static str, Factory)> = vec![(
+        "cpu",
+        Box::new(|| Box::new(podsearch::backend::CpuBackend::new())),
+    )];
+    #[cfg(feature = "gpu")]
+    match podsearch::backend::GpuBackend::new() {
+        Ok(b) => {
+            eprintln!(
+                "{suite}: GPU adapter {}",
+                podsearch::backend::Backend::info(&b).device
+            );
+            drop(b);
+            v.push((
+                "gpu",
+                Box::new(|| {
+                    Box::new(podsearch::backend::GpuBackend::new().expect("adapter seen before"))
+                }),
+            ));
+        }
+        Err(e) => {
+            if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
+            }
+            eprintln!("{suite}: GPU cases skipped, no adapter: {e}");
+        }
+    }
+    v
+}
+
 /// A random grid with rectangular and polygonal obstacles, a random POD mixture and `n`
 /// robots in distinct free cells.
 pub fn random_scenario(seed: u64, w: usize, h: usize, n: usize, density: f64) -> Scenario {
