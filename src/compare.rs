@@ -203,7 +203,7 @@ impl Sweep {
 pub fn time_budget(params: &crate::SearchParams, given: Option<f64>) -> Result<f64> {
     let t = budget_of(params, given)?;
     let need = (t / params.dt).ceil() + 1.0;
-    if !(need <= MAX_RUN_ITERATIONS as f64) {
+    if need.is_nan() || need > MAX_RUN_ITERATIONS as f64 {
         return Err(Error::Usage(format!(
             "--time-budget {}: a run could take ceil(T / dt) + 1 = {need:e} iterations of dt = {}; at most {MAX_RUN_ITERATIONS} are allowed: give a smaller budget",
             number(t),
@@ -447,7 +447,7 @@ pub fn check_run(pair: &Pair, rows: &[Row], budget: f64) -> std::result::Result<
         return Err(format!("no rows for {}", pair.stem()));
     }
     let n = rows.len();
-    if !(rows[n - 1].time >= budget) {
+    if rows[n - 1].time.is_nan() || rows[n - 1].time < budget {
         return Err(format!(
             "{}: ends at iteration {}, search time {} < the time budget {budget}: the run is cut off",
             pair.stem(),
