@@ -302,3 +302,28 @@ fn the_benchmark_plot_is_written_with_readable_ticks() {
     .unwrap();
     assert!(std::fs::metadata(&p).unwrap().len() > 1000);
 }
+
+#[test]
+fn a_log_colour_bar_is_labelled_at_both_ends() {
+    // the bottom always says "<= lo"; the top carries the map's largest value when no decade
+    // tick is near it (a map whose maximum is 0.99 would otherwise end its labels at 0.1)
+    use podsearch::output::figures::Scale;
+    for (lo, hi, top) in [
+        (0.00099, 0.99, Some("0.99")),
+        (0.001, 1.0, None),
+        (2e-6, 0.0213, Some("0.021")),
+    ] {
+        let s = Scale { lo, hi, log: true };
+        let t = s.ticks();
+        assert!(t[0].1.starts_with("<= "), "{t:?}");
+        let (v, label) = t.last().unwrap();
+        match top {
+            Some(want) => assert_eq!((*v, label.as_str()), (hi, want), "{t:?}"),
+            // a decade tick at the top already: nothing added
+            None => assert!((*v - hi).abs() < 1e-12 && label == "1", "{t:?}"),
+        }
+        for w in t.windows(2) {
+            assert!(w[0].0 < w[1].0, "ticks ascend: {t:?}");
+        }
+    }
+}

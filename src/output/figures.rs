@@ -203,6 +203,27 @@ pub fn tick(v: f64) -> String {
     }
 }
 
+/// `v` rounded to `digits` significant digits, written without trailing zeros (`0.99`,
+/// `2.5e-5`).
+fn significant(v: f64, digits: i32) -> String {
+    if v <= 0.0 || !v.is_finite() {
+        return tick(v);
+    }
+    let e = v.log10().floor() as i32;
+    if !(-3..4).contains(&e) {
+        let m = v / 10f64.powi(e);
+        let m = format!("{:.*}", (digits - 1).max(0) as usize, m);
+        return format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'));
+    }
+    let d = (digits - 1 - e).max(0) as usize;
+    let s = format!("{v:.d$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// The part of the grid a map figure shows (cells).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View {
@@ -329,6 +350,10 @@ impl Scale {
                 low
             };
             out.insert(0, (self.lo, format!("<= {low}")));
+            // the top of the bar, when no tick is near it: the map's largest value
+            if out.last().is_some_and(|(v, _)| self.t(*v) < 0.94) {
+                out.push((self.hi, format!("{}", significant(self.hi, 2))));
+            }
             out
         } else {
             let step = nice_step((self.hi - self.lo) / 5.0);
