@@ -352,7 +352,7 @@ impl Scale {
             out.insert(0, (self.lo, format!("<= {low}")));
             // the top of the bar, when no tick is near it: the map's largest value
             if out.last().is_some_and(|(v, _)| self.t(*v) < 0.94) {
-                out.push((self.hi, format!("{}", significant(self.hi, 2))));
+                out.push((self.hi, significant(self.hi, 2)));
             }
             out
         } else {
