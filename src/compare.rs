@@ -109,13 +109,8 @@ impl Sweep {
                 self.seeds
             )));
         }
-        if self.targets > crate::scenario::MAX_TARGETS {
-            return Err(Error::Usage(format!(
-                "--targets {}: at most {} hidden targets are allowed",
-                self.targets,
-                crate::scenario::MAX_TARGETS
-            )));
-        }
+        crate::targets::check_count(self.targets)
+            .map_err(|m| Error::Usage(format!("--targets {}: {m}", self.targets)))?;
         if !(self.time_budget.is_finite() && self.time_budget > 0.0) {
             return Err(Error::Usage(format!(
                 "--time-budget {}: must be a positive number of time units",

@@ -219,12 +219,12 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     if jobs == Some(0) {
         return Err(Error::Usage("--jobs 0: must be at least 1".into()));
     }
-    let sc = Scenario::load(&scenario)?;
+    let (sc, digest) = Scenario::load_with_digest(&scenario)?;
     let budget = podsearch::compare::time_budget(&sc.params, time_budget)?;
     let abs = std::fs::canonicalize(&scenario).map_err(|e| Error::io(&scenario, e))?;
     let sweep = podsearch::compare::Sweep {
         scenario_name: sc.name.clone(),
-        scenario_sha256: Scenario::file_digest(&abs)?,
+        scenario_sha256: digest,
         strategies,
         base_seed: sc.params.seed,
         seeds,

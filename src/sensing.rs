@@ -118,6 +118,17 @@ impl Sweep {
         (self.count as usize).saturating_sub(1).max(1)
     }
 
+    /// True when the fixed-point point `q` (a cell centre) is within the radius of one of the
+    /// sweep's segments: each segment's widened box first ([`in_segment_box`]), then the exact
+    /// test ([`near_segment`]). The test every backend and the hidden targets apply.
+    #[inline]
+    pub fn sees(&self, points: &[[i32; 2]], q: [i32; 2]) -> bool {
+        (0..self.segments()).any(|j| {
+            let (a, b) = self.segment(points, j);
+            in_segment_box(a, b, q, self.margin) && near_segment(a, b, q, self.radius2)
+        })
+    }
+
     /// Segment `j` of the sweep in `points`: its two fixed-point end points (equal for a point).
     #[inline]
     pub fn segment(&self, points: &[[i32; 2]], j: usize) -> ([i32; 2], [i32; 2]) {
@@ -341,12 +352,7 @@ pub fn scatter(
     for s in sweeps {
         for r in s.r0..=s.r1 {
             for c in s.c0..=s.c1 {
-                let q = centre(r, c);
-                let hit = (0..s.segments()).any(|j| {
-                    let (a, b) = s.segment(points, j);
-                    in_segment_box(a, b, q, s.margin) && near_segment(a, b, q, s.radius2)
-                });
-                if hit {
+                if s.sees(points, centre(r, c)) {
                     let i = r as usize * width + c as usize;
                     if counts[i] == 0 {
                         touched.push(i as u32);

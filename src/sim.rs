@@ -166,6 +166,8 @@ pub struct Simulation {
     /// use: the initial partition and each robot id's waypoints (lawnmower), the free space.
     fixed: Option<(LabelField, Vec<Vec<u32>>)>,
     free: Option<LabelField>,
+    /// The free cells (row-major), with `free`.
+    free_cells: Vec<u32>,
     /// The map on the CPU, for the strategies that read it whole.
     pod_cpu: Vec<f32>,
     /// Per active robot, the index of its lawnmower waypoint in this iteration.
@@ -364,6 +366,7 @@ impl Simulation {
             need,
             fixed: None,
             free: None,
+            free_cells: Vec::new(),
             pod_cpu: Vec::new(),
             waypoint: Vec::new(),
             motion,
@@ -571,12 +574,7 @@ impl Simulation {
     /// ([`crate::targets`]); replaces any hidden before. Each iteration's record counts those
     /// detected so far ([`IterationRecord::targets_found`]).
     pub fn hide_targets(&mut self, k: usize) -> Result<()> {
-        if k > crate::scenario::MAX_TARGETS {
-            return Err(Error::Usage(format!(
-                "{k} hidden targets: at most {} are allowed",
-                crate::scenario::MAX_TARGETS
-            )));
-        }
+        targets::check_count(k).map_err(|m| Error::Usage(format!("{k} hidden targets: {m}")))?;
         if k > 0 && self.mass.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::Usage(
                 "hidden targets need a map with positive mass to draw them from".into(),
@@ -670,6 +668,7 @@ impl Simulation {
             }
             Strategy::Greedy | Strategy::Random if self.free.is_none() => {
                 self.free = Some(crate::strategy::free_space_labels(&self.grid));
+                self.free_cells = crate::strategy::free_cells(&self.grid);
             }
             _ => {}
         }
@@ -689,12 +688,14 @@ impl Simulation {
         }
         let n = self.robots.len();
         let w = self.grid.width;
-        let shared: Vec<u32> = match strategy {
-            Strategy::Greedy => st::greedy_order(&self.grid, &self.pod_cpu),
-            Strategy::Random => (0..self.grid.cells() as u32)
-                .filter(|&c| !self.grid.blocked[c as usize])
-                .collect(),
+        // greedy: one order of the free cells for every robot; random draws from them
+        let greedy = match strategy {
+            Strategy::Greedy => st::greedy_order(&self.free_cells, &self.pod_cpu),
             _ => Vec::new(),
+        };
+        let shared: &[u32] = match strategy {
+            Strategy::Greedy => &greedy,
+            _ => &self.free_cells,
         };
         self.fields.resize_with(n, NavField::default);
         let (seed, it) = (self.params.seed, self.iteration);
@@ -713,8 +714,8 @@ impl Simulation {
                 let cands: std::borrow::Cow<'_, [u32]> = match strategy {
                     Strategy::VoronoiArgmax => st::argmax_order(labels, me, pod).into(),
                     Strategy::Lloyd => st::centroid_order(labels, me, pod).into(),
-                    Strategy::Greedy => shared.as_slice().into(),
-                    Strategy::Random => st::random_goals(&shared, seed, r.id, it).into(),
+                    Strategy::Greedy => shared.into(),
+                    Strategy::Random => st::random_goals(shared, seed, r.id, it).into(),
                     Strategy::Lawnmower => {
                         let lanes = &fixed.as_ref().expect("prepared").1[r.id as usize];
                         if lanes.is_empty() {
@@ -905,13 +906,11 @@ impl Simulation {
         for g in 0..self.group_beta.len() {
             let beta = self.group_beta[g];
             self.sweeps.clear();
-            self.ids.clear();
             for (i, robot) in self.robots.iter().enumerate() {
                 let id = robot.id as usize;
                 if self.beta_group[id] != g {
                     continue;
                 }
-                self.ids.push(robot.id);
                 let r2 = self.radius2[id];
                 match self.params.sensing {
                     SensingMode::Swept => {
@@ -925,7 +924,7 @@ impl Simulation {
             }
             if !self.sweeps.is_empty() {
                 self.backend.sense(&self.sweeps, beta)?;
-                self.detect_targets(beta);
+                self.detect_targets(g);
             }
         }
         for ((robot, path), &home) in self
@@ -942,17 +941,27 @@ impl Simulation {
         Ok(())
     }
 
-    /// Marks the hidden targets that the sweeps of one `beta` group (robot ids in `self.ids`)
-    /// detect in this iteration ([`targets::detects`]).
-    fn detect_targets(&mut self, beta: f32) {
+    /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot of the group,
+    /// in partition order) detect in this iteration ([`targets::detects`]).
+    fn detect_targets(&mut self, g: usize) {
+        if self.hidden.is_empty() {
+            return;
+        }
         let w = self.grid.width as u32;
-        let (seed, it) = (self.params.seed, self.iteration);
+        let (seed, it, beta) = (self.params.seed, self.iteration, self.group_beta[g]);
+        let group = &self.beta_group;
+        let ids: Vec<u32> = self
+            .robots
+            .iter()
+            .filter(|r| group[r.id as usize] == g)
+            .map(|r| r.id)
+            .collect();
         for (t, target) in self.hidden.iter_mut().enumerate() {
             if target.iteration.is_some() {
                 continue;
             }
             let (r, c) = ((target.cell / w) as i32, (target.cell % w) as i32);
-            let found = self.sweeps.sweeps.iter().zip(&self.ids).any(|(s, &id)| {
+            let found = self.sweeps.sweeps.iter().zip(&ids).any(|(s, &id)| {
                 targets::sweep_covers(s, &self.sweeps.points, r, c)
                     && targets::detects(seed, t as u32, it, id, beta)
             });

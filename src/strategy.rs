@@ -132,25 +132,30 @@ fn sort_by_mass(cells: &mut [u32], pod: &[f32]) {
 /// The `M`-weighted centroid `(x, y)` of the cells of `D_me` (cell centres; the unweighted
 /// centroid when `D_me` holds no mass).
 pub fn weighted_centroid(labels: &LabelField, me: usize, pod: &[f32]) -> [f64; 2] {
-    let w = labels.width;
-    let cells = own_cells(labels, me, labels.boxes[me]);
-    let (mut m, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
-    for &c in &cells {
-        let v = pod[c as usize].max(0.0) as f64;
-        let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
-        m += v;
-        sx += v * (col + 0.5);
-        sy += v * (r + 0.5);
+    centroid_of(&own_cells(labels, me, labels.boxes[me]), labels.width, pod)
+}
+
+/// The centroid of `cells` (row-major on a grid `w` wide) weighted by `pod`, or with weight 1
+/// each when they hold no mass.
+fn centroid_of(cells: &[u32], w: usize, pod: &[f32]) -> [f64; 2] {
+    let sums = |weight: &dyn Fn(u32) -> f64| {
+        let (mut m, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+        for &c in cells {
+            let v = weight(c);
+            let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
+            m += v;
+            sx += v * (col + 0.5);
+            sy += v * (r + 0.5);
+        }
+        (m, sx, sy)
+    };
+    let (mut m, mut sx, mut sy) = sums(&|c| pod[c as usize].max(0.0) as f64);
+    if m <= 0.0 {
+        // no mass: every cell counts once (m = the number of cells, at least one)
+        (m, sx, sy) = sums(&|_| 1.0);
+        m = m.max(1.0);
     }
-    if m > 0.0 {
-        return [sx / m, sy / m];
-    }
-    let n = cells.len().max(1) as f64;
-    let (sx, sy) = cells.iter().fold((0.0, 0.0), |(x, y), &c| {
-        let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
-        (x + col + 0.5, y + r + 0.5)
-    });
-    [sx / n, sy / n]
+    [sx / m, sy / m]
 }
 
 /// [`Strategy::Lloyd`]: the cells of `D_me` nearest first to its `M`-weighted centroid (ties:
@@ -158,8 +163,9 @@ pub fn weighted_centroid(labels: &LabelField, me: usize, pod: &[f32]) -> [f64; 2
 /// centroid.
 pub fn centroid_order(labels: &LabelField, me: usize, pod: &[f32]) -> Vec<u32> {
     let w = labels.width;
-    let g = weighted_centroid(labels, me, pod);
-    let mut cells: Vec<(f64, u32)> = own_cells(labels, me, labels.boxes[me])
+    let own = own_cells(labels, me, labels.boxes[me]);
+    let g = centroid_of(&own, w, pod);
+    let mut cells: Vec<(f64, u32)> = own
         .into_iter()
         .map(|c| {
             let (r, col) = ((c as usize / w) as f64, (c as usize % w) as f64);
@@ -259,11 +265,18 @@ pub fn free_space_labels(grid: &Grid) -> LabelField {
     }
 }
 
-/// [`Strategy::Greedy`]: every free cell from the highest `M` down (ties: lowest index).
-pub fn greedy_order(grid: &Grid, pod: &[f32]) -> Vec<u32> {
-    let mut cells: Vec<u32> = (0..grid.cells() as u32)
+/// The free cells of `grid`, row-major: the candidates of [`Strategy::Greedy`] and
+/// [`Strategy::Random`].
+pub fn free_cells(grid: &Grid) -> Vec<u32> {
+    (0..grid.cells() as u32)
         .filter(|&c| !grid.blocked[c as usize])
-        .collect();
+        .collect()
+}
+
+/// [`Strategy::Greedy`]: the `free` cells ([`free_cells`]) from the highest `M` down (ties:
+/// lowest index).
+pub fn greedy_order(free: &[u32], pod: &[f32]) -> Vec<u32> {
+    let mut cells = free.to_vec();
     sort_by_mass(&mut cells, pod);
     cells
 }

@@ -9,7 +9,7 @@
 //! (`tests/strategies.rs` checks this with a binomial band).
 
 use crate::rng::{philox4x32_10, seed_key, stream, PhiloxRng};
-use crate::sensing::{centre, in_segment_box, near_segment, Sweep};
+use crate::sensing::{centre, Sweep};
 use rand::Rng;
 
 /// One hidden target.
@@ -21,6 +21,18 @@ pub struct HiddenTarget {
     pub detected: Option<f64>,
     /// The iteration that detected it, if any.
     pub iteration: Option<u32>,
+}
+
+/// `Err` (why) when `k` hidden targets are more than a run may hide
+/// ([`crate::scenario::MAX_TARGETS`]); the callers put their option's name in front.
+pub fn check_count(k: usize) -> Result<(), String> {
+    if k > crate::scenario::MAX_TARGETS {
+        return Err(format!(
+            "at most {} hidden targets are allowed",
+            crate::scenario::MAX_TARGETS
+        ));
+    }
+    Ok(())
 }
 
 /// `k` target cells drawn independently from `pod` (probability proportional to the value;
@@ -47,17 +59,10 @@ pub fn draw(pod: &[f32], k: usize, seed: u64) -> Vec<HiddenTarget> {
         .collect()
 }
 
-/// True when sweep `s` (over `points`) senses the cell in row `r`, column `c`: the same test
-/// the sensing kernels apply ([`crate::sensing::sweep_cells`]).
+/// True when sweep `s` (over `points`) senses the cell in row `r`, column `c`: inside its box
+/// and seen by it ([`Sweep::sees`], the test of the sensing kernels).
 pub fn sweep_covers(s: &Sweep, points: &[[i32; 2]], r: i32, c: i32) -> bool {
-    if c < s.c0 || c > s.c1 || r < s.r0 || r > s.r1 {
-        return false;
-    }
-    let p = centre(r, c);
-    (0..s.segments()).any(|j| {
-        let (a, b) = s.segment(points, j);
-        in_segment_box(a, b, p, s.margin) && near_segment(a, b, p, s.radius2)
-    })
+    c >= s.c0 && c <= s.c1 && r >= s.r0 && r <= s.r1 && s.sees(points, centre(r, c))
 }
 
 /// True when the sensing of target `target` by robot `robot` in iteration `iteration` detects

@@ -384,7 +384,7 @@ pub fn summary_markdown(sweep: &Sweep, summaries: &[StrategySummary]) -> String 
         s.push_str(&line(&r));
     }
     s.push('\n');
-    s.push_str(&legend().replace('\n', " ").trim_end().replace("  ", " "));
+    s.push_str(legend().replace('\n', " ").trim_end());
     s.push('\n');
     s
 }

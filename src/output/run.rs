@@ -156,10 +156,11 @@ impl RunManifest {
         serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
     }
 
-    /// The SHA-256 of the scenario file and the maps and arrays it loads, as they are now (hex;
-    /// [`Scenario::file_digest`]).
-    pub fn scenario_digest(&self) -> Result<String> {
-        Scenario::file_digest(&self.scenario)
+    /// The SHA-256 of the scenario file and of what `sc`, the scenario just loaded from it,
+    /// holds: the maps and arrays as they are now (hex; [`Scenario::digest`]).
+    pub fn scenario_digest(&self, sc: &Scenario) -> Result<String> {
+        use crate::scenario::input::{read_input, InputKind};
+        Ok(sc.digest(&read_input(&self.scenario, InputKind::Toml)?))
     }
 }
 
@@ -644,13 +645,8 @@ pub fn run(
     manifest: &RunManifest,
 ) -> Result<RunSummary> {
     let out = &opts.out;
-    if opts.targets > crate::scenario::MAX_TARGETS {
-        return Err(Error::Usage(format!(
-            "--targets {}: at most {} hidden targets are allowed",
-            opts.targets,
-            crate::scenario::MAX_TARGETS
-        )));
-    }
+    crate::targets::check_count(opts.targets)
+        .map_err(|m| Error::Usage(format!("--targets {}: {m}", opts.targets)))?;
     let traj = trajectory_bytes(sc);
     if traj > opts.max_output_bytes {
         return Err(Error::Usage(format!(
@@ -694,7 +690,7 @@ pub fn run(
     let mut anim = animate.then(|| super::anim::Animation::new(&sc.grid, initial_max, long_side));
     let frame_at = super::anim::frame_iterations(iterations, 200);
     let (mut sim, jsonl, trajectories, mut curve, mut mid) = if opts.resume {
-        let now = manifest.scenario_digest()?;
+        let now = manifest.scenario_digest(sc)?;
         if !manifest.scenario_sha256.is_empty() && now != manifest.scenario_sha256 {
             return Err(Error::Usage(format!(
                 "{}: the scenario (the file, or a map or array it loads) changed since the run in {} started; resuming would mix two scenarios (start a new run instead)",
@@ -748,7 +744,7 @@ pub fn run(
         clean_dir(out)?;
         let mut manifest = manifest.clone();
         if manifest.scenario.is_file() {
-            manifest.scenario_sha256 = manifest.scenario_digest()?;
+            manifest.scenario_sha256 = manifest.scenario_digest(sc)?;
         }
         manifest.strategy = opts.strategy;
         manifest.targets = opts.targets;

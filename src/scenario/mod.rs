@@ -422,29 +422,42 @@ impl Scenario {
     /// parsed. Two files that give the same digest give the same runs, so a run directory or a
     /// compare sweep is recognised by it even when a map or `.npy` file it names changed.
     pub fn file_digest(path: &Path) -> Result<String> {
-        use sha2::Digest;
+        Ok(Self::load_with_digest(path)?.1)
+    }
+
+    /// [`Scenario::load`] and [`Scenario::file_digest`] from one read of the file and its maps.
+    pub fn load_with_digest(path: &Path) -> Result<(Scenario, String)> {
         let bytes = input::read_input(path, input::InputKind::Toml)?;
         let sc = Self::parse(input::text(path, &bytes)?, path)?;
+        let digest = sc.digest(&bytes);
+        Ok((sc, digest))
+    }
+
+    /// The digest of [`Scenario::file_digest`] for this scenario loaded from a file holding
+    /// `toml`: those bytes, then what they loaded (grid, POD map, motion field). Options that
+    /// change only parameters or robots ([`Scenario::with_seed`], failures) leave it as it is.
+    pub fn digest(&self, toml: &[u8]) -> String {
+        use sha2::Digest;
         let mut h = sha2::Sha256::new();
-        h.update(&bytes);
-        h.update((sc.grid.width as u64).to_le_bytes());
-        h.update((sc.grid.height as u64).to_le_bytes());
+        h.update(toml);
+        h.update((self.grid.width as u64).to_le_bytes());
+        h.update((self.grid.height as u64).to_le_bytes());
         h.update(
-            sc.grid
+            self.grid
                 .blocked
                 .iter()
                 .map(|&b| b as u8)
                 .collect::<Vec<u8>>(),
         );
-        for v in &sc.pod {
+        for v in &self.pod {
             h.update(v.to_bits().to_le_bytes());
         }
-        if let Some(f) = sc.motion.as_ref().and_then(|m| m.field.as_ref()) {
+        if let Some(f) = self.motion.as_ref().and_then(|m| m.field.as_ref()) {
             for v in f.iter().flatten() {
                 h.update(v.to_bits().to_le_bytes());
             }
         }
-        Ok(format!("{:x}", h.finalize()))
+        format!("{:x}", h.finalize())
     }
 
     /// The scenario with `search.seed = seed`; robots the file placed at random
