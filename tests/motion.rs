@@ -53,24 +53,6 @@ fn moments(pod: &[f32], w: usize) -> [(f64, f64); 2] {
     [(mean[0], var[0] / total), (mean[1], var[1] / total)]
 }
 
-/// A smooth swirl plus noise, one velocity per cell.
-fn swirl(w: usize, h: usize, seed: u64) -> Vec<[f32; 2]> {
-    use rand::{Rng, SeedableRng};
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    (0..w * h)
-        .map(|i| {
-            let (x, y) = (
-                (i % w) as f64 / w as f64 - 0.5,
-                (i / w) as f64 / h as f64 - 0.5,
-            );
-            [
-                (-y * 1.2 + rng.random_range(-0.3..0.3)) as f32,
-                (x * 1.2 + rng.random_range(-0.3..0.3)) as f32,
-            ]
-        })
-        .collect()
-}
-
 #[test]
 fn the_fused_cpu_sub_step_equals_the_kernel_mirrors() {
     // the CPU backend's one-pass sub-step against `flux` then `transport` (the mirrors of the
@@ -86,7 +68,7 @@ fn the_fused_cpu_sub_step_equals_the_kernel_mirrors() {
     for model in [
         MotionModel::uniform([0.6, -0.35], 0.07),
         MotionModel::uniform([0.0, 0.0], 0.2),
-        MotionModel::field(swirl(w, h, 3), 0.05),
+        MotionModel::field(swirl(w, h, 3, 1.2, 0.3), 0.05),
     ] {
         let rates = MotionRates::new(&sc.grid, &model);
         let step = rates.substeps(3.0).unwrap().unwrap();
@@ -418,7 +400,7 @@ fn without_motion_or_with_zero_rates_nothing_changes() {
 #[test]
 fn a_resumed_drift_run_equals_an_uninterrupted_one() {
     let (w, h) = (40, 32);
-    let sc = water(Some(MotionModel::field(swirl(w, h, 9), 0.04)));
+    let sc = water(Some(MotionModel::field(swirl(w, h, 9, 1.2, 0.3), 0.04)));
     let strip = |sim: &Simulation| -> Vec<_> {
         sim.history()
             .iter()

@@ -216,24 +216,6 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
     }
 }
 
-/// A smooth swirl plus noise, one velocity per cell (a motion field).
-fn swirl(w: usize, h: usize, seed: u64) -> Vec<[f32; 2]> {
-    use rand::{Rng, SeedableRng};
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    (0..w * h)
-        .map(|i| {
-            let (x, y) = (
-                (i % w) as f64 / w as f64 - 0.5,
-                (i / w) as f64 / h as f64 - 0.5,
-            );
-            [
-                (-y * 1.5 + rng.random_range(-0.4..0.4)) as f32,
-                (x * 1.5 + rng.random_range(-0.4..0.4)) as f32,
-            ]
-        })
-        .collect()
-}
-
 #[test]
 fn motion_is_bit_identical_on_every_backend() {
     use podsearch::motion::{MotionModel, MotionRates};
@@ -254,7 +236,10 @@ fn motion_is_bit_identical_on_every_backend() {
             ),
             ("diffusion", MotionModel::uniform([0.0, 0.0], 0.21)),
             ("drift", MotionModel::uniform([-1.7, 0.9], 0.0)),
-            ("field", MotionModel::field(swirl(w, h, w as u64), 0.03)),
+            (
+                "field",
+                MotionModel::field(swirl(w, h, w as u64, 1.5, 0.4), 0.03),
+            ),
         ];
         for (model, model_name) in models.iter().map(|(n, m)| (m, n)) {
             let rates = MotionRates::new(&sc.grid, model);
@@ -331,7 +316,7 @@ fn variants() -> Vec<Scenario> {
     let mut e = random_scenario(13, 90, 70, 12, 0.25);
     e.name = "random map, current field".into();
     e.motion = Some(podsearch::motion::MotionModel::field(
-        swirl(90, 70, 5),
+        swirl(90, 70, 5, 1.5, 0.4),
         0.02,
     ));
     v.push(e);

@@ -72,6 +72,31 @@ fn file(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The records of a run's `metrics.jsonl`, but for their wall-clock `seconds`.
+fn records(p: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("seconds");
+            v
+        })
+        .collect()
+}
+
+/// `final_pod.npy` and `trajectories.csv` of a resumed run (`part`) are byte for byte those
+/// of the uninterrupted one (`full`).
+#[track_caller]
+fn assert_same_map_and_trajectories(full: &Path, part: &Path) {
+    for f in ["final_pod.npy", "trajectories.csv"] {
+        assert!(
+            file(&full.join(f)) == file(&part.join(f)),
+            "{f} differs from the uninterrupted run"
+        );
+    }
+}
+
 #[test]
 fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
     let dir = tempfile::tempdir().unwrap();
@@ -137,27 +162,11 @@ fn interrupted_and_resumed_runs_write_what_an_uninterrupted_run_writes() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["final_pod.npy", "trajectories.csv"] {
-        assert!(
-            file(&full.join(f)) == file(&part.join(f)),
-            "{f} differs from the uninterrupted run"
-        );
-    }
+    assert_same_map_and_trajectories(&full, &part);
     // the records too, but for the wall-clock seconds
-    let strip = |p: &Path| -> Vec<serde_json::Value> {
-        std::fs::read_to_string(p)
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("seconds");
-                v
-            })
-            .collect()
-    };
     assert_eq!(
-        strip(&full.join("metrics.jsonl")),
-        strip(&part.join("metrics.jsonl"))
+        records(&full.join("metrics.jsonl")),
+        records(&part.join("metrics.jsonl"))
     );
     let (a, b): (serde_json::Value, serde_json::Value) = (
         serde_json::from_slice(&file(&full.join("metrics.json"))).unwrap(),
@@ -519,26 +528,10 @@ fn an_interrupted_drift_run_resumes_to_what_an_uninterrupted_one_writes() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["final_pod.npy", "trajectories.csv"] {
-        assert!(
-            file(&full.join(f)) == file(&part.join(f)),
-            "{f} differs from the uninterrupted run"
-        );
-    }
-    let strip = |p: &Path| -> Vec<serde_json::Value> {
-        std::fs::read_to_string(p)
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("seconds");
-                v
-            })
-            .collect()
-    };
-    let records = strip(&full.join("metrics.jsonl"));
-    assert_eq!(records.len(), n);
-    assert_eq!(records, strip(&part.join("metrics.jsonl")));
+    assert_same_map_and_trajectories(&full, &part);
+    let done = records(&full.join("metrics.jsonl"));
+    assert_eq!(done.len(), n);
+    assert_eq!(done, records(&part.join("metrics.jsonl")));
     // and the map did move: the final map differs from a run without motion
     let still = dir.path().join("still");
     let o = run_cpu(&scenario(dir.path(), n), &still, &["--no-figures"]);

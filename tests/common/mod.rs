@@ -307,3 +307,21 @@ pub fn random_polyline(
     }
     out
 }
+
+/// A motion field: a smooth swirl about the grid's centre, `strength` cells per time unit at
+/// the border, plus uniform noise in `(-noise, noise)`, one velocity `[vx, vy]` per cell.
+pub fn swirl(w: usize, h: usize, seed: u64, strength: f64, noise: f64) -> Vec<[f32; 2]> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (
+                (i % w) as f64 / w as f64 - 0.5,
+                (i / w) as f64 / h as f64 - 0.5,
+            );
+            [
+                (-y * strength + rng.random_range(-noise..noise)) as f32,
+                (x * strength + rng.random_range(-noise..noise)) as f32,
+            ]
+        })
+        .collect()
+}
