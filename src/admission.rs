@@ -1,9 +1,11 @@
 //! Admission: refuse, before allocating, what would not fit in memory.
 //!
 //! A run needs memory in proportion to its cells, robots, samples and output rows
-//! ([`estimate`]); the memory available is the smaller of the cgroup limit (`memory.max`,
-//! cgroup v2, or `memory.limit_in_bytes`, v1) less what the cgroup already uses, and
-//! `MemAvailable` of `/proc/meminfo` ([`available`]). A scenario whose estimate exceeds it is
+//! ([`estimate`]); the memory available is the smallest of the cgroup limit (`memory.max`,
+//! cgroup v2, or `memory.limit_in_bytes`, v1) less what the cgroup already uses,
+//! `MemAvailable` of `/proc/meminfo`, and the process's own limits: `RLIMIT_AS` (`ulimit -v`)
+//! less its address space now (`VmSize`), and `RLIMIT_DATA` less its data now (`VmData`)
+//! ([`available`]). A scenario whose estimate exceeds it is
 //! an error that names both numbers, instead of an out-of-memory kill minutes later.
 
 use crate::error::{Error, Result};
@@ -55,6 +57,9 @@ pub fn available() -> Option<u64> {
             take(kb * 1024);
         }
     }
+    for (limit, used) in process_limits() {
+        take(limit.saturating_sub(used));
+    }
     // cgroup v2, then v1 (a huge v1 number means "no limit")
     if let Some(max) = read_u64("/sys/fs/cgroup/memory.max") {
         let used = read_u64("/sys/fs/cgroup/memory.current").unwrap_or(0);
@@ -66,6 +71,67 @@ pub fn available() -> Option<u64> {
         }
     }
     best
+}
+
+/// The process's finite `RLIMIT_AS` and `RLIMIT_DATA` (soft limits), each with what the
+/// process already uses against it (`VmSize`, `VmData` of `/proc/self/status`).
+#[cfg(unix)]
+fn process_limits() -> Vec<(u64, u64)> {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kb = |key: &str| -> u64 {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map_or(0, |k| k * 1024)
+    };
+    let mut out = Vec::new();
+    for (resource, key) in [
+        (libc::RLIMIT_AS, "VmSize:"),
+        (libc::RLIMIT_DATA, "VmData:"),
+    ] {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit writes one rlimit struct, which `lim` is.
+        let ok = unsafe { libc::getrlimit(resource, &mut lim) } == 0;
+        if ok && lim.rlim_cur != libc::RLIM_INFINITY {
+            out.push((lim.rlim_cur as u64, kb(key)));
+        }
+    }
+    out
+}
+
+#[cfg(not(unix))]
+fn process_limits() -> Vec<(u64, u64)> {
+    Vec::new()
+}
+
+/// The memory limit in force: `PODSEARCH_MEMORY_LIMIT` (bytes) when set, else
+/// [`available`].
+pub fn limit() -> Option<u64> {
+    std::env::var("PODSEARCH_MEMORY_LIMIT")
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .or_else(available)
+}
+
+/// An error naming `file` and `what` when `need` bytes (for `doing`, in words) do not fit in
+/// the memory available ([`limit`]).
+pub fn check_bytes(file: &std::path::Path, what: &str, need: u64, doing: &str) -> Result<()> {
+    match limit() {
+        Some(have) if need > have => Err(Error::invalid(
+            file,
+            what,
+            format!(
+                "{doing} needs about {} of memory but {} is available; free memory or raise the limit",
+                human(need),
+                human(have)
+            ),
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// `bytes` in GiB / MiB for messages.
@@ -81,11 +147,7 @@ pub fn human(bytes: u64) -> String {
 /// available (`PODSEARCH_MEMORY_LIMIT`, in bytes, overrides the measured value: for tests and
 /// for leaving room to other programs).
 pub fn check(file: &std::path::Path, what: &str, need: u64) -> Result<()> {
-    let limit = std::env::var("PODSEARCH_MEMORY_LIMIT")
-        .ok()
-        .and_then(|v| v.trim().parse::<u64>().ok())
-        .or_else(available);
-    match limit {
+    match limit() {
         Some(have) if need > have => Err(Error::invalid(
             file,
             what,

@@ -114,7 +114,7 @@ impl Sweep {
         if !(self.time_budget.is_finite() && self.time_budget > 0.0) {
             return Err(Error::Usage(format!(
                 "--time-budget {}: must be a positive number of time units",
-                self.time_budget
+                crate::scenario::input::num(self.time_budget)
             )));
         }
         Ok(())
@@ -184,8 +184,8 @@ impl Sweep {
             ),
             (
                 "time_budget",
-                self.time_budget.to_string(),
-                other.time_budget.to_string(),
+                crate::scenario::input::num(self.time_budget),
+                crate::scenario::input::num(other.time_budget),
             ),
         ];
         fields.into_iter().find(|(_, a, b)| a != b)
@@ -208,13 +208,9 @@ pub fn time_budget(params: &crate::SearchParams, given: Option<f64>) -> Result<f
     Ok(t)
 }
 
-/// `v` for a message or a table: as Rust writes it, in exponent form when very large or small.
+/// `v` for a message or a table ([`crate::scenario::input::num`]).
 pub fn number(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-3) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
+    crate::scenario::input::num(v)
 }
 
 /// The budget given or the scenario's (see [`time_budget`]), not yet bounded.
@@ -433,28 +429,103 @@ pub fn parse_rows(text: &str, file: &Path) -> Result<Vec<Row>> {
         .collect()
 }
 
-/// Checks that `rows` are one whole run of `pair` with time budget `budget`: its rows only,
-/// iterations `-1, 0, 1, ...` in order, times and found targets non-decreasing, and complete:
-/// the last row reaches the budget and no earlier one does (a run always gets there within
-/// [`iteration_cap`] iterations, so a run that ends short was cut off).
-pub fn check_run(pair: &Pair, rows: &[Row], budget: f64) -> std::result::Result<(), String> {
+/// How much a run's detected fraction may fall from one row to the next: moving targets
+/// (`[pod.motion]`) conserve the map's mass only up to `f32` rounding (a few `2^-24` per
+/// sub-step), so a fraction can dip by that much; anything larger is not a run's.
+pub const FRACTION_SLACK: f64 = 1e-6;
+
+/// Checks that row `r` (the `k`-th of its run, after `prev`) holds values a run can produce
+/// with `targets` hidden targets: the start row (`k = 0`) at time 0 with nothing detected,
+/// driven or found; times finite and non-decreasing; the detected fraction in `[0, 1]` and
+/// non-decreasing (up to [`FRACTION_SLACK`]); the distance finite, `>= 0` and non-decreasing;
+/// the closest separation `>= 0` (or `inf`); targets found at most `targets` and
+/// non-decreasing.
+pub fn check_row(
+    r: &Row,
+    prev: Option<&Row>,
+    targets: usize,
+) -> std::result::Result<(), String> {
+    use crate::scenario::input::num;
+    let at = || format!("{}: iteration {}", r.pair().stem(), r.iteration);
+    let bad = |what: String| Err(format!("{}: {what}, which no run produces", at()));
+    if !r.time.is_finite() || r.time < 0.0 {
+        return bad(format!("time {}", num(r.time)));
+    }
+    if !(0.0..=1.0).contains(&r.detected_fraction) {
+        return bad(format!(
+            "detected fraction {} (outside [0, 1])",
+            num(r.detected_fraction)
+        ));
+    }
+    if !r.distance.is_finite() || r.distance < 0.0 {
+        return bad(format!("distance {}", num(r.distance)));
+    }
+    if !(r.min_separation >= 0.0) {
+        return bad(format!("min separation {}", num(r.min_separation)));
+    }
+    if r.targets_found as u64 > targets as u64 {
+        return bad(format!(
+            "{} targets found of {targets} hidden",
+            r.targets_found
+        ));
+    }
+    match prev {
+        None if r.time != 0.0 || r.detected_fraction != 0.0 || r.distance != 0.0 => bad(format!(
+            "a start row at time {}, fraction {}, distance {} (a run starts at 0, 0, 0)",
+            num(r.time),
+            num(r.detected_fraction),
+            num(r.distance)
+        )),
+        None if r.targets_found != 0 => bad(format!("{} targets found at the start", r.targets_found)),
+        Some(p) if r.time < p.time || r.targets_found < p.targets_found => Err(format!(
+            "{}: goes back in time or in targets found",
+            at()
+        )),
+        Some(p) if r.distance < p.distance => bad(format!(
+            "distance {} after {}",
+            num(r.distance),
+            num(p.distance)
+        )),
+        Some(p) if r.detected_fraction < p.detected_fraction - FRACTION_SLACK => bad(format!(
+            "detected fraction {} after {} (it never falls)",
+            num(r.detected_fraction),
+            num(p.detected_fraction)
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Checks that `rows` are one whole run of `pair` with time budget `budget` and `targets`
+/// hidden targets: its rows only, iterations `-1, 0, 1, ...` in order, every row's values
+/// possible ([`check_row`]), and complete: the last row reaches the budget and no earlier one
+/// does (a run always gets there within [`iteration_cap`] iterations, so a run that ends
+/// short was cut off).
+pub fn check_run(
+    pair: &Pair,
+    rows: &[Row],
+    budget: f64,
+    targets: usize,
+) -> std::result::Result<(), String> {
+    use crate::scenario::input::num;
     if rows.is_empty() {
         return Err(format!("no rows for {}", pair.stem()));
     }
     let n = rows.len();
     if rows[n - 1].time.is_nan() || rows[n - 1].time < budget {
         return Err(format!(
-            "{}: ends at iteration {}, search time {} < the time budget {budget}: the run is cut off",
+            "{}: ends at iteration {}, search time {} < the time budget {}: the run is cut off",
             pair.stem(),
             rows[n - 1].iteration,
-            rows[n - 1].time
+            num(rows[n - 1].time),
+            num(budget)
         ));
     }
     if let Some(r) = rows[..n - 1].iter().find(|r| r.time >= budget) {
         return Err(format!(
-            "{}: goes on after iteration {} reached the time budget {budget}",
+            "{}: goes on after iteration {} reached the time budget {}",
             pair.stem(),
-            r.iteration
+            r.iteration,
+            num(budget)
         ));
     }
     for (k, r) in rows.iter().enumerate() {
@@ -473,13 +544,7 @@ pub fn check_run(pair: &Pair, rows: &[Row], budget: f64) -> std::result::Result<
                 k as i64 - 1
             ));
         }
-        if k > 0 && (r.time < rows[k - 1].time || r.targets_found < rows[k - 1].targets_found) {
-            return Err(format!(
-                "{}: iteration {} goes back in time or in targets found",
-                pair.stem(),
-                r.iteration
-            ));
-        }
+        check_row(r, k.checked_sub(1).map(|j| &rows[j]), targets)?;
     }
     Ok(())
 }
@@ -694,6 +759,90 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     }
 }
 
+/// A multiset of values held as (value, count) pairs, ascending by value: the pooled
+/// detection times of a strategy's hidden targets, without one entry per target (a sweep of
+/// `K` seeds with `M` targets each holds at most one pair per row, not `K M` values).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Counted {
+    items: Vec<(f64, u64)>,
+}
+
+impl Counted {
+    /// The multiset of `items` (value, count), in any order; values not NaN.
+    pub fn new(mut items: Vec<(f64, u64)>) -> Self {
+        items.retain(|&(_, c)| c > 0);
+        items.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Counted { items }
+    }
+
+    /// How many values there are.
+    pub fn total(&self) -> u64 {
+        self.items.iter().map(|&(_, c)| c).sum()
+    }
+
+    /// How many values are finite.
+    pub fn finite(&self) -> u64 {
+        self.items
+            .iter()
+            .filter(|(v, _)| v.is_finite())
+            .map(|&(_, c)| c)
+            .sum()
+    }
+
+    /// The value of rank `i` (0-based) in ascending order.
+    fn at(&self, mut i: u64) -> f64 {
+        for &(v, c) in &self.items {
+            if i < c {
+                return v;
+            }
+            i -= c;
+        }
+        unreachable!("rank below total")
+    }
+
+    /// [`percentile`] `p` of the values, exactly as of the expanded sorted list; `None` when
+    /// there are none.
+    pub fn percentile(&self, p: f64) -> Option<f64> {
+        let n = self.total();
+        if n == 0 {
+            return None;
+        }
+        let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
+        let lo = h.floor() as u64;
+        let frac = h - lo as f64;
+        let a = self.at(lo);
+        if frac == 0.0 || lo + 1 >= n {
+            return Some(a);
+        }
+        let b = self.at(lo + 1);
+        Some(if a == b { a } else { a + frac * (b - a) })
+    }
+
+    /// The median ([`Counted::percentile`] 0.5).
+    pub fn median(&self) -> Option<f64> {
+        self.percentile(0.5)
+    }
+}
+
+/// The detection times of the `targets` hidden targets of each of `runs` up to `budget`,
+/// pooled: target `j` of a run is detected at the first row whose count reaches `j`; the
+/// targets a run has not found by `budget` count as `inf`.
+pub fn detection_times(runs: &[Vec<Row>], targets: usize, budget: f64) -> Counted {
+    let mut items = Vec::new();
+    for r in runs {
+        let mut found = 0u64;
+        for x in r.iter().take_while(|x| x.time <= budget) {
+            let now = (x.targets_found as u64).min(targets as u64);
+            if now > found {
+                items.push((x.time, now - found));
+                found = now;
+            }
+        }
+        items.push((f64::INFINITY, targets as u64 - found));
+    }
+    Counted::new(items)
+}
+
 /// The median of `values` ([`percentile`] 0.5); `None` when there are none.
 pub fn median(values: &[f64]) -> Option<f64> {
     if values.is_empty() {
@@ -769,7 +918,7 @@ pub fn group_runs(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Vec<Ro
     }
     for (pair, run) in pairs.iter().zip(&mut runs) {
         run.sort_by_key(|r| r.iteration);
-        check_run(pair, run, sweep.time_budget)?;
+        check_run(pair, run, sweep.time_budget, sweep.targets)?;
     }
     Ok(runs)
 }
@@ -783,10 +932,14 @@ pub fn sort_rows(sweep: &Sweep, rows: &mut [Row]) {
 /// The statistics of every strategy of `sweep` (in its order) from the rows of all its pairs
 /// (see the module documentation for the definitions).
 pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<StrategySummary>, String> {
-    let runs = group_runs(sweep, rows)?;
+    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?))
+}
+
+/// [`summarize`] of the runs [`group_runs`] made (checked, in [`Sweep::pairs`] order).
+pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> {
     let t = sweep.time_budget;
     let k = sweep.seeds as usize;
-    Ok(sweep
+    sweep
         .strategies
         .iter()
         .enumerate()
@@ -818,18 +971,7 @@ pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Strateg
                     }
                 })
                 .collect();
-            let mut detections = Vec::with_capacity(k * sweep.targets);
-            for r in runs {
-                let within: Vec<&Row> = r.iter().take_while(|x| x.time <= t).collect();
-                for j in 1..=sweep.targets as u32 {
-                    detections.push(
-                        within
-                            .iter()
-                            .find(|x| x.targets_found >= j)
-                            .map_or(f64::INFINITY, |x| x.time),
-                    );
-                }
-            }
+            let detections = detection_times(runs, sweep.targets, t);
             let minima: Vec<f64> = runs
                 .iter()
                 .map(|r| {
@@ -853,14 +995,14 @@ pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Strateg
                 t90,
                 t90_reached,
                 distance_per_mass: median(&per_mass).expect("K >= 1"),
-                target_time: median(&detections),
-                targets_detected: detections.iter().filter(|x| x.is_finite()).count(),
-                targets_hidden: detections.len(),
+                target_time: detections.median(),
+                targets_detected: detections.finite() as usize,
+                targets_hidden: detections.total() as usize,
                 min_separation: median(&minima).expect("K >= 1"),
                 close_encounters,
             }
         })
-        .collect())
+        .collect()
 }
 
 /// The header of `summary.csv`.
@@ -918,10 +1060,23 @@ pub struct ShardManifest {
     pub shard: Shard,
     /// Its pairs, in canonical order.
     pub pairs: Vec<Pair>,
+    /// SHA-256 (hex, [`sha256_hex`]) of the shard's `compare.csv`, recorded once it is
+    /// written (absent while the shard runs): `merge` refuses a table that does not match.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows_sha256: Option<String>,
 }
 
-/// The `format` of a `shard.json`.
-pub const SHARD_FORMAT: &str = "podsearch-compare-shard/1";
+/// The `format` of a `shard.json` (version 2: with [`ShardManifest::rows_sha256`]).
+pub const SHARD_FORMAT: &str = "podsearch-compare-shard/2";
+
+/// SHA-256 (hex) of `bytes`: the digest a shard's manifest records of its `compare.csv`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
 
 impl ShardManifest {
     /// The manifest of slice `shard` of `sweep`.
@@ -934,8 +1089,49 @@ impl ShardManifest {
             backend,
             shard,
             pairs,
+            rows_sha256: None,
         }
     }
+
+    /// Checks what a manifest read from disk claims before anything is allocated for it:
+    /// its format, the sweep's counts and budget against the command line's bounds
+    /// ([`Sweep::validate`]), the shard (`N` in `1..=` the sweep's pairs, so that every shard
+    /// holds at least one pair; `I < N`) and that its pairs are those of its slice.
+    pub fn validate(&self) -> Result<()> {
+        if self.format != SHARD_FORMAT {
+            return Err(Error::Usage(format!(
+                "format `{}`, expected `{SHARD_FORMAT}` (a shard of another podsearch version: run it again)",
+                crate::scenario::input::quote(&self.format)
+            )));
+        }
+        self.sweep.validate()?;
+        let pairs = self.sweep.strategies.len() as u64 * self.sweep.seeds as u64;
+        check_shard(self.shard, pairs)?;
+        if self.pairs != self.shard.select(&self.sweep.pairs()) {
+            return Err(Error::Usage(format!(
+                "its pairs are not those of shard {} of the sweep",
+                self.shard
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Checks that `shard` is a slice of a sweep of `pairs` pairs: `N` in `1..=pairs` (each shard
+/// holds at least one pair) and `I < N`.
+pub fn check_shard(shard: Shard, pairs: u64) -> Result<()> {
+    if shard.count == 0 || shard.index >= shard.count {
+        return Err(Error::Usage(format!(
+            "shard {shard}: I must be in 0..N and N at least 1"
+        )));
+    }
+    if shard.count as u64 > pairs {
+        return Err(Error::Usage(format!(
+            "shard {shard}: the sweep has {pairs} (strategy x seed) pair{}, so N may be at most {pairs}",
+            if pairs == 1 { "" } else { "s" }
+        )));
+    }
+    Ok(())
 }
 
 /// One shard as `merge` reads it: where it came from, its manifest and its rows.
@@ -947,6 +1143,17 @@ pub struct ShardInput {
     pub manifest: ShardManifest,
     /// Its `compare.csv`.
     pub rows: Vec<Row>,
+    /// SHA-256 (hex) of its `compare.csv` as read.
+    pub rows_sha256: String,
+}
+
+/// Up to five of the shards `missing` of `n` as `I/N`, with `...` when there are more.
+fn few(missing: &[u32], n: u32) -> String {
+    let mut s: Vec<String> = missing.iter().take(5).map(|i| format!("{i}/{n}")).collect();
+    if missing.len() > 5 {
+        s.push("...".into());
+    }
+    s.join(", ")
 }
 
 /// Combines the shards of one sweep into the rows of the whole sweep, in canonical order.
@@ -958,17 +1165,16 @@ pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
         .first()
         .ok_or_else(|| Error::Usage("merge: no shard directories given".into()))?;
     let at = |s: &ShardInput| s.dir.join("shard.json");
+    for s in shards {
+        s.manifest
+            .validate()
+            .map_err(|e| Error::format(at(s), e.to_string()))?;
+    }
     let sweep = &first.manifest.sweep;
     let n = first.manifest.shard.count;
     let mut seen: Vec<Option<&ShardInput>> = vec![None; n as usize];
     for s in shards {
         let m = &s.manifest;
-        if m.format != SHARD_FORMAT {
-            return Err(Error::format(
-                at(s),
-                format!("format `{}`, expected `{SHARD_FORMAT}`", m.format),
-            ));
-        }
         if let Some((field, a, b)) = sweep.difference(&m.sweep) {
             return Err(Error::Usage(format!(
                 "merge: {} is of another sweep than {}: {field} is {b} there, {a} here (shards of one sweep share scenario file, strategies, seeds, targets and time budget)",
@@ -1007,26 +1213,41 @@ pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
             ));
         }
     }
-    let missing: Vec<String> = (0..n)
-        .filter(|&i| seen[i as usize].is_none())
-        .map(|i| format!("{i}/{n}"))
-        .collect();
+    let missing: Vec<u32> = (0..n).filter(|&i| seen[i as usize].is_none()).collect();
     if !missing.is_empty() {
-        let have: Vec<String> = shards
-            .iter()
-            .map(|s| s.manifest.shard.to_string())
-            .collect();
         return Err(Error::Usage(format!(
-            "merge: shard{} {} missing (given: {}); every shard 0..{} of the sweep is needed",
-            if missing.len() == 1 { "" } else { "s" },
-            missing.join(", "),
-            have.join(", "),
+            "merge: {} of the sweep's {n} shards {} missing ({}); every shard 0..{} of the sweep is needed",
+            missing.len(),
+            if missing.len() == 1 { "is" } else { "are" },
+            few(&missing, n),
             n - 1
         )));
     }
     let mut rows = Vec::new();
     for s in shards {
         let csv = s.dir.join("compare.csv");
+        match &s.manifest.rows_sha256 {
+            Some(d) if *d == s.rows_sha256 => {}
+            Some(_) => {
+                return Err(Error::format(
+                    &csv,
+                    format!(
+                        "its SHA-256 is not the one {} records: the table was changed after shard {} wrote it",
+                        at(s).display(),
+                        s.manifest.shard
+                    ),
+                ))
+            }
+            None => {
+                return Err(Error::format(
+                    at(s),
+                    format!(
+                        "records no digest of compare.csv: shard {} has not finished (run its compare again)",
+                        s.manifest.shard
+                    ),
+                ))
+            }
+        }
         let mut runs: std::collections::BTreeMap<usize, Vec<Row>> = Default::default();
         for r in &s.rows {
             let p = sweep
@@ -1048,7 +1269,8 @@ pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
             let p = sweep.position(pair).expect("a pair of the sweep");
             let mut run = runs.remove(&p).unwrap_or_default();
             run.sort_by_key(|r| r.iteration);
-            check_run(pair, &run, sweep.time_budget).map_err(|e| Error::format(&csv, e))?;
+            check_run(pair, &run, sweep.time_budget, sweep.targets)
+                .map_err(|e| Error::format(&csv, e))?;
             rows.extend(run);
         }
     }

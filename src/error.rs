@@ -32,6 +32,16 @@ pub enum Error {
         /// What the parser said.
         message: String,
     },
+    /// An output path that podsearch refuses to write: it exists and is not a regular file
+    /// (a device, FIFO, socket, directory or symbolic link), or it is one of the files the
+    /// command reads. Nothing was written.
+    #[error("{path}: {message}")]
+    Output {
+        /// The output path.
+        path: PathBuf,
+        /// Why it is refused.
+        message: String,
+    },
     /// The GPU backend could not be created or used.
     #[error("GPU backend: {0}")]
     Gpu(String),

@@ -232,6 +232,8 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         time_budget: budget,
     };
     sweep.validate()?;
+    let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
+    podsearch::compare::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
     let (kind, backends) = compare_backends(backend.into(), &sc, quiet)?;
     let jobs = jobs.unwrap_or_else(|| {
         if kind == "gpu" {
@@ -663,6 +665,7 @@ fn cmd_navfn(a: NavfnArgs) -> Result<()> {
         backend,
     } = a;
     let sc = Scenario::load(&scenario)?;
+    output::check_target(&out)?;
     let n = sc.robots.len();
     if robot >= n {
         return Err(Error::Usage(format!(
@@ -707,20 +710,7 @@ fn real_main(cli: Cli) -> Result<()> {
             seed,
             iterations,
             out,
-        } => {
-            if size == 0 || size > podsearch::grid::MAX_SIDE {
-                return Err(Error::Usage(format!(
-                    "--size {size}: must be in 1..={}",
-                    podsearch::grid::MAX_SIDE
-                )));
-            }
-            let text = podsearch::scenario::synthetic_toml(size, robots, seed, iterations);
-            // validate (and admit) before writing anything
-            Scenario::parse(&text, &out)?;
-            std::fs::write(&out, text).map_err(|e| Error::io(&out, e))?;
-            eprintln!("wrote {}", out.display());
-            Ok(())
-        }
+        } => cmd_generate(size, robots, seed, iterations, &out),
         Cmd::GpuInfo => {
             let b = backend::create(BackendChoice::Gpu, &mut |msg| eprintln!("{msg}"))?;
             say!("{}", b.info().device);
@@ -733,6 +723,7 @@ fn real_main(cli: Cli) -> Result<()> {
             backend,
         } => {
             let sc = Scenario::load(&scenario)?;
+            output::check_target(&out)?;
             let (labels, _) = initial_labels(&sc, backend.into())?;
             create_parent(&out)?;
             output::write_npy(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
@@ -743,6 +734,66 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::Compare(a) => cmd_compare(a),
         Cmd::Merge(a) => cmd_merge(a),
     }
+}
+
+/// The smallest grid side `generate` writes (smaller grids round the obstacles and Gaussians
+/// of [`podsearch::scenario::synthetic_toml`] to nothing).
+const MIN_GENERATE_SIZE: usize = 8;
+
+/// `podsearch generate`: checks every option up front (naming it), writes the scenario
+/// atomically, and validates it by loading it when this machine could (a grid too large to
+/// hold here is written with a note of what a run of it needs, since the TOML itself is small).
+fn cmd_generate(
+    size: usize,
+    robots: usize,
+    seed: u64,
+    iterations: usize,
+    out: &std::path::Path,
+) -> Result<()> {
+    use podsearch::scenario::{MAX_ITERATIONS, MAX_ROBOTS};
+    let max = podsearch::grid::MAX_SIDE;
+    if !(MIN_GENERATE_SIZE..=max).contains(&size) {
+        return Err(Error::Usage(format!(
+            "--size {size}: must be in {MIN_GENERATE_SIZE}..={max}"
+        )));
+    }
+    let free_guess = size * size / 2;
+    if robots == 0 || robots as u64 > MAX_ROBOTS || robots > free_guess {
+        return Err(Error::Usage(format!(
+            "--robots {robots}: must be in 1..={} for --size {size} (at most half the cells, at most {MAX_ROBOTS})",
+            free_guess.min(MAX_ROBOTS as usize)
+        )));
+    }
+    if seed > i64::MAX as u64 {
+        return Err(Error::Usage(format!(
+            "--seed {seed}: must be in 0..={} (a TOML integer is a signed 64-bit number)",
+            i64::MAX
+        )));
+    }
+    if iterations == 0 || iterations as u64 > MAX_ITERATIONS {
+        return Err(Error::Usage(format!(
+            "--iterations {iterations}: must be in 1..={MAX_ITERATIONS}"
+        )));
+    }
+    output::check_target(out)?;
+    let text = podsearch::scenario::synthetic_toml(size, robots, seed, iterations);
+    let cells = (size * size) as u64;
+    let run_needs = podsearch::admission::estimate(cells, robots as u64, 0);
+    let loadable = podsearch::admission::limit().is_none_or(|have| run_needs <= have);
+    if loadable {
+        // validate before writing anything (the TOML names `out` in its errors)
+        Scenario::parse(&text, out)?;
+    }
+    create_parent(out)?;
+    output::write_atomic(out, text.as_bytes())?;
+    eprintln!("wrote {}", out.display());
+    if !loadable {
+        eprintln!(
+            "note: not loaded to check it: a run of this {size} x {size} scenario needs about {}, more than this machine has",
+            podsearch::admission::human(run_needs)
+        );
+    }
+    Ok(())
 }
 
 /// Creates the folder `out` is to be written in, when missing.

@@ -723,7 +723,7 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     assert!(!busy.join("compare.csv").exists(), "nothing written there");
     let m = d.join("m");
     let err = fails(&merge(&[&s[0], &s[2]], &m));
-    assert!(err.contains("shard 1/3 missing"), "{err}");
+    assert!(err.contains("1 of the sweep's 3 shards is missing (1/3)"), "{err}");
     let err = fails(&merge(&[&s[0], &s[1], &s[1], &s[2]], &m));
     assert!(err.contains("shard 1/3 is given twice"), "{err}");
     let copy = d.join("s1-copy");
@@ -733,7 +733,8 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     }
     let err = fails(&merge(&[&s[0], &s[1], &copy, &s[2]], &m));
     assert!(err.contains("given twice"), "{err}");
-    // a shard whose compare.csv lost its last lines (a torn copy): a run cut off, refused
+    // a shard whose compare.csv lost its last lines (a torn copy): not the table its manifest
+    // records, refused
     let torn = d.join("s1-torn");
     std::fs::create_dir(&torn).unwrap();
     std::fs::copy(s[1].join("shard.json"), torn.join("shard.json")).unwrap();
@@ -743,7 +744,7 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     std::fs::write(torn.join("compare.csv"), cut).unwrap();
     let err = fails(&merge(&[&s[0], &torn, &s[2]], &m));
     assert!(
-        err.contains("cut off") && err.contains("compare.csv"),
+        err.contains("SHA-256") && err.contains("compare.csv"),
         "{err}"
     );
     // another scenario file (the same but for a comment) is another sweep

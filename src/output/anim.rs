@@ -220,7 +220,6 @@ impl Animation {
     /// Writes the GIF with the colour `scale` (Fig. 1's), `delay` hundredths of a second per
     /// frame and the last frame held two seconds.
     pub fn write(&self, path: &Path, scale: &Scale, delay: u16) -> Result<()> {
-        let io = |e: std::io::Error| Error::io(path, e);
         let gif_err = |e: gif::EncodingError| Error::format(path, format!("writing the GIF: {e}"));
         // codes to palette indices
         let mut lut = vec![0u8; 65536];
@@ -235,7 +234,7 @@ impl Animation {
         lut[C_TRAIL as usize] = I_TRAIL;
         lut[C_BLACK as usize] = I_GREY0;
         let (w, h) = self.size();
-        let f = std::fs::File::create(path).map_err(io)?;
+        let f = super::create_file(path)?;
         let mut enc = gif::Encoder::new(
             std::io::BufWriter::new(f),
             w as u16,

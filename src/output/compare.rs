@@ -84,10 +84,39 @@ pub fn run_file(dir: &Path, pair: &Pair) -> PathBuf {
 
 /// Reads a compare table (`compare.csv`, a pair's file).
 pub fn read_rows(path: &Path) -> Result<Vec<Row>> {
+    Ok(read_rows_digest(path)?.0)
+}
+
+/// Reads a compare table and the SHA-256 of its bytes ([`compare::sha256_hex`]).
+fn read_rows_digest(path: &Path) -> Result<(Vec<Row>, String)> {
     use crate::scenario::input::{read_input, text, InputKind};
     let bytes = read_input(path, InputKind::RunState)?;
-    compare::parse_rows(text(path, &bytes)?, path)
+    let rows = compare::parse_rows(text(path, &bytes)?, path)?;
+    Ok((rows, compare::sha256_hex(&bytes)))
 }
+
+/// Bytes of memory per byte of compare tables that the rows may take while the results are
+/// written: a CSV line is at least 22 bytes and a [`Row`] 64, held at most three times at
+/// once (as read, merged in canonical order, grouped per run).
+pub const ROW_MEMORY_PER_CSV_BYTE: u64 = 9;
+
+/// Refuses, before reading them, tables `files` whose rows would not fit in memory
+/// ([`crate::admission::check`]).
+fn admit_tables(files: &[PathBuf]) -> Result<()> {
+    let bytes: u64 = files
+        .iter()
+        .filter_map(|f| std::fs::metadata(f).ok())
+        .map(|m| m.len())
+        .sum();
+    let first = files.first().map(PathBuf::as_path).unwrap_or(Path::new("."));
+    crate::admission::check_bytes(
+        first,
+        "rows",
+        bytes.saturating_mul(ROW_MEMORY_PER_CSV_BYTE),
+        &format!("reading {} of compare tables", crate::admission::human(bytes)),
+    )
+}
+
 
 /// Reads `dir/shard.json`.
 pub fn read_manifest(dir: &Path) -> Result<ShardManifest> {
@@ -145,9 +174,9 @@ pub fn compare(
     opts: &CompareOptions,
 ) -> Result<CompareReport> {
     let sweep = &manifest.sweep;
-    sweep.validate()?;
+    manifest.validate()?;
     let out = &opts.out;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    super::create_dir(out)?;
     let _lock = super::run::Lock::take(out)?;
     prepare_dir(out, manifest)?;
     write_json(&out.join(SHARD_MANIFEST), manifest)?;
@@ -158,7 +187,7 @@ pub fn compare(
         let f = run_file(out, pair);
         if f.exists() {
             let rows = read_rows(&f)?;
-            compare::check_run(pair, &rows, manifest.sweep.time_budget)
+            compare::check_run(pair, &rows, sweep.time_budget, sweep.targets)
                 .map_err(|e| Error::format(&f, e))?;
         } else {
             pending.push(*pair);
@@ -184,9 +213,11 @@ pub fn compare(
         });
     }
     // every pair's rows from its file: the same parsed rows that `merge` reads back
+    let files: Vec<PathBuf> = manifest.pairs.iter().map(|p| run_file(out, p)).collect();
+    admit_tables(&files)?;
     let mut rows = Vec::new();
-    for pair in &manifest.pairs {
-        rows.extend(read_rows(&run_file(out, pair))?);
+    for f in &files {
+        rows.extend(read_rows(f)?);
     }
     let mut report = CompareReport {
         pairs: total,
@@ -196,12 +227,19 @@ pub fn compare(
         files: Vec::new(),
     };
     if manifest.shard == Shard::ALL {
-        let (files, summaries) = write_results(out, sweep, &rows)?;
+        let (files, summaries) = write_results(out, sweep, rows)?;
         report.files = files;
         report.summaries = Some(summaries);
     } else {
-        write_rows(&out.join(ROWS), &rows)?;
+        let text = compare::rows_csv(&rows);
+        write_atomic(&out.join(ROWS), text.as_bytes())?;
         report.files.push(out.join(ROWS));
+        // the digest merge checks the table against
+        let done = ShardManifest {
+            rows_sha256: Some(compare::sha256_hex(text.as_bytes())),
+            ..manifest.clone()
+        };
+        write_json(&out.join(SHARD_MANIFEST), &done)?;
         // a whole sweep's results from an earlier invocation would not be this shard's
         for f in [SUMMARY, FIGURE] {
             let p = out.join(f);
@@ -225,15 +263,14 @@ pub fn write_rows(path: &Path, rows: &[Row]) -> Result<()> {
 pub fn write_results(
     dir: &Path,
     sweep: &Sweep,
-    rows: &[Row],
+    mut rows: Vec<Row>,
 ) -> Result<(Vec<PathBuf>, Vec<StrategySummary>)> {
-    let mut rows = rows.to_vec();
     compare::sort_rows(sweep, &mut rows);
-    let rows = &rows[..];
     let rows_path = dir.join(ROWS);
-    let summaries = compare::summarize(sweep, rows).map_err(|e| Error::format(&rows_path, e))?;
-    let runs = compare::group_runs(sweep, rows).map_err(|e| Error::format(&rows_path, e))?;
-    write_rows(&rows_path, rows)?;
+    let runs = compare::group_runs(sweep, &rows).map_err(|e| Error::format(&rows_path, e))?;
+    write_rows(&rows_path, &rows)?;
+    drop(rows);
+    let summaries = compare::summarize_runs(sweep, &runs);
     let summary = dir.join(SUMMARY);
     write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
     let md = dir.join(SUMMARY_MD);
@@ -248,9 +285,21 @@ pub fn write_results(
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<StrategySummary>)> {
     let canon = |p: &Path| std::fs::canonicalize(p).ok();
     let out_c = canon(out);
+    if out_c.is_some() && dirs.iter().any(|d| canon(d) == out_c) {
+        return Err(Error::Usage(format!(
+            "merge --out {}: is one of the shard directories; choose another",
+            out.display()
+        )));
+    }
+    if out.join(SHARD_MANIFEST).exists() {
+        return Err(Error::Usage(format!(
+            "merge --out {}: is a compare directory (it holds {SHARD_MANIFEST}); a merge writes into a new or empty directory, or one it wrote before",
+            out.display()
+        )));
+    }
     if out.is_dir() {
         // a merge writes only the results: another directory's files would mix with them
-        let results = [ROWS, SUMMARY, SUMMARY_MD, FIGURE, SHARD_MANIFEST, RUNS];
+        let results = [ROWS, SUMMARY, SUMMARY_MD, FIGURE];
         let other = std::fs::read_dir(out)
             .map_err(|e| Error::io(out, e))?
             .filter_map(|e| e.ok())
@@ -268,14 +317,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
             out.display()
         )));
     }
+    let tables: Vec<PathBuf> = dirs.iter().map(|d| d.join(ROWS)).collect();
+    admit_tables(&tables)?;
     let mut shards = Vec::with_capacity(dirs.len());
     for d in dirs {
-        if out_c.is_some() && canon(d) == out_c {
-            return Err(Error::Usage(format!(
-                "merge --out {}: is one of the shard directories; choose another",
-                out.display()
-            )));
-        }
         if !d.join(SHARD_MANIFEST).exists() {
             return Err(Error::Usage(format!(
                 "merge: {} is not a compare directory (no {SHARD_MANIFEST})",
@@ -291,15 +336,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
                 manifest.shard
             )));
         }
+        let (rows, rows_sha256) = read_rows_digest(&csv)?;
         shards.push(ShardInput {
             dir: d.clone(),
-            rows: read_rows(&csv)?,
+            rows,
+            rows_sha256,
             manifest,
         });
     }
     let (sweep, rows) = compare::merge(&shards)?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let (files, summaries) = write_results(out, &sweep, &rows)?;
+    drop(shards);
+    super::create_dir(out)?;
+    let (files, summaries) = write_results(out, &sweep, rows)?;
     Ok((sweep, files, summaries))
 }
 

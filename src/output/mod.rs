@@ -2,6 +2,23 @@
 //! `trajectories.csv`, `.npy` arrays and PNG figures; `podsearch compare`'s tables and figure
 //! ([`compare`]). Kept out of the core: the simulation
 //! never calls into this module. Final files are written atomically ([`write_atomic`]).
+//!
+//! # What an output path may be
+//! Every file podsearch writes goes through [`check_target`] first (from [`write_atomic`],
+//! [`with_atomic_path`] and the run's appended streams), so no command can replace what is not
+//! its own:
+//! * a path that does not exist, or names a regular file, is written (a regular file is
+//!   replaced atomically);
+//! * a path that exists and is anything else (a character or block device such as
+//!   `/dev/null`, a FIFO, a socket, a directory) is refused, and so is a **symbolic link**,
+//!   whatever it points to: podsearch replaces no link and writes through none (write to the
+//!   file the link names instead);
+//! * a file the same process has read as input (the scenario, its map, POD or current field,
+//!   a shard's table; [`crate::scenario::input::is_input`], by device and inode, so another
+//!   name or a hard link is caught too) is refused.
+//!
+//! The refusal is [`Error::Output`], one line naming the path and the reason; nothing is
+//! written.
 
 pub mod anim;
 pub mod compare;
@@ -90,14 +107,117 @@ pub struct Metrics<'a> {
     pub hidden_targets: &'a [crate::targets::HiddenTarget],
 }
 
+/// What a file that is not a regular file is, in words.
+fn kind_of(ft: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if ft.is_char_device() {
+            return "a character device";
+        }
+        if ft.is_block_device() {
+            return "a block device";
+        }
+        if ft.is_socket() {
+            return "a socket";
+        }
+    }
+    if ft.is_symlink() {
+        "a symbolic link"
+    } else if ft.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Checks that `path` may be written (see the module documentation): it does not exist, or
+/// it is a regular file (not a link) that this process did not read as input.
+pub fn check_target(path: &Path) -> Result<()> {
+    let md = match std::fs::symlink_metadata(path) {
+        Ok(md) => md,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(Error::io(path, e)),
+    };
+    let refuse = |message: String| {
+        Err(Error::Output {
+            path: path.to_path_buf(),
+            message,
+        })
+    };
+    if !md.file_type().is_file() {
+        return refuse(format!(
+            "exists and is {}; podsearch only writes regular files and replaces nothing else: choose another output path",
+            kind_of(&md.file_type())
+        ));
+    }
+    if let Some(read) = crate::scenario::input::is_input(path) {
+        return refuse(format!(
+            "is an input of this command (read as {}); podsearch never overwrites its inputs: choose another output path",
+            crate::scenario::input::quote(&read.to_string_lossy())
+        ));
+    }
+    Ok(())
+}
+
+/// Creates the output directory `dir` and its parents, refusing a path that exists and is not
+/// a directory (after links) with [`Error::Output`].
+pub fn create_dir(dir: &Path) -> Result<()> {
+    if let Ok(md) = std::fs::metadata(dir) {
+        if !md.is_dir() {
+            return Err(Error::Output {
+                path: dir.to_path_buf(),
+                message: "exists and is not a directory; podsearch writes its results into a directory here: choose a new or empty one".into(),
+            });
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// Creates (or truncates) the temporary file `tmp` for writing, refusing a `tmp` that is not
+/// a regular file and never following a link there.
+fn create_temporary(tmp: &Path) -> std::io::Result<std::fs::File> {
+    if let Ok(md) = std::fs::symlink_metadata(tmp) {
+        if !md.file_type().is_file() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                format!(
+                    "the temporary file {} exists and is {}",
+                    tmp.display(),
+                    kind_of(&md.file_type())
+                ),
+            ));
+        }
+    }
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        opts.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+    }
+    opts.open(tmp)
+}
+
+/// Creates `path` for writing from the start (a stream appended to as a run goes), after
+/// [`check_target`].
+pub fn create_file(path: &Path) -> Result<std::fs::File> {
+    check_target(path)?;
+    create_temporary(path).map_err(|e| Error::io(path, e))
+}
+
 /// Writes `bytes` to `path` atomically: into a temporary file beside it, flushed and synced,
 /// then renamed over `path` (a reader never sees a half-written file; a full disk is an error
-/// naming the file, and the old file, if any, stays).
+/// naming the file, and the old file, if any, stays). `path` must pass [`check_target`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    check_target(path)?;
     let tmp = partial_path(path);
     let io = |e| Error::io(path, e);
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut f = create_temporary(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -122,9 +242,18 @@ pub fn partial_path(path: &Path) -> std::path::PathBuf {
 }
 
 /// Runs `draw` on the temporary path of `path`, then renames the result over `path`
-/// (figures are written by libraries that take a path).
+/// (figures are written by libraries that take a path); `path` must pass [`check_target`].
 pub fn with_atomic_path(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    check_target(path)?;
     let tmp = partial_path(path);
+    if let Ok(md) = std::fs::symlink_metadata(&tmp) {
+        if !md.file_type().is_file() {
+            return Err(Error::Output {
+                path: tmp,
+                message: format!("exists and is {}; remove it", kind_of(&md.file_type())),
+            });
+        }
+    }
     let r = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);

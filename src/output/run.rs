@@ -152,7 +152,7 @@ impl RunManifest {
     pub fn read(dir: &Path) -> Result<Self> {
         use crate::scenario::input::{read_input, text, InputKind};
         let p = dir.join(MANIFEST);
-        let bytes = read_input(&p, InputKind::Toml)?;
+        let bytes = read_input(&p, InputKind::RunState)?;
         serde_json::from_str(text(&p, &bytes)?).map_err(|e| Error::format(&p, e.to_string()))
     }
 
@@ -320,7 +320,7 @@ struct Stream {
 
 impl Stream {
     fn create(path: PathBuf, header: &str) -> Result<Self> {
-        let f = File::create(&path).map_err(|e| Error::io(&path, e))?;
+        let f = super::create_file(&path)?;
         let mut s = Stream {
             w: BufWriter::new(f),
             path,
@@ -420,7 +420,18 @@ const CHECKPOINT_VERSION: u32 = 3;
 /// Bytes of the SHA-256 trailer of version-3 checkpoints.
 const CHECKSUM: usize = 32;
 
-const MAGIC: &[u8; 8] = b"PODSCKP1";
+/// The first 7 bytes of a checkpoint; the 8th is the format version's digit (`3`), or `1`
+/// for versions 1 and 2, which shared one magic.
+const MAGIC: &[u8; 7] = b"PODSCKP";
+
+/// The 8th byte of a checkpoint of format `version`.
+fn magic_digit(version: u32) -> u8 {
+    if version < 3 {
+        b'1'
+    } else {
+        b'0' + version as u8
+    }
+}
 
 /// Fig. 1's middle panel: the map and the robots' positions.
 type Mid = (Vec<f32>, Vec<[f64; 2]>);
@@ -472,6 +483,7 @@ fn write_checkpoint(
     let json = serde_json::to_vec(&head).expect("serialisable");
     let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
     bytes.extend_from_slice(MAGIC);
+    bytes.push(magic_digit(CHECKPOINT_VERSION));
     bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&json);
     for v in &ck.pod {
@@ -510,7 +522,7 @@ fn read_checkpoint(
     }
     let bytes = read_input(&p, InputKind::RunState)?;
     let bad = |m: &str| Error::format(&p, format!("not a podsearch checkpoint: {m}"));
-    if bytes.len() < 16 || &bytes[..8] != MAGIC {
+    if bytes.len() < 16 || &bytes[..7] != MAGIC {
         return Err(bad("wrong magic"));
     }
     let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
@@ -521,6 +533,13 @@ fn read_checkpoint(
     if head.version == 0 || head.version > CHECKPOINT_VERSION {
         return Err(bad(&format!(
             "format version {} (this podsearch reads 1 to {CHECKPOINT_VERSION})",
+            head.version
+        )));
+    }
+    if bytes[7] != magic_digit(head.version) {
+        return Err(bad(&format!(
+            "its magic is of format version {} but its header says {}",
+            char::from(bytes[7]).escape_default(),
             head.version
         )));
     }
@@ -658,7 +677,7 @@ pub fn run(
             traj
         )));
     }
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    super::create_dir(out)?;
     let _lock = Lock::take(out)?;
     let start = Instant::now();
     let iterations = sc.params.iterations;

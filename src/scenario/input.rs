@@ -11,7 +11,12 @@
 //!   header (npy shape x dtype, PGM and MovingAI width x height) also check that the size the
 //!   header implies agrees with the bytes there are before they allocate anything.
 //! * Text inputs may start with a UTF-8 byte-order mark, which is dropped ([`text`]).
-//! * Error messages quote at most [`QUOTE_CHARS`] characters of input ([`quote`]).
+//! * Error messages quote at most [`QUOTE_CHARS`] characters of input, control characters
+//!   escaped ([`quote`]), and print numbers with bounded width ([`num`]).
+//! * Every input read (all kinds but [`InputKind::RunState`], a run's or a compare's own state,
+//!   which the command reads to update it) is remembered by its device and inode
+//!   ([`is_input`]): the one writer of output files ([`crate::output::write_atomic`]) refuses
+//!   to replace a file this process read as input.
 
 use crate::error::{Error, Result};
 use std::io::Read;
@@ -139,6 +144,10 @@ pub fn read_input(path: &Path, kind: InputKind) -> Result<Vec<u8>> {
     if !md.is_file() {
         return Err(not_regular(path, kind, &md.file_type()));
     }
+    if kind != InputKind::RunState {
+        // a run's own state is read to be updated; everything else is an input
+        remember(path, &md);
+    }
     let cap = kind.cap();
     let mut bytes = Vec::with_capacity(len.min(cap) as usize);
     f.take(cap + 1)
@@ -165,10 +174,79 @@ pub fn text<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str> {
     })
 }
 
-/// `s` cut to at most [`QUOTE_CHARS`] characters (with `…` when cut), for error messages.
+/// `s` cut to at most [`QUOTE_CHARS`] characters (with `…` when cut), control characters
+/// (ANSI escapes, NUL, newlines...) written as `\u{..}` escapes, for error messages.
 pub fn quote(s: &str) -> String {
-    match s.char_indices().nth(QUOTE_CHARS) {
-        None => s.to_string(),
-        Some((i, _)) => format!("{}…", &s[..i]),
+    let mut out = String::with_capacity(s.len().min(4 * QUOTE_CHARS));
+    for (k, c) in s.chars().enumerate() {
+        if k == QUOTE_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
     }
+    out
+}
+
+/// `v` for a message or a table, with bounded width (at most 24 characters): Rust's shortest
+/// form that reads back to the same bits, in exponent form when `|v| >= 1e6` or `|v| < 1e-3`
+/// (`1e308`, `-1e-300`, `inf`, `NaN`).
+pub fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-3) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A file this process read, by device and inode.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct InputId {
+    dev: u64,
+    ino: u64,
+    path: std::path::PathBuf,
+}
+
+static INPUTS: std::sync::Mutex<Vec<InputId>> = std::sync::Mutex::new(Vec::new());
+
+#[cfg(unix)]
+fn file_id(md: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((md.dev(), md.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
+/// Remembers `path` (with metadata `md`) as an input of this process.
+fn remember(path: &Path, md: &std::fs::Metadata) {
+    let Some((dev, ino)) = file_id(md) else {
+        return;
+    };
+    let mut inputs = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    if !inputs.iter().any(|i| i.dev == dev && i.ino == ino) {
+        inputs.push(InputId {
+            dev,
+            ino,
+            path: path.to_path_buf(),
+        });
+    }
+}
+
+/// The path this process read the file at `path` as (the same device and inode, through any
+/// name or link), if it read it as input ([`read_input`]).
+pub fn is_input(path: &Path) -> Option<std::path::PathBuf> {
+    let md = std::fs::metadata(path).ok()?;
+    let (dev, ino) = file_id(&md)?;
+    let inputs = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    inputs
+        .iter()
+        .find(|i| i.dev == dev && i.ino == ino)
+        .map(|i| i.path.clone())
 }
