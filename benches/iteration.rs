@@ -15,6 +15,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use podsearch::backend::{Backend, CpuBackend};
+use podsearch::strategy::VoronoiMc;
 use podsearch::{Scenario, Simulation};
 use std::path::Path;
 use std::time::Duration;
@@ -87,10 +88,18 @@ fn stages(c: &mut Criterion) {
             sim.stage_labels().unwrap();
             g.bench_function("labels", |b| b.iter(|| sim.stage_labels().unwrap()));
             sim.stage_labels().unwrap();
-            g.bench_function("sampling", |b| b.iter(|| sim.stage_sampling().unwrap()));
-            sim.stage_sampling().unwrap();
-            g.bench_function("navfn", |b| b.iter(|| sim.stage_navfn().unwrap()));
-            sim.stage_navfn().unwrap();
+            // the paper's strategy's own stages, on the simulation's plan context
+            let mut mc = VoronoiMc::default();
+            let sample = |sim: &mut Simulation, mc: &mut VoronoiMc| {
+                sim.plan_context(|ctx| mc.sample(ctx)).unwrap()
+            };
+            g.bench_function("sampling", |b| b.iter(|| sample(&mut sim, &mut mc)));
+            sample(&mut sim, &mut mc);
+            g.bench_function("navfn", |b| {
+                b.iter(|| sim.plan_context(|ctx| mc.walk(ctx)).unwrap())
+            });
+            // the goals the control stage drives to
+            sim.plan().unwrap();
             g.bench_function("control", |b| b.iter(|| sim.stage_control()));
             sim.stage_control();
             g.bench_function("sensing", |b| b.iter(|| sim.stage_sensing().unwrap()));

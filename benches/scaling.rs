@@ -62,7 +62,7 @@ fn main() {
         .iter()
         .map(|&(c, _)| (c, anchor.1 * c / anchor.0))
         .collect();
-    podsearch::output::figures::loglog(
+    podsearch::cli::figures::loglog(
         &docs.join(format!("scaling-robots{suffix}.png")),
         &format!("iteration time vs robots, {side}x{side} grid, CPU (2 threads)"),
         "robots",
@@ -70,7 +70,7 @@ fn main() {
         &[("podsearch CPU".into(), by_robots)],
     )
     .expect("plot");
-    podsearch::output::figures::loglog(
+    podsearch::cli::figures::loglog(
         &docs.join(format!("scaling-cells{suffix}.png")),
         "iteration time vs cells, 64 robots, CPU (2 threads)",
         "cells",

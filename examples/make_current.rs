@@ -110,7 +110,7 @@ fn main() -> podsearch::Result<()> {
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| podsearch::Error::io(dir, e))?;
     }
-    podsearch::output::write_npy(&out, &[h, w, 2], &data)?;
+    podsearch::cli::write_npy(&out, &[h, w, 2], &data)?;
     println!(
         "{}: {h} x {w} x 2 float32, fastest cell {speed} cells per time unit",
         out.display()

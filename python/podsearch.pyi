@@ -5,8 +5,27 @@ GPU (wgpu), both computing bit-identical numbers. Coordinates: ``x`` is the colu
 row; cell ``(r, c)`` covers ``[c, c+1) x [r, r+1)``; row 0 is the first array row.
 
 Errors of the library are raised with the CLI's message (what ``podsearch`` prints after
-``error:``): ``ValueError`` for invalid values and misuse, ``OSError`` for unreadable files,
-``RuntimeError`` for the GPU backend (e.g. no adapter).
+``error:``):
+
+* ``ValueError`` for invalid values and misuse;
+* ``OSError`` for files that cannot be read (its subclass by the OS error:
+  ``FileNotFoundError``, ``PermissionError``, ...) and for inputs that are not regular files
+  (``IsADirectoryError`` for a directory; plain ``OSError`` for a FIFO, device or socket,
+  which are refused without being opened); ``FileExistsError`` for an output path the library
+  refuses to write (a device, FIFO, symlink or one of its inputs);
+* ``MemoryError`` when a grid, scenario or run would not fit in the memory available (the
+  library's admission: the smaller of ``MemAvailable``, the cgroup limit and the process's
+  limits; ``PODSEARCH_MEMORY_LIMIT``, in bytes, overrides it), raised before anything
+  proportional to the grid is copied;
+* ``RuntimeError`` for the GPU backend (e.g. no adapter), and for an internal error: a Rust
+  panic never reaches Python as ``pyo3_runtime.PanicException`` (which ``except Exception``
+  does not catch) but as ``RuntimeError("internal error: <message> (at <file:line>); please
+  report it")``, without the panic's usual stderr line (set ``RUST_BACKTRACE`` to get it). A
+  ``Simulation`` that panicked inside is in an unknown state: its later calls raise the same
+  kind of ``RuntimeError``.
+
+Messages quote at most 100 characters of a caller's string, control characters escaped, and
+print numbers with bounded width (``1e300``, not 301 digits).
 """
 
 from os import PathLike
@@ -42,9 +61,10 @@ class RobotRecord(TypedDict):
     start: List[float]
     #: Goal vertex ``[col, row]``, or None when nothing reachable was sampled.
     goal: Optional[List[float]]
-    #: The sampled cell's centre ``[x, y]``, or None.
-    target: Optional[List[float]]
-    #: True when it ended within ``goal_tolerance`` of the target.
+    #: The chosen cell's centre ``[x, y]`` (where the final leg from the goal vertex ends), or
+    #: None (``goal_centre`` in ``metrics.json``; ``target`` before).
+    goal_centre: Optional[List[float]]
+    #: True when it ended within ``goal_tolerance`` of the goal centre.
     reached: bool
     #: Position ``[x, y]`` at the end.
     end: List[float]
@@ -111,7 +131,11 @@ class Scenario:
 
     Invalid values raise ``ValueError`` with the CLI's message, e.g.
     ``<scenario>: field `robots.positions[1]`: (3.5, 2.5) is inside an obstacle (cell row 2, col 3)``;
-    an unknown keyword raises ``TypeError``.
+    an unknown keyword raises ``TypeError``. Arrays whose run would not fit in memory (the
+    library's estimate for the grid's cells, the robots and their samples) raise
+    ``MemoryError`` naming the shape and the memory needed, before anything proportional to
+    the grid is copied: ``<scenario>: field `grid`: a grid of shape [30000, 30000] (rows, cols)
+    with 1 robot(s) x 390 samples needs about 40.2 GiB of memory ...``.
     """
 
     def __init__(
@@ -141,8 +165,10 @@ class Scenario:
     def load(path: Union[str, "PathLike[str]"]) -> "Scenario":
         """Loads a TOML scenario file (the CLI's format; paths inside are relative to its folder).
 
-        Raises ``ValueError`` with the CLI's message for invalid content, ``OSError`` when the
-        file cannot be read.
+        Raises ``ValueError`` with the CLI's message for invalid content (or a path with a NUL
+        byte), ``OSError`` when the file or one it names cannot be read or is not a regular file
+        (``IsADirectoryError`` for a directory, ``FileNotFoundError`` when missing),
+        ``MemoryError`` when its grid would not fit in memory.
         """
     def replace(self, **params: Any) -> "Scenario":
         """A copy with some parameters replaced (the constructor's keywords): what the CLI's
@@ -266,7 +292,8 @@ class Simulation:
         """POD mass at the start."""
     @property
     def detected_fraction(self) -> float:
-        """``1 - mass / initial_mass``."""
+        """``1 - mass / initial_mass`` in [0, 1] (at least 0 where motion adds a rounding's worth
+        of mass; 0 for an empty map), computed as the records' ``detected_fraction`` is."""
     @property
     def backend(self) -> str:
         """``"cpu"`` or ``"gpu"``."""
@@ -296,7 +323,8 @@ def voronoi_labels(free: ArrayLike, robots: Points) -> npt.NDArray[np.int32]:
     """The Voronoi partition for robots at ``robots`` (float ``(n, 2)`` of ``(x, y)``) on the
     bool ``(H, W)`` grid ``free``: int32 ``(H, W)``, the owning robot's index, -1 on obstacles
     (what ``podsearch voronoi`` writes). Robots off the grid, on obstacles or sharing a cell
-    raise ``ValueError`` with the CLI's message."""
+    raise ``ValueError`` with the CLI's message; a grid too large for the memory available
+    raises ``MemoryError``."""
 
 def navigation_function(
     free: ArrayLike, labels: ArrayLike, robot: int, goal: Tuple[int, int]
@@ -304,4 +332,11 @@ def navigation_function(
     """Robot ``robot``'s navigation function for the goal vertex ``goal = (col, row)`` over its
     region in ``labels`` (as ``voronoi_labels`` returns it): float32 ``(H + 1, W + 1)``, the
     breadth-first distance to the goal, +inf off its graph (what ``podsearch navfn`` writes).
-    A goal that is not a corner of the robot's region raises ``ValueError``."""
+
+    ``labels`` must be an integer array (any width, signed or unsigned; read as 64-bit, so
+    nothing wraps) of the grid's shape with -1 exactly on the obstacles and a robot index in
+    ``0..=F-1`` on every free cell, ``F`` the number of free cells (every robot owns at least
+    one): anything else raises ``ValueError`` naming the value and its ``[row, col]``, e.g.
+    ``labels: value -1 at [0, 0]: a free cell needs a robot index >= 0 (-1 is for obstacles)``.
+    A goal that is not a corner of the robot's region raises ``ValueError``; a grid too large
+    for the memory available raises ``MemoryError``."""

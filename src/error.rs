@@ -45,6 +45,15 @@ pub enum Error {
     /// The GPU backend could not be created or used.
     #[error("GPU backend: {0}")]
     Gpu(String),
+    /// Another error, with what was being done when it happened (a compare's pair, say).
+    #[error("{context}: {source}")]
+    Context {
+        /// What was being done.
+        context: String,
+        /// The error.
+        #[source]
+        source: Box<Error>,
+    },
     /// A call into the library with arguments that do not fit the simulation state.
     #[error("{0}")]
     Usage(String),
@@ -85,6 +94,22 @@ impl Error {
             message: message.into(),
         }
     }
+    /// This error with `context` ([`Error::Context`]).
+    pub fn context(self, context: impl Into<String>) -> Self {
+        Error::Context {
+            context: context.into(),
+            source: Box::new(self),
+        }
+    }
+
+    /// The innermost error, under any [`Error::Context`].
+    pub fn root(&self) -> &Error {
+        match self {
+            Error::Context { source, .. } => source.root(),
+            e => e,
+        }
+    }
+
     /// Shorthand for [`Error::Io`].
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {

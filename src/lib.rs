@@ -64,13 +64,13 @@
 
 pub mod admission;
 pub mod backend;
-pub mod compare;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod control;
 pub mod error;
 pub mod grid;
 pub mod motion;
 pub mod navfn;
-pub mod output;
 pub mod rng;
 pub mod sampling;
 pub mod scenario;

@@ -4,9 +4,10 @@
 use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::navfn::{NavField, Stop};
-use podsearch::output;
+use podsearch::cli as output;
 use podsearch::scenario::SensingMode;
-use podsearch::{Error, Result, Scenario, Strategy};
+use podsearch::strategy::{BuiltIn, Registry};
+use podsearch::{Error, Result, Scenario};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -199,7 +200,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         quiet,
     } = a;
     let strategies = match &strategies {
-        None => Strategy::ALL.to_vec(),
+        None => Registry::builtin().names().map(String::from).collect(),
         Some(list) => list
             .split(',')
             .map(|s| {
@@ -208,21 +209,21 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
                         "--strategies `{list}`: an empty name; give names separated by commas, e.g. voronoi-mc,greedy"
                     )));
                 }
-                parse_strategy("--strategies", s)
+                parse_strategy("--strategies", s).map(|b| b.name().to_string())
             })
             .collect::<Result<Vec<_>>>()?,
     };
     let shard = match &shard {
-        None => podsearch::compare::Shard::ALL,
+        None => podsearch::cli::sweep::Shard::ALL,
         Some(s) => s.parse().map_err(Error::Usage)?,
     };
     if jobs == Some(0) {
         return Err(Error::Usage("--jobs 0: must be at least 1".into()));
     }
     let (sc, digest) = Scenario::load_with_digest(&scenario)?;
-    let budget = podsearch::compare::time_budget(&sc.params, time_budget)?;
+    let budget = podsearch::cli::sweep::time_budget(&sc.params, time_budget)?;
     let abs = std::fs::canonicalize(&scenario).map_err(|e| Error::io(&scenario, e))?;
-    let sweep = podsearch::compare::Sweep {
+    let sweep = podsearch::cli::sweep::Sweep {
         scenario_name: sc.name.clone(),
         scenario_sha256: digest,
         strategies,
@@ -233,7 +234,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     };
     sweep.validate()?;
     let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
-    podsearch::compare::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
+    podsearch::cli::sweep::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
     let (kind, backends) = compare_backends(backend.into(), &sc, quiet)?;
     let jobs = jobs.unwrap_or_else(|| {
         if kind == "gpu" {
@@ -250,8 +251,9 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         let fit = podsearch::admission::available().map_or(cores as u64, |a| a / need.max(1));
         cores.min(fit as usize).max(1)
     });
-    let manifest = podsearch::compare::ShardManifest::new(abs, sweep, kind, shard);
+    let manifest = podsearch::cli::sweep::ShardManifest::new(abs, sweep, kind, shard);
     let opts = output::compare::CompareOptions {
+        registry: Arc::new(Registry::builtin()),
         out,
         jobs,
         progress: !quiet,
@@ -616,7 +618,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         m.sensing * 1e3,
         m.total * 1e3
     );
-    if !sum.hidden_targets.is_empty() || sum.strategy != Strategy::VoronoiMc {
+    if !sum.hidden_targets.is_empty() || sum.strategy != BuiltIn::VoronoiMc.name() {
         let found = sum
             .hidden_targets
             .iter()
@@ -856,9 +858,9 @@ fn goal_hint(
 }
 
 /// Parses a strategy name given to `option`; an unknown one lists the valid names.
-fn parse_strategy(option: &str, text: &str) -> Result<Strategy> {
+fn parse_strategy(option: &str, text: &str) -> Result<BuiltIn> {
     text.parse()
-        .map_err(|e: String| Error::Usage(format!("{option} `{text}`: {e}")))
+        .map_err(|e: podsearch::strategy::UnknownStrategy| Error::Usage(format!("{option}: {e}")))
 }
 
 /// Parses `--fail ROBOT@ITERATION`.

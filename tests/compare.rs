@@ -273,7 +273,7 @@ fn rows_hold_their_invariants_and_equal_what_run_records() {
         // robots of a partition strategy never share a point; greedy ones may
         let partitioned = r0
             .strategy
-            .parse::<podsearch::Strategy>()
+            .parse::<podsearch::strategy::BuiltIn>()
             .unwrap()
             .is_partitioned();
         for r in rows {
@@ -624,7 +624,7 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     }
     let err = fails(&c("x", &["--strategies", "voronoi-mc,sweep"]));
     assert!(
-        err.contains("--strategies `sweep`")
+        err.contains("--strategies: unknown strategy `sweep`")
             && err.contains("voronoi-argmax, lawnmower, lloyd, greedy, random"),
         "{err}"
     );
@@ -692,7 +692,7 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
         .unwrap();
     let err = fails(&o);
     assert!(
-        err.contains("--strategy `best`") && err.contains("voronoi-mc, voronoi-argmax"),
+        err.contains("--strategy: unknown strategy `best`") && err.contains("voronoi-mc, voronoi-argmax"),
         "{err}"
     );
 

@@ -271,7 +271,7 @@ fn a_scenario_that_does_not_fit_in_memory_is_refused_before_allocating() {
         t0.elapsed().as_secs() < 20,
         "refused quickly, not after allocating"
     );
-    // `generate` validates before it writes
+    // `generate` writes a scenario too big to run here (the TOML is small), and says so
     let out = dir.path().join("gen.toml");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
         .env("PODSEARCH_MEMORY_LIMIT", (1u64 << 30).to_string())
@@ -286,10 +286,10 @@ fn a_scenario_that_does_not_fit_in_memory_is_refused_before_allocating() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    assert!(!out.exists(), "nothing written for a refused scenario");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("memory"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(out.exists());
+    assert!(err.contains("needs about") && err.contains("GiB"), "{err}");
     // the estimate itself: linear in cells, samples and robots
     use podsearch::admission::{estimate, BYTES_PER_CELL, BYTES_PER_ROBOT, BYTES_PER_SAMPLE};
     assert_eq!(
@@ -415,7 +415,7 @@ fn a_point_is_exactly_two_numbers() {
         (
             "[4.0, 18.0], [12.0, 18.0]",
             "[4.0, 18.0, 5.0], [12.0, 18.0]",
-            "obstacles.points",
+            "obstacles[0].points",
         ),
         (
             "[13.6, 14.2], [16.3, 13.8]",
@@ -575,4 +575,43 @@ fn motion_and_baseline_strategies_count_in_the_memory_estimate() {
     )
     .status
     .success());
+}
+
+#[test]
+fn missing_unknown_and_unsearchable_inputs_get_one_clear_line() {
+    // the table and the field that are missing (not the table before it)
+    expect_error(
+        &GOOD.replace("u_max = 1.0\n", ""),
+        &["field `search.u_max`: missing", "s.toml"],
+    );
+    expect_error(
+        &GOOD.replace("sensing_radius = 1.0\n", ""),
+        &["field `search.sensing_radius`: missing"],
+    );
+    // an unknown key: the nearest key and every key of the table
+    expect_error(
+        &GOOD.replace("iterations = 3", "iteration = 3"),
+        &[
+            "did you mean `iterations`?",
+            "field `search.iteration`",
+            "sample_attempts, candidates, sensing",
+        ],
+    );
+    // the field the user wrote, its value and the rule
+    expect_error(
+        &GOOD.replace("samples = 50", "alpha = 1e-300\nconfidence = 0.98"),
+        &["field `search.alpha`: 1e-300", "1048576 samples"],
+    );
+    // nothing to search
+    expect_error(
+        &GOOD.replace("weight = 1.0", "weight = 0.0"),
+        &[
+            "`pod`: the map has no probability mass on free cells",
+            "nothing to search",
+        ],
+    );
+    expect_error(
+        &GOOD.replace("[10.5, 5.5]", "[-1e-300, 5.5]"),
+        &["(-1e-300, 5.5) is outside the 20 x 10 grid"],
+    );
 }

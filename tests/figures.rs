@@ -4,9 +4,9 @@
 
 use podsearch::grid::Grid;
 use podsearch::navfn::{NavField, Stop};
-use podsearch::output::anim::{frame_iterations, Animation};
-use podsearch::output::figures::{contour_segments, field_triangles, Segment};
-use podsearch::output::run::{run, RunOptions};
+use podsearch::cli::anim::{frame_iterations, Animation};
+use podsearch::cli::figures::{contour_segments, field_triangles, Segment};
+use podsearch::cli::run::{run, RunOptions};
 use podsearch::scenario::{gaussian_pod, Gaussian};
 use podsearch::{Scenario, SearchParams};
 use std::collections::HashMap;
@@ -133,7 +133,7 @@ const FIGURES: [&str; 5] = [
     "search.gif",
 ];
 
-fn run_all(sc: &Scenario, out: &Path) -> podsearch::output::run::RunSummary {
+fn run_all(sc: &Scenario, out: &Path) -> podsearch::cli::run::RunSummary {
     let opts = RunOptions {
         animate: Some(true),
         ..RunOptions::new(out)
@@ -292,7 +292,7 @@ fn the_benchmark_plot_is_written_with_readable_ticks() {
         (4096.0, 68.1),
     ]
     .to_vec();
-    podsearch::output::figures::loglog(
+    podsearch::cli::figures::loglog(
         &p,
         "iteration time vs robots",
         "robots",
@@ -307,7 +307,7 @@ fn the_benchmark_plot_is_written_with_readable_ticks() {
 fn a_log_colour_bar_is_labelled_at_both_ends() {
     // the bottom always says "<= lo"; the top carries the map's largest value when no decade
     // tick is near it (a map whose maximum is 0.99 would otherwise end its labels at 0.1)
-    use podsearch::output::figures::Scale;
+    use podsearch::cli::figures::Scale;
     for (lo, hi, top) in [
         (0.00099, 0.99, Some("0.99")),
         (0.001, 1.0, None),

@@ -79,7 +79,13 @@ fn scenario_with(dir: &Path, map: Option<&str>, pod: Option<&str>) -> PathBuf {
 }
 
 fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-    let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({shape}), }}");
+    npy_bytes_in(descr, shape, data, false)
+}
+
+/// An `.npy` file of `data` (already in the order `fortran` says).
+fn npy_bytes_in(descr: &str, shape: &str, data: &[u8], fortran: bool) -> Vec<u8> {
+    let order = if fortran { "True" } else { "False" };
+    let mut h = format!("{{'descr': '{descr}', 'fortran_order': {order}, 'shape': ({shape}), }}");
     while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
@@ -1042,4 +1048,571 @@ proptest! {
             prop_assert_eq!(got.is_ok(), simple_brute_force(&pts), "{:?} {:?}", got, pts);
         }
     }
+}
+
+// ---------------------------------------------------------------- messages and silent quirks
+
+/// The longest run of decimal digits in `s`.
+fn longest_digits(s: &str) -> usize {
+    s.split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0)
+}
+
+/// The CLI's `run` on scenario `p`: fails with one line on stderr, no panic; the stderr.
+fn cli_fails(p: &Path) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_podsearch"))
+        .args(["run", p.to_str().unwrap(), "--backend", "cpu", "--out"])
+        .arg(p.with_extension("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+#[test]
+fn a_missing_field_is_named_with_its_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (text, first) in [
+        (
+            GOOD.replace("u_max = 1.0\n", ""),
+            "field `search.u_max`: missing",
+        ),
+        (
+            GOOD.replace("sensing_radius = 1.0\n", ""),
+            "field `search.sensing_radius`: missing",
+        ),
+        (
+            GOOD.replace("iterations = 3\n", ""),
+            "field `search.iterations`: missing",
+        ),
+        (
+            GOOD[..GOOD.find("[search]").unwrap()].to_string(),
+            "field `search`: missing",
+        ),
+        (
+            GOOD.replace("sigma = 3.0, ", ""),
+            "field `pod.gaussians[0].sigma`: missing",
+        ),
+        (
+            format!("{GOOD}[[failures]]\nrobot = 0\niteration = 1\n[[failures]]\nrobot = 1\n"),
+            "field `failures[1].iteration`: missing",
+        ),
+        (
+            format!("{GOOD}[[obstacles]]\n"),
+            "field `obstacles[0].points`: missing",
+        ),
+    ] {
+        let p = write(d, "s.toml", &text);
+        let e = load_err(&p);
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert_has(&e, &["s.toml", first]);
+        assert!(!e.contains("field `robots"), "{e}");
+    }
+    // the same table written as dotted keys or as an inline table
+    let head = &GOOD[..GOOD.find("[search]").unwrap()];
+    for search in [
+        "search.beta = 0.2\nsearch.sensing_radius = 1.0\nsearch.samples = 50\nsearch.iterations = 3\n",
+        "search = { beta = 0.2, sensing_radius = 1.0, samples = 50, iterations = 3 }\n",
+    ] {
+        let e = load_err(&write(d, "s.toml", format!("{search}{head}")));
+        assert_has(&e, &["field `search.u_max`: missing"]);
+    }
+    let e = load_err(&write(d, "s.toml", format!("search.betta = 0.2\n{head}")));
+    assert_has(&e, &["field `search.betta`", "did you mean `beta`?"]);
+    let p = write(d, "s.toml", GOOD.replace("u_max = 1.0\n", ""));
+    assert_has(&cli_fails(&p), &["field `search.u_max`: missing"]);
+}
+
+#[test]
+fn numbers_in_messages_have_bounded_width() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (from, to, must) in [
+        (
+            "[10.5, 5.5]",
+            "[-1e-300, 5.5]",
+            &["robots.positions[0]", "(-1e-300, 5.5) is outside"][..],
+        ),
+        (
+            "[10.5, 5.5]",
+            "[1e308, 5.5]",
+            &["robots.positions[0]", "(1e308, 5.5)"],
+        ),
+        (
+            "iterations = 3",
+            "iterations = 1e308",
+            &["search.iterations", "`1e308`"],
+        ),
+        (
+            "sigma = 3.0",
+            "sigma = -1e-300",
+            &["pod.gaussians[0].sigma", "-1e-300"],
+        ),
+        (
+            "weight = 1.0",
+            "weight = -1e308",
+            &["pod.gaussians[0].weight", "-1e308"],
+        ),
+        ("x = 10.0", "x = inf", &["pod.gaussians[0].x", "inf"]),
+        ("[pod]", "[pod]\nfloor = -1e-300", &["pod.floor", "-1e-300"]),
+        ("beta = 0.2", "beta = 1e308", &["search.beta", "1e308"]),
+        (
+            "seed = 1",
+            "seed = 1\ngoal_tolerance = 1e308",
+            &["search.goal_tolerance", "1e308"],
+        ),
+        (
+            "seed = 1",
+            "seed = 1\ndt = 1e-300",
+            &["search.dt", "1e-300"],
+        ),
+        (
+            "samples = 50",
+            "alpha = 1e308\nconfidence = 0.98",
+            &["search.alpha", "1e308"],
+        ),
+        (
+            "samples = 50",
+            "alpha = 0.5\nconfidence = -1e-300",
+            &["search.confidence", "-1e-300"],
+        ),
+    ] {
+        assert!(GOOD.contains(from), "{from}");
+        let p = write(d, "s.toml", GOOD.replacen(from, to, 1));
+        let e = load_err(&p);
+        assert_has(&e, must);
+        assert!(longest_digits(&e) < 20, "{e}");
+        let msg = e.split_once(": ").unwrap().1;
+        assert!(msg.chars().count() < 250, "{e}");
+    }
+    // a value of a POD array
+    let mut vals = vec![0.5f64; 200];
+    vals[23] = -1e-300;
+    let data: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+    write(d, "pod.npy", npy_bytes("<f8", "10, 20", &data));
+    let e = load_err(&scenario_with(d, None, Some("pod.npy")));
+    assert_has(&e, &["pod.npy", "value -1e-300 at [1, 3]"]);
+    // a float32 map built in code
+    let mut pod = vec![1.0f32; 200];
+    pod[5] = -3e38;
+    let sc = Scenario::new(
+        Grid::new(20, 10),
+        pod,
+        vec![[10.5, 5.5]],
+        Default::default(),
+    );
+    let e = sc.validate().unwrap_err().to_string();
+    assert_has(&e, &["pod", "value -3e38 at [0, 5]"]);
+    assert!(longest_digits(&e) < 20, "{e}");
+    // ROS thresholds
+    let y = YAML
+        .replace("occupied_thresh: 0.65", "occupied_thresh: 1e-301")
+        .replace("free_thresh: 0.196", "free_thresh: 1e-300");
+    let e = maps::ros_yaml_from_bytes(y.as_bytes(), Path::new("r.yaml"))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["free_thresh", "`1e-300`", "`1e-301`"]);
+    assert!(longest_digits(&e) < 20, "{e}");
+}
+
+#[test]
+fn alpha_and_confidence_outside_what_sampling_allows_name_their_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (alpha, confidence, must) in [
+        (
+            "1e-300",
+            "0.98",
+            &["search.alpha", "1e-300", "at least about"][..],
+        ),
+        ("1e-7", "0.98", &["search.alpha", "1e-7", "1048576 samples"]),
+        (
+            "0.01",
+            "1e-300",
+            &["search.confidence", "1e-300", "too small"],
+        ),
+        ("0", "0.98", &["search.alpha", "(0, 1)", "got 0"]),
+        ("0.01", "1.0", &["search.confidence", "(0, 1)"]),
+    ] {
+        let text = GOOD.replace(
+            "samples = 50",
+            &format!("alpha = {alpha}\nconfidence = {confidence}"),
+        );
+        let e = load_err(&write(d, "s.toml", text));
+        assert_has(&e, must);
+        assert!(!e.contains("search.samples"), "{e}");
+    }
+    let text = GOOD.replace("samples = 50", "alpha = 1e-300\nconfidence = 0.98");
+    assert_has(
+        &cli_fails(&write(d, "s.toml", text)),
+        &["field `search.alpha`: 1e-300"],
+    );
+    // the paper's values still give its 390 samples
+    let text = GOOD.replace("samples = 50", "alpha = 0.01\nconfidence = 0.98");
+    let sc = Scenario::load(write(d, "s.toml", text)).unwrap();
+    assert_eq!(sc.params.samples, 390);
+}
+
+#[test]
+fn control_characters_in_quoted_input_are_escaped() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (from, to, field) in [
+        (
+            "width = 20\nheight = 10",
+            "map = \"\\u001b[31mred\\u0000.map\"",
+            "grid.map",
+        ),
+        (
+            "gaussians = [{ x = 10.0, y = 5.0, sigma = 3.0, weight = 1.0 }]",
+            "file = \"\\u001b[2J.npy\"",
+            "pod.file",
+        ),
+        (
+            "seed = 1",
+            "seed = 1\nsensing = \"\\u001b[2Jswept\\u0000\"",
+            "search.sensing",
+        ),
+        ("beta = 0.2", "\"be\\u001bta\" = 0.2", "unknown key"),
+        ("beta = 0.2", "beta = \"\\u001b[31m\"", "search.beta"),
+    ] {
+        let p = write(d, "s.toml", GOOD.replacen(from, to, 1));
+        let e = load_err(&p);
+        assert_has(&e, &[field, "\\u{1b}"]);
+        assert!(!e.contains('\u{1b}') && !e.contains('\0'), "{e:?}");
+        let stderr = cli_fails(&p);
+        assert!(
+            !stderr.contains('\u{1b}') && !stderr.contains('\0'),
+            "{stderr:?}"
+        );
+    }
+    // a map's character
+    let mut t = movingai_text();
+    t = t.replacen('.', "\u{1b}", 1);
+    let e = maps::movingai_from_bytes(t.as_bytes(), Path::new("m.map"))
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["m.map", "`\\u{1b}`"]);
+    assert!(!e.contains('\u{1b}'), "{e:?}");
+    // a name with control characters loads as written (the reader quotes nothing of it)
+    let p = write(
+        d,
+        "s.toml",
+        format!("name = \"\\u001b[31mred\\u0000\"\n{GOOD}"),
+    );
+    let sc = Scenario::load(&p).unwrap();
+    assert_eq!(sc.name, "\u{1b}[31mred\u{0}");
+}
+
+#[test]
+fn bytes_after_npy_or_pgm_data_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pod: Vec<u8> = (0..200).flat_map(|_| 0.5f64.to_le_bytes()).collect();
+    let field: Vec<u8> = (0..400).flat_map(|_| 0.25f32.to_le_bytes()).collect();
+    let s = scenario_with(d, None, Some("pod.npy"));
+    let m = write(
+        d,
+        "m.toml",
+        format!("{GOOD}[pod.motion]\nfield = \"f.npy\"\n"),
+    );
+    write(d, "f.npy", npy_bytes("<f4", "10, 20, 2", &field));
+    for extra in [1usize, 7, 100, 4096] {
+        let junk = vec![0u8; extra];
+        write(
+            d,
+            "pod.npy",
+            [npy_bytes("<f8", "10, 20", &pod), junk.clone()].concat(),
+        );
+        let e = load_err(&s);
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert_has(
+            &e,
+            &[
+                "pod.npy",
+                "(1600 bytes)",
+                &format!("{} bytes of data", 1600 + extra),
+                &format!("{extra} bytes after the array"),
+            ],
+        );
+        write(
+            d,
+            "f.npy",
+            [npy_bytes("<f4", "10, 20, 2", &field), junk.clone()].concat(),
+        );
+        let e = load_err(&m);
+        assert_has(
+            &e,
+            &[
+                "f.npy",
+                "(1600 bytes)",
+                &format!("{extra} bytes after the array"),
+            ],
+        );
+        write(d, "f.npy", npy_bytes("<f4", "10, 20, 2", &field));
+        // a binary PGM with bytes after its pixels
+        let px: Vec<u8> = (0..200).map(|i| if i % 7 == 0 { 0 } else { 254 }).collect();
+        let (rd, y) = ros_dir(YAML, &px, 20);
+        write(rd.path(), "m.pgm", [pgm(20, 10, &px), junk].concat());
+        let e = read_ros(&y, false).unwrap_err().to_string();
+        assert_has(
+            &e,
+            &[
+                "m.pgm",
+                "(maxval 255, 200 bytes)",
+                &format!("{} bytes of pixel data: {extra} bytes after", 200 + extra),
+            ],
+        );
+    }
+    // the exact sizes load
+    write(d, "pod.npy", npy_bytes("<f8", "10, 20", &pod));
+    assert_eq!(Scenario::load(&s).unwrap().pod[0], 0.5);
+    let sc = Scenario::load(&m).unwrap();
+    assert_eq!(sc.motion.unwrap().field.unwrap()[3], [0.25, 0.25]);
+}
+
+#[test]
+fn fortran_order_npy_loads_as_its_c_order_twin() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (h, w) = (10, 20);
+    // a map whose every value differs: [r, c] = 1 + r * w + c
+    let at = |r: usize, c: usize| (1 + r * w + c) as f64;
+    for descr in ["<f8", "<f4"] {
+        let enc = |v: f64| -> Vec<u8> {
+            if descr == "<f8" {
+                v.to_le_bytes().to_vec()
+            } else {
+                (v as f32).to_le_bytes().to_vec()
+            }
+        };
+        let c_order: Vec<u8> = (0..h)
+            .flat_map(|r| (0..w).map(move |c| (r, c)))
+            .flat_map(|(r, c)| enc(at(r, c)))
+            .collect();
+        // what np.save(f, a.T) writes for a.T: the column-major bytes of a
+        let f_order: Vec<u8> = (0..w)
+            .flat_map(|c| (0..h).map(move |r| (r, c)))
+            .flat_map(|(r, c)| enc(at(r, c)))
+            .collect();
+        write(d, "c.npy", npy_bytes_in(descr, "10, 20", &c_order, false));
+        write(d, "f.npy", npy_bytes_in(descr, "10, 20", &f_order, true));
+        let c = Scenario::load(scenario_with(d, None, Some("c.npy"))).unwrap();
+        let f = Scenario::load(scenario_with(d, None, Some("f.npy"))).unwrap();
+        assert_eq!(c.pod, f.pod);
+        assert_eq!(c.pod[3 * w + 7], at(3, 7) as f32);
+        // the shape is checked as rows, cols in either order
+        write(d, "f.npy", npy_bytes_in(descr, "20, 10", &f_order, true));
+        let e = load_err(&scenario_with(d, None, Some("f.npy")));
+        assert_has(&e, &["f.npy", "[20, 10]", "[10, 20]"]);
+    }
+    // a current field (H, W, 2): [r, c, k] = r * 100 + c + k / 2
+    let v = |r: usize, c: usize, k: usize| (r * 100 + c) as f32 + k as f32 * 0.5;
+    let mut c_order = Vec::new();
+    let mut f_order = Vec::new();
+    for r in 0..h {
+        for c in 0..w {
+            for k in 0..2 {
+                c_order.extend(v(r, c, k).to_le_bytes());
+            }
+        }
+    }
+    for k in 0..2 {
+        for c in 0..w {
+            for r in 0..h {
+                f_order.extend(v(r, c, k).to_le_bytes());
+            }
+        }
+    }
+    // small velocities (at most MAX_DRIFT_SPEED): scale in the check only
+    let scaled = |b: Vec<u8>| -> Vec<u8> {
+        b.chunks_exact(4)
+            .flat_map(|x| (f32::from_le_bytes(x.try_into().unwrap()) * 1e-3).to_le_bytes())
+            .collect()
+    };
+    write(
+        d,
+        "cf.npy",
+        npy_bytes_in("<f4", "10, 20, 2", &scaled(c_order), false),
+    );
+    write(
+        d,
+        "ff.npy",
+        npy_bytes_in("<f4", "10, 20, 2", &scaled(f_order), true),
+    );
+    let load = |f: &str| {
+        let p = write(
+            d,
+            "m.toml",
+            format!("{GOOD}[pod.motion]\nfield = \"{f}\"\n"),
+        );
+        Scenario::load(p).unwrap().motion.unwrap().field.unwrap()
+    };
+    let (c, f) = (load("cf.npy"), load("ff.npy"));
+    assert_eq!(c, f);
+    assert_eq!(c[3 * w + 7], [v(3, 7, 0) * 1e-3, v(3, 7, 1) * 1e-3]);
+}
+
+#[test]
+fn unknown_movingai_characters_are_refused_with_line_and_column() {
+    let d = Path::new("m.map");
+    // header lines 1-4; map row 2 is line 7
+    for (ch, shown) in [
+        ('X', "`X`"),
+        ('#', "`#`"),
+        ('\t', "`\\t`"),
+        ('é', "`é`"),
+        ('\0', "`\\u{0}`"),
+    ] {
+        let mut rows: Vec<String> = movingai_text().lines().map(String::from).collect();
+        let mut row: Vec<char> = rows[6].chars().collect();
+        row[5] = ch;
+        rows[6] = row.into_iter().collect();
+        let e = maps::movingai_from_bytes(rows.join("\n").as_bytes(), d)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert_has(
+            &e,
+            &["m.map", "line 7", "column 6", shown, "unknown terrain"],
+        );
+    }
+    // every MovingAI terrain: ground, swamp passable; out of bounds, trees, water blocked
+    let t = "type octile\nheight 1\nwidth 7\nmap\n.GS@OTW\n";
+    let g = maps::movingai_from_bytes(t.as_bytes(), d).unwrap();
+    assert_eq!(g.blocked, [false, false, false, true, true, true, true]);
+    // a short row still names its length, with its line
+    let t = "type octile\nheight 2\nwidth 3\nmap\n...\n..\n ";
+    let e = maps::movingai_from_bytes(t.as_bytes(), d)
+        .unwrap_err()
+        .to_string();
+    assert_has(&e, &["map row 1 (line 6) has 2 characters, expected 3"]);
+}
+
+#[test]
+fn an_unknown_key_gets_the_nearest_key_and_the_whole_list() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let search_keys = "beta, sensing_radius, u_max, samples, alpha, confidence, iterations, \
+                       seed, dt, max_control_steps, goal_tolerance, sample_attempts, candidates, \
+                       sensing";
+    for (from, to, must) in [
+        (
+            "beta = 0.2",
+            "betta = 0.2",
+            vec!["field `search.betta`", "did you mean `beta`?", search_keys],
+        ),
+        (
+            "sensing_radius = 1.0",
+            "sensing_raduis = 1.0",
+            vec!["did you mean `sensing_radius`?", search_keys],
+        ),
+        ("u_max = 1.0", "umax = 1.0", vec!["did you mean `u_max`?"]),
+        ("seed = 1", "Seed = 1", vec!["did you mean `seed`?"]),
+        (
+            "width = 20",
+            "widht = 20",
+            vec![
+                "field `grid.widht`",
+                "did you mean `width`?",
+                "width, height, unknown_free",
+            ],
+        ),
+        (
+            "weight = 1.0",
+            "wieght = 1.0",
+            vec![
+                "field `pod.gaussians[0].wieght`",
+                "did you mean `weight`?",
+                "x, y, sigma, weight",
+            ],
+        ),
+        (
+            "[grid]",
+            "nmae = \"x\"\n[grid]",
+            vec![
+                "field `nmae`",
+                "did you mean `name`?",
+                "name, grid, obstacles, pod, robots, search, failures",
+            ],
+        ),
+        (
+            "beta = 0.2",
+            "zzzzzzzz = 0.2",
+            vec!["field `search.zzzzzzzz`", search_keys],
+        ),
+    ] {
+        let p = write(d, "s.toml", GOOD.replacen(from, to, 1));
+        let e = load_err(&p);
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert_has(&e, &must);
+        assert!(!e.contains('…'), "cut: {e}");
+        if to.starts_with("zzz") {
+            assert!(!e.contains("did you mean"), "{e}");
+        }
+    }
+    let p = write(d, "s.toml", GOOD.replace("beta = 0.2", "betta = 0.2"));
+    assert_has(&cli_fails(&p), &["did you mean `beta`?", "sensing"]);
+}
+
+#[test]
+fn a_map_with_no_mass_to_search_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    const NONE: &str = "`pod`: the map has no probability mass on free cells";
+    // an all-zero mixture
+    let p = write(d, "s.toml", GOOD.replace("weight = 1.0", "weight = 0.0"));
+    let e = load_err(&p);
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert_has(&e, &["s.toml", NONE, "nothing to search"]);
+    assert_has(&cli_fails(&p), &[NONE]);
+    // all-zero and float64 maps whose only mass is below float32's range
+    let s = scenario_with(d, None, Some("pod.npy"));
+    for tiny in [0.0, 1e-300, 1e-45] {
+        let mut vals = vec![0f64; 200];
+        vals[123] = tiny;
+        let data: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        write(d, "pod.npy", npy_bytes("<f8", "10, 20", &data));
+        assert_has(&load_err(&s), &[NONE]);
+    }
+    // mass on obstacle cells only (zeroed there)
+    let mut grid = Grid::new(20, 10);
+    grid.blocked[0] = true;
+    let mut pod = vec![0f32; 200];
+    pod[0] = 1.0;
+    let sc = Scenario::new(grid, pod, vec![[10.5, 5.5]], Default::default());
+    assert_has(&sc.validate().unwrap_err().to_string(), &[NONE]);
+    assert_has(
+        &podsearch::Simulation::new(&sc).err().unwrap().to_string(),
+        &[NONE],
+    );
+    // one cell with mass is enough
+    let mut pod = vec![0f32; 200];
+    pod[1] = 1e-30;
+    let sc = Scenario::new(
+        Grid::new(20, 10),
+        pod,
+        vec![[10.5, 5.5]],
+        Default::default(),
+    );
+    sc.validate().unwrap();
+}
+
+#[test]
+fn every_shipped_scenario_loads() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("large-scenarios");
+    let mut n = 0;
+    for f in std::fs::read_dir(&root).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "{n} scenarios");
 }

@@ -523,8 +523,7 @@ fn generate_checks_its_options_up_front() {
 
 #[test]
 fn pooled_target_times_equal_the_expanded_list() {
-    use podsearch::compare::{detection_times, median, percentile, Row};
-    use podsearch::Strategy;
+    use podsearch::cli::sweep::{detection_times, median, percentile, Row};
     // random runs, each target's time listed out one by one as the old summary did
     let mut x = 7u64;
     let mut rnd = |n: u64| {
@@ -542,7 +541,7 @@ fn pooled_target_times_equal_the_expanded_list() {
                             found = (found + rnd(3) as u32).min(targets as u32);
                         }
                         Row {
-                            strategy: Strategy::Greedy,
+                            strategy: "greedy".into(),
                             seed,
                             iteration: k as i64 - 1,
                             time: k as f64 * 0.5,

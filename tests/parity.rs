@@ -365,7 +365,7 @@ fn whole_runs_are_identical_on_every_backend() {
 
 #[test]
 fn every_strategy_runs_identically_on_every_backend() {
-    use podsearch::Strategy;
+    use podsearch::strategy::BuiltIn as Strategy;
     let all = backends();
     let mut sc = random_scenario(31, 48, 40, 5, 0.2);
     sc.params.sensing = podsearch::scenario::SensingMode::Swept;

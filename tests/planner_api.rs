@@ -51,8 +51,8 @@ fn plan_then_observe_the_control_law_paths_equals_step() {
                 assert_eq!(ra.failed, rb.failed);
                 for (x, y) in ra.robots.iter().zip(&rb.robots) {
                     assert_eq!(
-                        (x.id, x.end, x.goal, x.target),
-                        (y.id, y.end, y.goal, y.target)
+                        (x.id, x.end, x.goal, x.goal_centre),
+                        (y.id, y.end, y.goal, y.goal_centre)
                     );
                     assert!((x.distance - y.distance).abs() < 1e-9);
                     assert!(
@@ -80,7 +80,7 @@ fn observed_paths_of_an_own_controller_are_sensed_and_reported() {
             .iter()
             .zip(&goals)
             .map(|(p, g)| {
-                let t = g.map(|g| g.target).unwrap_or([p.x, p.y]);
+                let t = g.map(|g| g.centre).unwrap_or([p.x, p.y]);
                 (0..=10)
                     .map(|k| {
                         let f = k as f64 / 10.0;
@@ -100,7 +100,7 @@ fn observed_paths_of_an_own_controller_are_sensed_and_reported() {
             if let Some(g) = g {
                 assert!(r.reached);
                 let c = g.cell as usize;
-                assert_eq!(g.target, [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5]);
+                assert_eq!(g.centre, [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5]);
                 // at_goal (the paper scenario): the end point is sensed
                 assert!(
                     after[c] <= before[c] * beta,

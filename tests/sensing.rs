@@ -244,7 +244,7 @@ fn any_radius_senses_the_sampled_cell_and_goals_do_not_repeat() {
                 let after = sim.pod().unwrap();
                 let rec = sim.history().last().unwrap().clone();
                 for (k, rr) in rec.robots.iter().enumerate() {
-                    let target = sim.targets()[k];
+                    let target = sim.goal_cells()[k];
                     if rr.reached {
                         reached += 1;
                         let c = target.expect("a robot that reached had a target") as usize;
@@ -328,7 +328,7 @@ fn until_the_goal_every_robot_reaches_it() {
         for it in 0..15 {
             let rec = sim.step().unwrap().clone();
             for (k, r) in rec.robots.iter().enumerate() {
-                if sim.targets()[k].is_some() {
+                if sim.goal_cells()[k].is_some() {
                     assert!(
                         r.reached,
                         "{} it {it}: robot {} stopped short",

@@ -8,7 +8,8 @@ mod common;
 use common::*;
 use podsearch::grid::Grid;
 use podsearch::sim::IterationRecord;
-use podsearch::{Scenario, Simulation, Strategy};
+use podsearch::strategy::BuiltIn as Strategy;
+use podsearch::{Scenario, Simulation};
 use std::path::Path;
 
 fn load(name: &str) -> Scenario {

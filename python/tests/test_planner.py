@@ -43,7 +43,7 @@ def test_plan_drive_observe_equals_step(paper, sensing):
         assert ra["failed"] == rb["failed"]
         assert rb["iteration"] == it
         for x, y in zip(ra["robots"], rb["robots"]):
-            assert (x["id"], x["end"], x["goal"], x["target"]) == (y["id"], y["end"], y["goal"], y["target"])
+            assert (x["id"], x["end"], x["goal"], x["goal_centre"]) == (y["id"], y["end"], y["goal"], y["goal_centre"])
             assert abs(x["distance"] - y["distance"]) < 1e-9
             assert not y["left_region"] and not y["in_obstacle"]
         for g, v in zip(goals, b.goals):

@@ -15,7 +15,7 @@
 //!   escaped ([`quote`]), and print numbers with bounded width ([`num`]).
 //! * Every input read (all kinds but [`InputKind::RunState`], a run's or a compare's own state,
 //!   which the command reads to update it) is remembered by its device and inode
-//!   ([`is_input`]): the one writer of output files ([`crate::output::write_atomic`]) refuses
+//!   ([`is_input`]): the one writer of output files ([`crate::cli::write_atomic`]) refuses
 //!   to replace a file this process read as input.
 
 use crate::error::{Error, Result};

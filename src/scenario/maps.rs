@@ -1,6 +1,6 @@
 //! Occupancy-grid readers: MovingAI `.map` files and ROS `map_server` `.yaml` + image pairs.
 
-use super::input::{quote, read_input, text, InputKind};
+use super::input::{num as fmt_num, quote, read_input, text, InputKind};
 use crate::error::{Error, Result};
 use crate::grid::{Grid, MAX_SIDE};
 use std::path::{Path, PathBuf};
@@ -45,8 +45,9 @@ fn check_size(path: &Path, w: usize, h: usize) -> Result<()> {
 }
 
 /// Reads a MovingAI map (`type`, `height H`, `width W`, `map`, then H lines of W characters;
-/// `.`, `G`, `S` are free, everything else blocked). The file is admitted first
-/// ([`super::input`]); see [`movingai_from_bytes`].
+/// `.`, `G`, `S` are free, `@`, `O`, `T`, `W` blocked, any other character refused with its
+/// line and column). The file is admitted first ([`super::input`]); see
+/// [`movingai_from_bytes`].
 pub fn read_movingai(path: &Path) -> Result<Grid> {
     let bytes = read_input(path, InputKind::MovingAi)?;
     movingai_from_bytes(&bytes, path)
@@ -72,9 +73,11 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
         }
     };
     let mut saw_map = false;
+    let mut header_lines = 0;
     while !rest.is_empty() {
         let (line, tail) = rest.split_once('\n').unwrap_or((rest, ""));
         rest = tail;
+        header_lines += 1;
         let line = line.trim_end_matches('\r');
         let mut it = line.split_whitespace();
         match (it.next(), it.next(), it.next()) {
@@ -116,15 +119,24 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
     let mut lines = rest.split('\n');
     for r in 0..h {
         let line = lines.next().unwrap_or("").trim_end_matches('\r');
-        if line.len() != w {
-            return Err(Error::format(
+        let line_no = header_lines + r + 1;
+        movingai_row(line, &mut grid.blocked[r * w..(r + 1) * w]).map_err(|e| {
+            Error::format(
                 path,
-                format!("map row {r} has {} characters, expected {w}", line.len()),
-            ));
-        }
-        for (c, ch) in line.bytes().enumerate() {
-            grid.blocked[r * w + c] = !matches!(ch, b'.' | b'G' | b'S');
-        }
+                match e {
+                    RowError::Unknown(c, ch) => format!(
+                        "map row {r} (line {line_no}), column {}: unknown terrain character \
+                         `{}`; a MovingAI map uses `.` `G` `S` (passable) and `@` `O` `T` `W` \
+                         (blocked)",
+                        c + 1,
+                        quote(&ch.to_string())
+                    ),
+                    RowError::Length(n) => {
+                        format!("map row {r} (line {line_no}) has {n} characters, expected {w}")
+                    }
+                },
+            )
+        })?;
     }
     for extra in lines {
         if !extra.trim().is_empty() {
@@ -138,6 +150,36 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
         }
     }
     Ok(grid)
+}
+
+/// Why a MovingAI map row is refused.
+enum RowError {
+    /// A character that is no MovingAI terrain, at this (0-based) column.
+    Unknown(usize, char),
+    /// The row has this many characters, not the map's width.
+    Length(usize),
+}
+
+/// Reads one MovingAI map row into `blocked` (its cells): `.` and `G` (ground) and `S`
+/// (swamp) are passable; `@` and `O` (out of bounds), `T` (trees) and `W` (water, which ground
+/// robots cannot cross) are blocked; any other character is refused.
+fn movingai_row(line: &str, blocked: &mut [bool]) -> std::result::Result<(), RowError> {
+    let mut n = 0;
+    for (c, ch) in line.chars().enumerate() {
+        let b = match ch {
+            '.' | 'G' | 'S' => false,
+            '@' | 'O' | 'T' | 'W' => true,
+            other => return Err(RowError::Unknown(c, other)),
+        };
+        if let Some(cell) = blocked.get_mut(c) {
+            *cell = b;
+        }
+        n += 1;
+    }
+    if n != blocked.len() {
+        return Err(RowError::Length(n));
+    }
+    Ok(())
 }
 
 /// How a ROS map image's pixels become cells (`mode:` in the yaml, as ROS `map_server`).
@@ -257,6 +299,77 @@ fn unquote(v: &str) -> Option<String> {
 /// `#` comments are allowed. Every error names `path`, the key, the value and what is allowed.
 pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
     let text = text(path, bytes)?;
+    let y = YamlEntries {
+        vals: yaml_entries(text, path)?,
+        path,
+    };
+    let image = y.image()?;
+    let resolution = y.number("resolution", "metres per cell", "a finite number > 0")?;
+    if resolution <= 0.0 {
+        return Err(Error::invalid(
+            path,
+            "resolution",
+            format!("`{}`: must be a finite number > 0", fmt_num(resolution)),
+        ));
+    }
+    let origin = y.origin()?;
+    let negate = match y.get("negate").map(|v| unquote(v).unwrap_or_default()) {
+        None => false,
+        Some(v) => match v.as_str() {
+            "0" | "false" => false,
+            "1" | "true" => true,
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "negate",
+                    format!("`{}`: allowed values are 0, 1, true, false", quote(&v)),
+                ))
+            }
+        },
+    };
+    let occupied_thresh = y.thresh("occupied_thresh")?;
+    let free_thresh = y.thresh("free_thresh")?;
+    if free_thresh >= occupied_thresh {
+        return Err(Error::invalid(
+            path,
+            "free_thresh",
+            format!(
+                "`{}` must be below occupied_thresh `{}` \
+                 (0 <= free_thresh < occupied_thresh <= 1)",
+                fmt_num(free_thresh),
+                fmt_num(occupied_thresh)
+            ),
+        ));
+    }
+    let mode = match y.get("mode").map(|v| unquote(v).unwrap_or_default()) {
+        None => RosMode::Trinary,
+        Some(v) => match v.as_str() {
+            "trinary" => RosMode::Trinary,
+            "scale" => RosMode::Scale,
+            "raw" => RosMode::Raw,
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "mode",
+                    format!("`{}`: allowed values are trinary, scale, raw", quote(&v)),
+                ))
+            }
+        },
+    };
+    Ok(RosMapYaml {
+        image,
+        resolution,
+        origin,
+        negate,
+        occupied_thresh,
+        free_thresh,
+        mode,
+    })
+}
+
+/// The `key: value` entries of a map_server yaml (`text`, read from `path`), in file order,
+/// each key known and given once; see [`ros_yaml_from_bytes`] for what is refused.
+fn yaml_entries(text: &str, path: &Path) -> Result<Vec<(&'static str, String)>> {
     let mut vals: Vec<(&'static str, String)> = Vec::new();
     let mut started = false;
     for (ln, raw) in text.lines().enumerate() {
@@ -297,97 +410,115 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
                 ),
             ));
         }
-        // `key:` then a space, a tab or the end of the line
-        let colon = line.char_indices().find(|&(i, c)| {
-            c == ':' && matches!(line[i + 1..].chars().next(), None | Some(' ' | '\t'))
-        });
-        let Some((key, value)) = colon.map(|(i, _)| (&line[..i], &line[i + 1..])) else {
-            return Err(Error::format(
-                path,
-                format!("line {ln}: `{}`: expected `key: value`", quote(line)),
-            ));
-        };
-        let key = key.trim();
-        let Some(&known) = ROS_KEYS.iter().find(|k| **k == key) else {
-            return Err(Error::invalid(
-                path,
-                quote(key),
-                format!(
-                    "unknown key on line {ln}; allowed keys: {}",
-                    ROS_KEYS.join(", ")
-                ),
-            ));
-        };
-        if vals.iter().any(|(k, _)| *k == known) {
-            return Err(Error::invalid(
-                path,
-                known,
-                format!("given twice (line {ln})"),
-            ));
-        }
-        let value = value.trim();
-        if let Some(c) = value.chars().next().filter(|c| "!|>{%@`".contains(*c)) {
-            return Err(Error::invalid(
-                path,
-                known,
-                format!(
-                    "`{}`: YAML tags, block scalars and mappings (`{c}`) are not accepted",
-                    quote(value)
-                ),
-            ));
-        }
-        vals.push((known, value.to_string()));
+        let entry = yaml_entry(line, ln, &vals, path)?;
+        vals.push(entry);
     }
-    let get = |k: &str| {
-        vals.iter()
+    Ok(vals)
+}
+
+/// One flat `key: value` line (number `ln`) of a map_server yaml: a known key not among the
+/// entries `before`, and its value (no tag, block scalar or mapping).
+fn yaml_entry(
+    line: &str,
+    ln: usize,
+    before: &[(&'static str, String)],
+    path: &Path,
+) -> Result<(&'static str, String)> {
+    // `key:` then a space, a tab or the end of the line
+    let colon = line.char_indices().find(|&(i, c)| {
+        c == ':' && matches!(line[i + 1..].chars().next(), None | Some(' ' | '\t'))
+    });
+    let Some((key, value)) = colon.map(|(i, _)| (&line[..i], &line[i + 1..])) else {
+        return Err(Error::format(
+            path,
+            format!("line {ln}: `{}`: expected `key: value`", quote(line)),
+        ));
+    };
+    let key = key.trim();
+    let Some(&known) = ROS_KEYS.iter().find(|k| **k == key) else {
+        return Err(Error::invalid(
+            path,
+            quote(key),
+            format!(
+                "unknown key on line {ln}; allowed keys: {}",
+                ROS_KEYS.join(", ")
+            ),
+        ));
+    };
+    if before.iter().any(|(k, _)| *k == known) {
+        return Err(Error::invalid(
+            path,
+            known,
+            format!("given twice (line {ln})"),
+        ));
+    }
+    let value = value.trim();
+    if let Some(c) = value.chars().next().filter(|c| "!|>{%@`".contains(*c)) {
+        return Err(Error::invalid(
+            path,
+            known,
+            format!(
+                "`{}`: YAML tags, block scalars and mappings (`{c}`) are not accepted",
+                quote(value)
+            ),
+        ));
+    }
+    Ok((known, value.to_string()))
+}
+
+/// The entries of a map_server yaml, with the readers of its values.
+struct YamlEntries<'a> {
+    vals: Vec<(&'static str, String)>,
+    path: &'a Path,
+}
+
+impl YamlEntries<'_> {
+    fn get(&self, k: &str) -> Option<&str> {
+        self.vals
+            .iter()
             .find(|(kk, _)| *kk == k)
             .map(|(_, v)| v.as_str())
-    };
-    let need = |k: &'static str, what: &str| {
-        get(k).ok_or_else(|| Error::invalid(path, k, format!("missing; expected {what}")))
-    };
-    let num = |k: &'static str, v: &str, what: &str| -> Result<f64> {
+    }
+    /// The value of required key `k` (`what` says what it holds).
+    fn need(&self, k: &'static str, what: &str) -> Result<&str> {
+        self.get(k)
+            .ok_or_else(|| Error::invalid(self.path, k, format!("missing; expected {what}")))
+    }
+    /// `v` (of key `k`, maybe quoted) as a finite number; `what` for the error.
+    fn finite(&self, k: &'static str, v: &str, what: &str) -> Result<f64> {
         let s = unquote(v).unwrap_or_default();
         match s.trim().parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(x),
             _ => Err(Error::invalid(
-                path,
+                self.path,
                 k,
                 format!("`{}` is not {what}", quote(v)),
             )),
         }
-    };
-    let image_v = need("image", "the image file name")?;
-    let image = match unquote(image_v) {
-        Some(s) if !s.trim().is_empty() && s.len() <= 4096 => s,
-        _ => {
-            return Err(Error::invalid(
-                path,
+    }
+    /// Required key `k` as a finite number.
+    fn number(&self, k: &'static str, holds: &str, what: &str) -> Result<f64> {
+        self.finite(k, self.need(k, holds)?, what)
+    }
+    fn image(&self) -> Result<String> {
+        let image_v = self.need("image", "the image file name")?;
+        match unquote(image_v) {
+            Some(s) if !s.trim().is_empty() && s.len() <= 4096 => Ok(s),
+            _ => Err(Error::invalid(
+                self.path,
                 "image",
                 format!(
                     "`{}`: expected a file name (at most 4096 bytes)",
                     quote(image_v)
                 ),
-            ))
+            )),
         }
-    };
-    let resolution = num(
-        "resolution",
-        need("resolution", "metres per cell")?,
-        "a finite number > 0",
-    )?;
-    if resolution <= 0.0 {
-        return Err(Error::invalid(
-            path,
-            "resolution",
-            format!("`{resolution}`: must be a finite number > 0"),
-        ));
     }
-    let origin_v = need("origin", "[x, y, yaw]")?;
-    let origin = {
+    fn origin(&self) -> Result<[f64; 3]> {
+        let origin_v = self.need("origin", "[x, y, yaw]")?;
         let bad = || {
             Error::invalid(
-                path,
+                self.path,
                 "origin",
                 format!(
                     "`{}`: expected [x, y, yaw], three finite numbers",
@@ -405,68 +536,24 @@ pub fn ros_yaml_from_bytes(bytes: &[u8], path: &Path) -> Result<RosMapYaml> {
         }
         let mut o = [0.0; 3];
         for (k, p) in parts.iter().enumerate() {
-            o[k] = num("origin", p, "a finite number").map_err(|_| bad())?;
+            o[k] = self
+                .finite("origin", p, "a finite number")
+                .map_err(|_| bad())?;
         }
-        o
-    };
-    let negate = match get("negate").map(|v| unquote(v).unwrap_or_default()) {
-        None => false,
-        Some(v) => match v.as_str() {
-            "0" | "false" => false,
-            "1" | "true" => true,
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "negate",
-                    format!("`{}`: allowed values are 0, 1, true, false", quote(&v)),
-                ))
-            }
-        },
-    };
-    let thresh = |k: &'static str| -> Result<f64> {
-        let v = need(k, "a number in [0, 1]")?;
-        let x = num(k, v, "a number in [0, 1]")?;
+        Ok(o)
+    }
+    /// Required threshold `k` in `[0, 1]`.
+    fn thresh(&self, k: &'static str) -> Result<f64> {
+        let x = self.number(k, "a number in [0, 1]", "a number in [0, 1]")?;
         if !(0.0..=1.0).contains(&x) {
-            return Err(Error::invalid(path, k, format!("`{x}`: must be in [0, 1]")));
+            return Err(Error::invalid(
+                self.path,
+                k,
+                format!("`{}`: must be in [0, 1]", fmt_num(x)),
+            ));
         }
         Ok(x)
-    };
-    let occupied_thresh = thresh("occupied_thresh")?;
-    let free_thresh = thresh("free_thresh")?;
-    if free_thresh >= occupied_thresh {
-        return Err(Error::invalid(
-            path,
-            "free_thresh",
-            format!(
-                "`{free_thresh}` must be below occupied_thresh `{occupied_thresh}` \
-                 (0 <= free_thresh < occupied_thresh <= 1)"
-            ),
-        ));
     }
-    let mode = match get("mode").map(|v| unquote(v).unwrap_or_default()) {
-        None => RosMode::Trinary,
-        Some(v) => match v.as_str() {
-            "trinary" => RosMode::Trinary,
-            "scale" => RosMode::Scale,
-            "raw" => RosMode::Raw,
-            _ => {
-                return Err(Error::invalid(
-                    path,
-                    "mode",
-                    format!("`{}`: allowed values are trinary, scale, raw", quote(&v)),
-                ))
-            }
-        },
-    };
-    Ok(RosMapYaml {
-        image,
-        resolution,
-        origin,
-        negate,
-        occupied_thresh,
-        free_thresh,
-        mode,
-    })
 }
 
 /// Decoded image memory the decoder may allocate for a map image, in bytes.
@@ -476,7 +563,8 @@ const MAX_IMAGE_ALLOC: u64 = 1 << 30;
 /// decoded image and the grid this bounds a map image's memory at about 1.5 GiB.
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 
-/// For a binary PGM (`P5`), checks that the file holds the `W x H` samples its header claims.
+/// For a binary PGM (`P5`), checks that the file holds exactly the `W x H` samples its header
+/// claims (nothing after them).
 fn check_pgm_size(bytes: &[u8], path: &Path) -> Result<()> {
     if !bytes.starts_with(b"P5") {
         return Ok(());
@@ -517,12 +605,17 @@ fn check_pgm_size(bytes: &[u8], path: &Path) -> Result<()> {
     }
     let need = w * h * if maxval > 255 { 2 } else { 1 };
     let have = bytes.len().saturating_sub(i + 1) as u64;
-    if have < need {
+    if have != need {
+        let extra = if have > need {
+            format!(": {} bytes after the pixels", have - need)
+        } else {
+            String::new()
+        };
         return Err(Error::format(
             path,
             format!(
                 "PGM header says {w} x {h} pixels (maxval {maxval}, {need} bytes) but the file \
-                 has {have} bytes of pixel data"
+                 has {have} bytes of pixel data{extra}"
             ),
         ));
     }

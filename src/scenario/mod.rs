@@ -9,7 +9,7 @@
 //! [[obstacles]]             # any number of simple polygons (non-convex allowed), grid coords
 //! points = [[3.0, 4.0], [10.0, 4.0], [10.0, 12.0], [7.0, 8.0]]
 //! [pod]
-//! file = "pod.npy"          # H x W float32 or float64, row-major [row, col]
+//! file = "pod.npy"          # H x W float32 or float64, [row, col] (C or Fortran order)
 //! # or: gaussians = [{ x = 8.0, y = 20.0, sigma = 3.0, weight = 1.0 }]
 //! [robots]
 //! positions = [[15.2, 14.8], [15.8, 15.1]]   # or: random = 64 (distinct free cells, seeded)
@@ -36,7 +36,13 @@
 //! array) is admitted by [`input`] first (regular files only, a size cap per kind). A cell is
 //! an obstacle when the map blocks it or its centre lies inside a polygon (even-odd rule, see
 //! [`polygon`]). The POD map is zero on obstacles, and values below `f32::MIN_POSITIVE` become
-//! zero. See [`crate::grid`] for the coordinate convention and [`maps::RosMapInfo`] for metres.
+//! zero; a map with no mass left on a free cell is refused (nothing to search). See
+//! [`crate::grid`] for the coordinate convention and [`maps::RosMapInfo`] for metres.
+//!
+//! Errors name the file, the field in TOML dotted form (`search.u_max`, `failures[1].robot`,
+//! `pod.gaussians[0].sigma`) and the value; an unknown key gets the nearest valid key and the
+//! keys of its table. Quoted input is cut and escaped ([`input::quote`]), numbers printed with
+//! bounded width ([`input::num`]).
 
 pub mod input;
 pub mod maps;
@@ -50,6 +56,7 @@ use crate::grid::Grid;
 use crate::motion::MotionModel;
 use crate::rng::{below, stream, PhiloxRng};
 pub use crate::sensing::SensingMode;
+use input::{num, quote};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -566,15 +573,28 @@ impl Scenario {
             .source
             .clone()
             .unwrap_or_else(|| PathBuf::from("<scenario>"));
-        let p = &self.params;
+        self.validate_grid(&file)?;
+        self.validate_pod(&file)?;
+        self.validate_search(&file)?;
+        self.validate_team(&file)?;
+        self.validate_failures(&file)?;
+        self.validate_steps(&file)?;
+        if let Some(m) = &self.motion {
+            check_motion(&file, m, &self.grid, &self.params)?;
+        }
+        self.validate_positions(&file)
+    }
+
+    /// The grid: its size and obstacle mask.
+    fn validate_grid(&self, file: &Path) -> Result<()> {
         let g = &self.grid;
-        let inv = |field: &str, msg: String| Err(Error::invalid(&file, field, msg));
         if g.width == 0
             || g.height == 0
             || g.width > crate::grid::MAX_SIDE
             || g.height > crate::grid::MAX_SIDE
         {
-            return inv(
+            return Err(Error::invalid(
+                file,
                 "grid",
                 format!(
                     "size {} x {} outside 1..={}",
@@ -582,24 +602,30 @@ impl Scenario {
                     g.height,
                     crate::grid::MAX_SIDE
                 ),
-            );
+            ));
         }
         if g.blocked.len() != g.cells() {
-            return inv(
+            return Err(Error::invalid(
+                file,
                 "grid",
-                "obstacle mask size does not match width x height".into(),
-            );
+                "obstacle mask size does not match width x height",
+            ));
         }
+        Ok(())
+    }
+
+    /// The POD map: its size, its values, a total the `f32` sums can hold, and some mass on
+    /// a free cell to search for.
+    fn validate_pod(&self, file: &Path) -> Result<()> {
+        let g = &self.grid;
+        let inv = |msg: String| Err(Error::invalid(file, "pod", msg));
         if self.pod.len() != g.cells() {
-            return inv(
-                "pod",
-                format!(
-                    "{} values for a {} x {} grid",
-                    self.pod.len(),
-                    g.width,
-                    g.height
-                ),
-            );
+            return inv(format!(
+                "{} values for a {} x {} grid",
+                self.pod.len(),
+                g.width,
+                g.height
+            ));
         }
         if let Some((i, v)) = self
             .pod
@@ -607,26 +633,39 @@ impl Scenario {
             .enumerate()
             .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
         {
-            return inv(
-                "pod",
-                format!(
-                    "value {v} at [{}, {}] is negative or not finite",
-                    i / g.width,
-                    i % g.width
-                ),
-            );
+            return inv(format!(
+                "value {} at [{}, {}] is negative or not finite",
+                num32(*v),
+                i / g.width,
+                i % g.width
+            ));
         }
         // the remaining-mass reduction adds cells in f32 (the same tree on every backend): keep
         // every partial sum finite, so the detected fraction is never NaN
         let total: f64 = self.pod.iter().map(|&v| v as f64).sum();
         if total > MAX_POD_MASS {
+            return inv(format!(
+                "the map's total {total:e} exceeds {MAX_POD_MASS:e} (sums in f32 would overflow); only relative values matter: scale the map down"
+            ));
+        }
+        let mass = self
+            .pod
+            .iter()
+            .zip(&g.blocked)
+            .any(|(&v, &b)| !b && v > 0.0);
+        if !mass {
             return inv(
-                "pod",
-                format!(
-                    "the map's total {total:e} exceeds {MAX_POD_MASS:e} (sums in f32 would overflow); only relative values matter: scale the map down"
-                ),
+                "the map has no probability mass on free cells (values below about 1.2e-38, the \
+                 smallest normal float32, count as 0): nothing to search"
+                    .into(),
             );
         }
+        Ok(())
+    }
+
+    /// The counts and scalars of `[search]`, and the number of robots.
+    fn validate_search(&self, file: &Path) -> Result<()> {
+        let p = &self.params;
         for (field, v, hi) in [
             ("search.iterations", p.iterations as u64, MAX_ITERATIONS),
             ("search.samples", p.samples as u64, MAX_SAMPLES),
@@ -644,12 +683,20 @@ impl Scenario {
             ("robots", self.robots.len() as u64, MAX_ROBOTS),
         ] {
             if v > hi {
-                return inv(field, format!("{v} is more than the {hi} allowed"));
+                return Err(Error::invalid(
+                    file,
+                    field,
+                    format!("{v} is more than the {hi} allowed"),
+                ));
             }
         }
-        check_beta(&file, "search.beta", p.beta)?;
-        check_radius(&file, "search.sensing_radius", p.sensing_radius)?;
-        check_speed(&file, "search.u_max", p.u_max)?;
+        check_beta(file, "search.beta", p.beta)?;
+        check_radius(file, "search.sensing_radius", p.sensing_radius)?;
+        check_speed(file, "search.u_max", p.u_max)
+    }
+
+    /// The per-robot values of `[robots]`: one per robot, each in its range.
+    fn validate_team(&self, file: &Path) -> Result<()> {
         let n = self.robots.len();
         for (name, values, check) in [
             (
@@ -662,43 +709,60 @@ impl Scenario {
         ] {
             let Some(v) = values else { continue };
             if v.len() != n {
-                return inv(
-                    &format!("robots.{name}"),
+                return Err(Error::invalid(
+                    file,
+                    format!("robots.{name}"),
                     format!(
                         "{} values for {n} robots: give one per robot, or one for all",
                         v.len()
                     ),
-                );
+                ));
             }
             for (i, &x) in v.iter().enumerate() {
-                check(&file, &format!("robots.{name}[{i}]"), x)?;
+                check(file, &format!("robots.{name}[{i}]"), x)?;
             }
         }
+        Ok(())
+    }
+
+    /// The `[[failures]]`: existing robots, each failing once, and at least one left.
+    fn validate_failures(&self, file: &Path) -> Result<()> {
+        let n = self.robots.len();
         let mut failed = std::collections::HashSet::new();
         for (k, fl) in self.failures.iter().enumerate() {
             if fl.robot as usize >= n {
-                return inv(
-                    &format!("failures[{k}].robot"),
+                return Err(Error::invalid(
+                    file,
+                    format!("failures[{k}].robot"),
                     format!(
                         "robot {} does not exist: the scenario has {n} robots (0..={})",
                         fl.robot,
                         n.saturating_sub(1)
                     ),
-                );
+                ));
             }
             if !failed.insert(fl.robot) {
-                return inv(
-                    &format!("failures[{k}].robot"),
+                return Err(Error::invalid(
+                    file,
+                    format!("failures[{k}].robot"),
                     format!("robot {} fails twice", fl.robot),
-                );
+                ));
             }
         }
         if n > 0 && failed.len() == n {
-            return inv(
+            return Err(Error::invalid(
+                file,
                 "failures",
                 format!("all {n} robots fail; at least one must keep searching"),
-            );
+            ));
         }
+        Ok(())
+    }
+
+    /// The control and sampling settings of `[search]`, and that there is a robot.
+    fn validate_steps(&self, file: &Path) -> Result<()> {
+        let p = &self.params;
+        let inv = |field: &str, msg: String| Err(Error::invalid(file, field, msg));
         if !(p.dt >= MIN_DT && p.dt <= MAX_DT) {
             return inv(
                 "search.dt",
@@ -710,7 +774,7 @@ impl Scenario {
                 "search.goal_tolerance",
                 format!(
                     "must be in [0, 1) (the final leg to the sampled cell starts within one cell of its corner), got {}",
-                    p.goal_tolerance
+                    num(p.goal_tolerance)
                 ),
             );
         }
@@ -726,35 +790,42 @@ impl Scenario {
         if self.robots.is_empty() {
             return inv("robots", "at least one robot is needed".into());
         }
-        if let Some(m) = &self.motion {
-            check_motion(&file, m, g, p)?;
-        }
+        Ok(())
+    }
+
+    /// The robots' start positions: on the grid, in free cells, one robot per cell.
+    fn validate_positions(&self, file: &Path) -> Result<()> {
+        let g = &self.grid;
         let mut cells = std::collections::HashMap::new();
         for (i, r) in self.robots.iter().enumerate() {
             let field = format!("robots.positions[{i}]");
+            let at = format!("({}, {})", num(r[0]), num(r[1]));
             let Some((row, col)) = g
                 .cell_of(r[0], r[1])
                 .filter(|_| r[0].is_finite() && r[1].is_finite())
             else {
-                return inv(
-                    &field,
-                    format!(
-                        "({}, {}) is outside the {} x {} grid",
-                        r[0], r[1], g.width, g.height
-                    ),
-                );
+                return Err(Error::invalid(
+                    file,
+                    field,
+                    format!("{at} is outside the {} x {} grid", g.width, g.height),
+                ));
             };
             if !g.is_free(row, col) {
-                return inv(
-                    &field,
-                    format!(
-                        "({}, {}) is inside an obstacle (cell row {row}, col {col})",
-                        r[0], r[1]
-                    ),
-                );
+                return Err(Error::invalid(
+                    file,
+                    field,
+                    format!("{at} is inside an obstacle (cell row {row}, col {col})"),
+                ));
             }
             if let Some(j) = cells.insert((row, col), i) {
-                return inv(&field, format!("({}, {}) shares cell (row {row}, col {col}) with robot {j}; robots need distinct cells", r[0], r[1]));
+                return Err(Error::invalid(
+                    file,
+                    field,
+                    format!(
+                        "{at} shares cell (row {row}, col {col}) with robot {j}; robots need \
+                         distinct cells"
+                    ),
+                ));
             }
         }
         Ok(())
@@ -771,7 +842,7 @@ fn parse_grid(g: &FileGrid, path: &Path, dir: &Path) -> Result<(Grid, Option<map
                 return Err(Error::invalid(
                     path,
                     "grid.map",
-                    format!("file `{}` not found", input::quote(&mp.to_string_lossy())),
+                    format!("file `{}` not found", quote(&mp.to_string_lossy())),
                 ));
             }
             match mp.extension().and_then(|e| e.to_str()) {
@@ -785,10 +856,7 @@ fn parse_grid(g: &FileGrid, path: &Path, dir: &Path) -> Result<(Grid, Option<map
                     return Err(Error::invalid(
                         path,
                         "grid.map",
-                        format!(
-                            "`{}`: expected a MovingAI .map or a ROS .yaml",
-                            input::quote(m)
-                        ),
+                        format!("`{}`: expected a MovingAI .map or a ROS .yaml", quote(m)),
                     ))
                 }
             }
@@ -855,65 +923,10 @@ fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> R
 
 /// The `[pod]` table: an `.npy` file or a Gaussian mixture, plus the floor.
 fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f32>> {
-    let (w, h) = (grid.width, grid.height);
     let pod: Vec<f32> = match (&p.file, &p.gaussians) {
-        (Some(file), None) => {
-            let pp = dir.join(file);
-            if !pp.exists() {
-                return Err(Error::invalid(
-                    path,
-                    "pod.file",
-                    format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
-                ));
-            }
-            let (shape, vals) = npy::read_f64_2d(&pp)?;
-            if shape != [h, w] {
-                return Err(Error::invalid(
-                    &pp,
-                    "pod.file",
-                    format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
-                ));
-            }
-            if let Some((i, v)) = vals
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-            {
-                return Err(Error::invalid(
-                    &pp,
-                    "pod.file",
-                    format!(
-                        "value {v} at [{}, {}] is negative or not finite",
-                        i / w,
-                        i % w
-                    ),
-                ));
-            }
-            vals.iter().map(|&v| (v + p.floor) as f32).collect()
-        }
+        (Some(file), None) => pod_from_npy(&dir.join(file), path, grid, p.floor)?,
         (None, Some(gs)) => {
-            for (k, g) in gs.iter().enumerate() {
-                let bad = |field: &str, v: f64| {
-                    Error::invalid(
-                        path,
-                        format!("pod.gaussians[{k}].{field}"),
-                        format!("must be finite and > 0, got {v}"),
-                    )
-                };
-                if !(g.sigma > 0.0 && g.sigma.is_finite()) {
-                    return Err(bad("sigma", g.sigma));
-                }
-                if !(g.weight >= 0.0 && g.weight.is_finite()) {
-                    return Err(Error::invalid(
-                        path,
-                        format!("pod.gaussians[{k}].weight"),
-                        format!("must be finite and >= 0, got {}", g.weight),
-                    ));
-                }
-                if !(g.x.is_finite() && g.y.is_finite()) {
-                    return Err(bad("x/y", if g.x.is_finite() { g.y } else { g.x }));
-                }
-            }
+            check_gaussians(gs, path)?;
             gaussian_pod(grid, gs, p.floor)
         }
         _ => {
@@ -928,10 +941,82 @@ fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f3
         return Err(Error::invalid(
             path,
             "pod.floor",
-            format!("must be finite and >= 0, got {}", p.floor),
+            format!("must be finite and >= 0, got {}", num(p.floor)),
         ));
     }
     Ok(pod)
+}
+
+/// `pod.file`: the `.npy` map at `pp` (named by the scenario `path`), of the grid's shape,
+/// finite and non-negative, plus `floor`.
+fn pod_from_npy(pp: &Path, path: &Path, grid: &Grid, floor: f64) -> Result<Vec<f32>> {
+    let (w, h) = (grid.width, grid.height);
+    if !pp.exists() {
+        return Err(Error::invalid(
+            path,
+            "pod.file",
+            format!("file `{}` not found", quote(&pp.to_string_lossy())),
+        ));
+    }
+    let (shape, vals) = npy::read_f64_2d(pp)?;
+    if shape != [h, w] {
+        return Err(Error::invalid(
+            pp,
+            "pod.file",
+            format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
+        ));
+    }
+    if let Some((i, v)) = vals
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err(Error::invalid(
+            pp,
+            "pod.file",
+            format!(
+                "value {} at [{}, {}] is negative or not finite",
+                num(*v),
+                i / w,
+                i % w
+            ),
+        ));
+    }
+    Ok(vals.iter().map(|&v| (v + floor) as f32).collect())
+}
+
+/// `pod.gaussians`: finite centres, finite `sigma > 0`, finite `weight >= 0`.
+fn check_gaussians(gs: &[Gaussian], path: &Path) -> Result<()> {
+    for (k, g) in gs.iter().enumerate() {
+        let bad = |field: &str, v: f64| {
+            Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].{field}"),
+                format!("must be finite and > 0, got {}", num(v)),
+            )
+        };
+        if !(g.sigma > 0.0 && g.sigma.is_finite()) {
+            return Err(bad("sigma", g.sigma));
+        }
+        if !(g.weight >= 0.0 && g.weight.is_finite()) {
+            return Err(Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].weight"),
+                format!("must be finite and >= 0, got {}", num(g.weight)),
+            ));
+        }
+        if let Some((field, v)) = [("x", g.x), ("y", g.y)]
+            .into_iter()
+            .find(|v| !v.1.is_finite())
+        {
+            return Err(Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].{field}"),
+                format!("must be finite, got {}", num(v)),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The `[pod.motion]` table: `drift` or `field` (exclusive), and `diffusion`.
@@ -970,7 +1055,7 @@ fn parse_motion(m: &FileMotion, path: &Path, dir: &Path, grid: &Grid) -> Result<
             return Err(Error::invalid(
                 path,
                 "pod.motion.field",
-                format!("file `{}` not found", input::quote(&pp.to_string_lossy())),
+                format!("file `{}` not found", quote(&pp.to_string_lossy())),
             ));
         }
         let (shape, vals) = npy::read_f32_nd(&pp)?;
@@ -1077,36 +1162,65 @@ fn check_motion(file: &Path, m: &MotionModel, grid: &Grid, p: &SearchParams) -> 
     Ok(())
 }
 
+/// The sample count `N = ceil(ln(1 - confidence) / ln(1 - alpha))` of
+/// [`crate::sampling::sample_count`], when `alpha` and `confidence` are in `(0, 1)` and give
+/// `1..=MAX_SAMPLES` samples; errors name the field the user wrote (`search.alpha`,
+/// `search.confidence`), its value and the rule.
+fn samples_from(a: f64, c: f64, path: &Path) -> Result<usize> {
+    if !(a > 0.0 && a < 1.0) {
+        return Err(Error::invalid(
+            path,
+            "search.alpha",
+            format!("must be in (0, 1), got {}", num(a)),
+        ));
+    }
+    if !(c > 0.0 && c < 1.0) {
+        return Err(Error::invalid(
+            path,
+            "search.confidence",
+            format!("must be in (0, 1), got {}", num(c)),
+        ));
+    }
+    // the same expression as sample_count, before its cast (which saturates)
+    let n = ((1.0 - c).ln() / (1.0 - a).ln()).ceil();
+    if n > MAX_SAMPLES as f64 || (1.0 - a).ln() == 0.0 {
+        // the smallest alpha that needs at most MAX_SAMPLES samples at this confidence
+        let least = -((1.0 - c).ln() / MAX_SAMPLES as f64).exp_m1();
+        return Err(Error::invalid(
+            path,
+            "search.alpha",
+            format!(
+                "{} with confidence {} needs more than {MAX_SAMPLES} samples \
+                 (N = ceil(ln(1 - confidence) / ln(1 - alpha))); alpha must be at least about \
+                 {least:.3e} here",
+                num(a),
+                num(c),
+            ),
+        ));
+    }
+    // n is not NaN: ln(1 - alpha) < 0 here, and ln(1 - confidence) is finite and <= 0
+    if n < 1.0 {
+        return Err(Error::invalid(
+            path,
+            "search.confidence",
+            format!(
+                "{} is too small: with alpha {} it asks for no sample \
+                 (N = ceil(ln(1 - confidence) / ln(1 - alpha)) must be at least 1)",
+                num(c),
+                num(a)
+            ),
+        ));
+    }
+    Ok(crate::sampling::sample_count(a, c))
+}
+
 /// The `[search]` table.
 fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
     let samples = match (s.samples, s.alpha, s.confidence) {
         (Some(n), None, None) => {
             int_field(path, "search.samples", n, 1, MAX_SAMPLES as i64)? as usize
         }
-        (None, Some(a), Some(c)) => {
-            if !(a > 0.0 && a < 1.0) {
-                return Err(Error::invalid(
-                    path,
-                    "search.alpha",
-                    format!("must be in (0, 1), got {a}"),
-                ));
-            }
-            if !(c > 0.0 && c < 1.0) {
-                return Err(Error::invalid(
-                    path,
-                    "search.confidence",
-                    format!("must be in (0, 1), got {c}"),
-                ));
-            }
-            let n = crate::sampling::sample_count(a, c);
-            int_field(
-                path,
-                "search.samples (from alpha, confidence)",
-                n as i64,
-                1,
-                MAX_SAMPLES as i64,
-            )? as usize
-        }
+        (None, Some(a), Some(c)) => samples_from(a, c, path)?,
         _ => {
             return Err(Error::invalid(
                 path,
@@ -1163,7 +1277,7 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
                 return Err(Error::invalid(
                     path,
                     "search.sensing",
-                    format!("`{}`: expected \"swept\" or \"at_goal\"", clip(other)),
+                    format!("`{}`: expected \"swept\" or \"at_goal\"", quote(other)),
                 ))
             }
         },
@@ -1244,61 +1358,353 @@ fn check_speed(file: &Path, field: &str, v: f64) -> Result<()> {
     Ok(())
 }
 
-/// `v` for a message: plain, or in exponent form when it is very large or very small.
-fn num(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+/// A `float32` value for a message, with bounded width: [`num`]'s rule on `f32`'s shortest
+/// form (so `3.4e38`, not 39 digits, and `0.1`, not the digits of its `f64` widening).
+fn num32(v: f32) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-3) {
         format!("{v:e}")
     } else {
         format!("{v}")
     }
 }
 
-/// One line for a TOML syntax or type error: the field (the key on the error's line, inside
-/// the table above it), the parser's message and the position.
+/// One line for a TOML syntax or type error: the field (the table, key and array elements at
+/// the error, [`TomlPlace`]), the parser's message and the position. A missing field is named
+/// in full (`search.u_max`: missing); an unknown key gets the nearest valid key and the full
+/// list of the keys of its table.
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
-    let msg = input::quote(e.message().lines().next().unwrap_or("invalid TOML"));
-    let Some(span) = e.span() else {
-        return Error::format(path, msg);
-    };
-    let mut start = span.start.min(text.len());
-    while !text.is_char_boundary(start) {
-        start -= 1;
+    let raw = e.message().lines().next().unwrap_or("invalid TOML");
+    let place = e.span().map(|s| TomlPlace::of(text, s.start));
+    let at = place
+        .as_ref()
+        .map(|p| format!("line {}, column {}", p.line, p.col));
+    let within = place.as_ref().map_or("", |p| p.path.as_str());
+    if let Some(name) = raw
+        .strip_prefix("missing field `")
+        .and_then(|r| r.strip_suffix('`'))
+    {
+        let msg = match &at {
+            Some(at) if !within.is_empty() => format!("missing (in the table at {at})"),
+            _ => "missing".to_string(),
+        };
+        return Error::invalid(path, quote(&join_key(within, name)), msg);
     }
-    let before = &text[..start];
-    let line_no = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let col = before[line_start..].chars().count() + 1;
-    let line = text[line_start..].lines().next().unwrap_or("");
-    let table = before
-        .lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
-    let key = line
-        .split_once('=')
-        .map(|(k, _)| k.trim().trim_matches('"').to_string())
-        .filter(|k| !k.is_empty() && !k.starts_with('['));
-    let field = match (table, key) {
-        (Some(t), Some(k)) => format!("{t}.{k}"),
-        (None, Some(k)) => k,
-        (Some(t), None) => t,
-        (None, None) => String::new(),
-    };
-    let at = format!("line {line_no}, column {col}");
-    if field.is_empty() {
-        Error::format(path, format!("{msg} ({at})"))
-    } else {
-        Error::invalid(path, input::quote(&field), format!("{msg} ({at})"))
+    if let Some((key, valid)) = unknown_field(raw) {
+        // the error points at the key itself: its table is the path without it
+        let table = within
+            .strip_suffix(key)
+            .map(|t| t.strip_suffix('.').unwrap_or(t))
+            .unwrap_or(within);
+        let msg = unknown_key(key, &valid, table, at.as_deref());
+        return Error::invalid(path, quote(&join_key(table, key)), msg);
+    }
+    let msg = quote(&tidy_floats(raw));
+    match at {
+        Some(at) if !within.is_empty() => {
+            Error::invalid(path, quote(within), format!("{msg} ({at})"))
+        }
+        Some(at) => Error::format(path, format!("{msg} ({at})")),
+        None => Error::format(path, msg),
     }
 }
 
-/// At most 60 characters of `s` (with `…` when cut), for messages that quote input.
-fn clip(s: &str) -> String {
-    if s.chars().count() <= 60 {
-        s.to_string()
+/// The message for an unknown `key` of `table` (`""`: the top level), whose keys are
+/// `valid`: the nearest valid key when one is close ([`nearest_key`]) and the whole list.
+fn unknown_key(key: &str, valid: &[&str], table: &str, at: Option<&str>) -> String {
+    let mut msg = "unknown key".to_string();
+    if let Some(at) = at {
+        msg += &format!(" ({at})");
+    }
+    msg += match nearest_key(key, valid) {
+        Some(best) => format!("; did you mean `{best}`? "),
+        None => "; ".to_string(),
+    }
+    .as_str();
+    let list = valid.join(", ");
+    match (table.is_empty(), valid.is_empty()) {
+        (_, true) => msg + &format!("`{}` takes no keys", quote(table)),
+        (true, false) => msg + &format!("valid top-level keys: {list}"),
+        (false, false) => msg + &format!("valid keys of `{}`: {list}", quote(table)),
+    }
+}
+
+/// The key and the valid keys of serde's "unknown field `k`, expected one of `a`, `b`" (or
+/// "expected `a`", "expected `a` or `b`", "there are no fields").
+fn unknown_field(msg: &str) -> Option<(&str, Vec<&str>)> {
+    let rest = msg.strip_prefix("unknown field `")?;
+    if let Some(k) = rest.strip_suffix("`, there are no fields") {
+        return Some((k, Vec::new()));
+    }
+    let at = rest.rfind("`, expected ")?;
+    let valid = rest[at + "`, expected ".len()..]
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .collect();
+    Some((&rest[..at], valid))
+}
+
+/// The valid key nearest to `key` by edit distance (case ignored), if it is close: at most
+/// two edits or a third of the key, or one contains the other.
+fn nearest_key<'a>(key: &str, valid: &[&'a str]) -> Option<&'a str> {
+    if key.chars().count() > 64 {
+        return None;
+    }
+    let k = key.to_lowercase();
+    let (d, best) = valid
+        .iter()
+        .map(|v| (edit_distance(&k, &v.to_lowercase()), *v))
+        .min_by_key(|(d, _)| *d)?;
+    let contains = k.len() >= 3 && (best.contains(k.as_str()) || k.contains(best));
+    (d <= (k.chars().count() / 3).max(2) || contains).then_some(best)
+}
+
+/// The Levenshtein distance between `a` and `b` (insertions, deletions, substitutions).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let next = (diag + (ca != *cb) as usize)
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
+/// `msg` with serde's `floating point `...`` value in bounded width ([`num`]): serde
+/// prints `1e308` with all its 309 digits.
+fn tidy_floats(msg: &str) -> String {
+    const TAG: &str = "floating point `";
+    let Some(start) = msg.find(TAG).map(|i| i + TAG.len()) else {
+        return msg.to_string();
+    };
+    let Some(len) = msg[start..].find('`') else {
+        return msg.to_string();
+    };
+    match msg[start..start + len].parse::<f64>() {
+        Ok(v) => format!("{}{}{}", &msg[..start], num(v), &msg[start + len..]),
+        Err(_) => msg.to_string(),
+    }
+}
+
+/// Where a byte offset of scenario TOML lies, for a message: line and column (1-based, in
+/// characters) and the dotted path of the table, key and array elements it is in
+/// (`search.beta`, `failures[1]`, `pod.gaussians[0].sigma`, `robots.positions[2][1]`).
+struct TomlPlace {
+    line: usize,
+    col: usize,
+    path: String,
+}
+
+impl TomlPlace {
+    fn of(text: &str, offset: usize) -> TomlPlace {
+        let mut offset = offset.min(text.len());
+        while !text.is_char_boundary(offset) {
+            offset -= 1;
+        }
+        let before = &text[..offset];
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        TomlPlace {
+            line: before.matches('\n').count() + 1,
+            col: before[line_start..].chars().count() + 1,
+            path: toml_path(text, offset),
+        }
+    }
+}
+
+/// `table.key` (`key` at the top level, `table` for an empty key).
+fn join_key(table: &str, key: &str) -> String {
+    match (table.is_empty(), key.is_empty()) {
+        (true, _) => key.to_string(),
+        (false, true) => table.to_string(),
+        (false, false) => format!("{table}.{key}"),
+    }
+}
+
+/// A TOML key as written (`a`, `"a b"`, `a . b`) in dotted form without quotes.
+fn clean_key(k: &str) -> String {
+    k.split('.')
+        .map(|p| p.trim().trim_matches(|c| c == '"' || c == '\''))
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
+/// The table a header line `[a.b]` or `[[a]]` (`t`, without its indentation) names, in
+/// dotted form, and whether it is an array of tables; `None` when `t` is no header.
+fn toml_header(t: &str) -> Option<(String, bool)> {
+    let t = t.strip_prefix('[')?;
+    let (inner, aot) = match t.strip_prefix('[') {
+        Some(r) => (r, true),
+        None => (t, false),
+    };
+    let close = if aot { "]]" } else { "]" };
+    let end = inner.find(close)?;
+    let rest = inner[end + close.len()..].trim();
+    let name = inner[..end].trim();
+    (!name.is_empty() && (rest.is_empty() || rest.starts_with('#'))).then(|| (clean_key(name), aot))
+}
+
+/// The end of the string that starts with the quote `b[i]` (basic or literal, one line or
+/// three quotes): the index after its closing quote, the line break or the text.
+fn skip_string(b: &[u8], i: usize) -> usize {
+    let q = b[i];
+    let triple = b[i..].starts_with(&[q, q, q]);
+    let mut j = i + if triple { 3 } else { 1 };
+    while j < b.len() {
+        if q == b'"' && b[j] == b'\\' {
+            j += 2;
+            continue;
+        }
+        if triple && b[j..].starts_with(&[q, q, q]) {
+            return j + 3;
+        }
+        if !triple && (b[j] == q || b[j] == b'\n') {
+            return j + (b[j] == q) as usize;
+        }
+        j += 1;
+    }
+    b.len()
+}
+
+/// The first `c` of line `t` outside strings and comments.
+fn find_unquoted(t: &str, c: u8) -> Option<usize> {
+    let b = t.as_bytes();
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'"' | b'\'' => {
+                i = skip_string(b, i);
+                continue;
+            }
+            b'#' => return None,
+            x if x == c => return Some(i),
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// The path of the table, key and array elements at byte `offset` of `text` (see
+/// [`TomlPlace`]), from the lines before it: headers set the table (with its element index
+/// for an array of tables), `key =` lines the key, and brackets, braces and commas inside a
+/// value the elements ([`scan_value`]).
+fn toml_path(text: &str, offset: usize) -> String {
+    let mut table = String::new();
+    let mut arrays: std::collections::HashMap<String, usize> = Default::default();
+    let mut pos = 0;
+    while pos < text.len() && pos <= offset {
+        let end = text[pos..].find('\n').map_or(text.len(), |i| pos + i);
+        let line = &text[pos..end];
+        let t = line.trim_start();
+        let lead = end - t.len();
+        if let Some((name, aot)) = toml_header(t) {
+            table = if aot {
+                let n = arrays.entry(name.clone()).or_insert(0);
+                *n += 1;
+                format!("{name}[{}]", *n - 1)
+            } else {
+                name
+            };
+        } else if let Some(eq) = find_unquoted(t, b'=') {
+            if offset <= lead + eq {
+                // at the key: a dotted key up to the part the offset is in
+                let rel = offset.saturating_sub(lead);
+                let part = t[rel..eq].find('.').map_or(eq, |i| rel + i);
+                return join_key(&table, &clean_key(&t[..part]));
+            }
+            let key = join_key(&table, &clean_key(&t[..eq]));
+            match scan_value(text, lead + eq + 1, offset) {
+                Ok(frames) => return with_frames(key, &frames),
+                Err(next) => {
+                    pos = next;
+                    continue;
+                }
+            }
+        }
+        if offset <= end {
+            break;
+        }
+        pos = end + 1;
+    }
+    table
+}
+
+/// One level of a value being scanned: an array (the index of its current element) or an
+/// inline table (the key of its current entry, once its `=` is seen).
+enum Frame {
+    Array(usize),
+    Table(Option<String>),
+}
+
+/// `path` with the elements and keys of `frames` (`[2]`, `.sigma`).
+fn with_frames(mut path: String, frames: &[Frame]) -> String {
+    for f in frames {
+        match f {
+            Frame::Array(i) => path += &format!("[{i}]"),
+            Frame::Table(Some(k)) => path += &format!(".{k}"),
+            Frame::Table(None) => {}
+        }
+    }
+    path
+}
+
+/// Scans the value that starts at byte `from` of `text` (after a key's `=`): `Ok` with the
+/// arrays and inline tables open at `offset` when the value reaches it, else `Err` with where
+/// the line after the value starts.
+fn scan_value(text: &str, from: usize, offset: usize) -> std::result::Result<Vec<Frame>, usize> {
+    let b = text.as_bytes();
+    let mut frames: Vec<Frame> = Vec::new();
+    let mut key_start = from;
+    let mut i = from;
+    while i < b.len() && i < offset {
+        match b[i] {
+            b'\n' if frames.is_empty() => return Err(i + 1),
+            b'#' => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            b'"' | b'\'' => {
+                i = skip_string(b, i);
+                continue;
+            }
+            b'[' => frames.push(Frame::Array(0)),
+            b'{' => {
+                frames.push(Frame::Table(None));
+                key_start = i + 1;
+            }
+            b']' | b'}' => {
+                frames.pop();
+            }
+            b',' => match frames.last_mut() {
+                Some(Frame::Array(n)) => *n += 1,
+                Some(Frame::Table(k)) => {
+                    *k = None;
+                    key_start = i + 1;
+                }
+                None => {}
+            },
+            b'=' => {
+                if let Some(Frame::Table(k @ None)) = frames.last_mut() {
+                    *k = Some(clean_key(&text[key_start..i]));
+                }
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    if i >= offset {
+        Ok(frames)
     } else {
-        format!("{}…", s.chars().take(60).collect::<String>())
+        Err(b.len())
     }
 }
 

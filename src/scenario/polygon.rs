@@ -127,39 +127,49 @@ pub fn check_polygon(points: &[[f64; 2]]) -> Result<(), PolygonError> {
     if area2 == 0.0 || !area2.is_finite() {
         return Err(PolygonError::Shape(format!(
             "the polygon is degenerate (area {}); it needs a non-zero area",
-            area2 / 2.0
+            super::input::num(area2 / 2.0)
         )));
     }
+    check_simple(points)
+}
+
+/// Whether edges `i < j` of the closed polygon `points` meet where they must not: `Some`
+/// with what is wrong. Consecutive edges share one vertex and must not fold back onto each
+/// other; other edges must not touch at all.
+fn edge_conflict(points: &[[f64; 2]], i: usize, j: usize) -> Option<String> {
+    let n = points.len();
     let edge = |i: usize| (points[i], points[(i + 1) % n]);
-    let adjacent = |i: usize, j: usize| j == i + 1 || (i == 0 && j == n - 1);
-    // Test one candidate pair i < j; Some(message) when they meet where they must not.
-    let test = |i: usize, j: usize| -> Option<String> {
-        let (a, b) = edge(i);
-        let (c, d) = edge(j);
-        if adjacent(i, j) {
-            // Consecutive edges share one vertex; they must not fold back onto each other.
-            let (p, shared, q) = if j == i + 1 { (a, b, d) } else { (c, a, b) };
-            let u = [p[0] - shared[0], p[1] - shared[1]];
-            let v = [q[0] - shared[0], q[1] - shared[1]];
-            if orient(p, shared, q) == 0.0 && u[0] * v[0] + u[1] * v[1] > 0.0 {
-                return Some(format!(
-                    "edges {i} and {j} overlap (the outline folds back at {})",
-                    fmt_pt(shared)
-                ));
-            }
-            None
-        } else if segments_touch(a, b, c, d) {
-            Some(format!(
-                "edge {i} {} -> {} meets edge {j} {} -> {}",
-                fmt_pt(a),
-                fmt_pt(b),
-                fmt_pt(c),
-                fmt_pt(d)
-            ))
-        } else {
-            None
+    let (a, b) = edge(i);
+    let (c, d) = edge(j);
+    if j == i + 1 || (i == 0 && j == n - 1) {
+        let (p, shared, q) = if j == i + 1 { (a, b, d) } else { (c, a, b) };
+        let u = [p[0] - shared[0], p[1] - shared[1]];
+        let v = [q[0] - shared[0], q[1] - shared[1]];
+        if orient(p, shared, q) == 0.0 && u[0] * v[0] + u[1] * v[1] > 0.0 {
+            return Some(format!(
+                "edges {i} and {j} overlap (the outline folds back at {})",
+                fmt_pt(shared)
+            ));
         }
-    };
+        None
+    } else if segments_touch(a, b, c, d) {
+        Some(format!(
+            "edge {i} {} -> {} meets edge {j} {} -> {}",
+            fmt_pt(a),
+            fmt_pt(b),
+            fmt_pt(c),
+            fmt_pt(d)
+        ))
+    } else {
+        None
+    }
+}
+
+/// Checks that the polygon `points` (at least three points) is simple: every pair of edges
+/// for small polygons, else the pairs whose boxes overlap in a bounding-volume hierarchy
+/// (at most [`MAX_EDGE_PAIRS`] plus 64 per edge of them).
+fn check_simple(points: &[[f64; 2]]) -> Result<(), PolygonError> {
+    let n = points.len();
     let shape_err = |m: String| {
         PolygonError::Shape(format!(
             "{m}; an obstacle must be a simple (non-self-intersecting) polygon"
@@ -168,7 +178,7 @@ pub fn check_polygon(points: &[[f64; 2]]) -> Result<(), PolygonError> {
     if n <= 32 {
         for i in 0..n {
             for j in i + 1..n {
-                if let Some(m) = test(i, j) {
+                if let Some(m) = edge_conflict(points, i, j) {
                     return Err(shape_err(m));
                 }
             }
@@ -180,7 +190,7 @@ pub fn check_polygon(points: &[[f64; 2]]) -> Result<(), PolygonError> {
     use parry2d::partitioning::Qbvh;
     // Boxes in f32, widened so that they contain the f64 edges despite rounding.
     let aabb = |i: usize| {
-        let (a, b) = edge(i);
+        let (a, b) = (points[i], points[(i + 1) % n]);
         let m = a[0].abs().max(a[1].abs()).max(b[0].abs()).max(b[1].abs());
         let eps = (m * 1e-6 + 1e-6) as f32;
         Aabb::new(
@@ -206,7 +216,7 @@ pub fn check_polygon(points: &[[f64; 2]]) -> Result<(), PolygonError> {
         for &j in &found {
             let j = j as usize;
             if j > i {
-                if let Some(m) = test(i, j) {
+                if let Some(m) = edge_conflict(points, i, j) {
                     return Err(shape_err(m));
                 }
             }

@@ -1,7 +1,7 @@
 //! Strategy comparison (`podsearch compare`, `podsearch merge`): one scenario searched by
-//! several [`Strategy`]s over several seeds, each (strategy, seed) pair for the same physical
+//! several strategies ([`crate::strategy::Registry`]) over several seeds, each (strategy, seed) pair for the same physical
 //! time budget, and the statistics that compare them. No files and no plotting here: the
-//! directories, tables and figure are in [`crate::output::compare`].
+//! directories, tables and figure are in [`crate::cli::compare`].
 //!
 //! # A sweep
 //! A [`Sweep`] is everything that determines the numbers: the scenario (by the SHA-256 of its
@@ -40,7 +40,7 @@ use crate::backend::Backend;
 use crate::error::{Error, Result};
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
-use crate::strategy::Strategy;
+use crate::strategy::Registry;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::str::FromStr;
@@ -63,8 +63,8 @@ pub struct Sweep {
     pub scenario_name: String,
     /// SHA-256 (hex) of the scenario file and everything it loads ([`crate::Scenario::file_digest`]).
     pub scenario_sha256: String,
-    /// The strategies, in the order given (the order of the rows and of the tables).
-    pub strategies: Vec<Strategy>,
+    /// The strategies' names, in the order given (the order of the rows and of the tables).
+    pub strategies: Vec<String>,
     /// The scenario's `[search] seed`: seed `k` is `base_seed + k` (wrapping).
     pub base_seed: u64,
     /// Seeds per strategy, `K`.
@@ -76,10 +76,10 @@ pub struct Sweep {
 }
 
 /// One (strategy, seed) run of a sweep.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub struct Pair {
-    /// The strategy.
-    pub strategy: Strategy,
+    /// The strategy's name.
+    pub strategy: String,
     /// The seed (`base_seed + k`).
     pub seed: u64,
 }
@@ -99,6 +99,7 @@ impl Sweep {
             return Err(Error::Usage("--strategies: no strategy given".into()));
         }
         for (i, s) in self.strategies.iter().enumerate() {
+            crate::strategy::check_name(s).map_err(Error::Usage)?;
             if self.strategies[..i].contains(s) {
                 return Err(Error::Usage(format!("--strategies: {s} is given twice")));
             }
@@ -135,9 +136,9 @@ impl Sweep {
     pub fn pairs(&self) -> Vec<Pair> {
         self.strategies
             .iter()
-            .flat_map(|&strategy| {
+            .flat_map(|strategy| {
                 (0..self.seeds).map(move |k| Pair {
-                    strategy,
+                    strategy: strategy.clone(),
                     seed: self.seed(k),
                 })
             })
@@ -146,7 +147,7 @@ impl Sweep {
 
     /// The canonical position of `pair` ([`Sweep::pairs`]), if it is one of the sweep's.
     pub fn position(&self, pair: &Pair) -> Option<usize> {
-        let s = self.strategies.iter().position(|&x| x == pair.strategy)?;
+        let s = self.strategies.iter().position(|x| *x == pair.strategy)?;
         let k = self.seed_index(pair.seed)?;
         Some(s * self.seeds as usize + k as usize)
     }
@@ -154,7 +155,7 @@ impl Sweep {
     /// The first field in which `other` differs from this sweep, with both values, or `None`
     /// when they are the same sweep.
     pub fn difference(&self, other: &Sweep) -> Option<(&'static str, String, String)> {
-        let names = |v: &[Strategy]| v.iter().map(|s| s.name()).collect::<Vec<_>>().join(",");
+        let names = |v: &[String]| v.join(",");
         let fields = [
             (
                 "scenario_sha256",
@@ -272,7 +273,7 @@ impl Shard {
             .iter()
             .enumerate()
             .filter(|(p, _)| *p as u64 % self.count as u64 == self.index as u64)
-            .map(|(_, &pair)| pair)
+            .map(|(_, pair)| pair.clone())
             .collect()
     }
 }
@@ -312,10 +313,10 @@ impl FromStr for Shard {
 }
 
 /// One line of `compare.csv`: a run's state at the end of an iteration (or at its start).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Row {
-    /// The strategy.
-    pub strategy: Strategy,
+    /// The strategy's name.
+    pub strategy: String,
     /// The seed.
     pub seed: u64,
     /// The iteration (0-based); `-1` for the start.
@@ -371,7 +372,10 @@ impl Row {
             Ok(v)
         };
         Ok(Row {
-            strategy: f[0].parse()?,
+            strategy: {
+                crate::strategy::check_name(f[0])?;
+                f[0].to_string()
+            },
             seed: f[1]
                 .parse()
                 .map_err(|_| format!("seed `{}` is not an unsigned integer", f[1]))?,
@@ -391,7 +395,7 @@ impl Row {
     /// The pair the row belongs to.
     pub fn pair(&self) -> Pair {
         Pair {
-            strategy: self.strategy,
+            strategy: self.strategy.clone(),
             seed: self.seed,
         }
     }
@@ -583,30 +587,31 @@ pub fn min_separation(paths: &[Vec<[f64; 2]>]) -> f64 {
 }
 
 /// Runs one pair of `sweep` on `scenario` with `backend`: the scenario with the pair's seed,
-/// [`Simulation::set_strategy`], [`Simulation::hide_targets`], then iterations until the
-/// search time reaches the budget (at most [`iteration_cap`]). Returns the start row and one
-/// row per iteration, or `None` when `stop()` said so (asked before every iteration).
+/// [`Simulation::set_strategy`] with a fresh strategy of the pair's name from `registry`,
+/// [`Simulation::hide_targets`], then iterations until the search time reaches the budget (at
+/// most [`iteration_cap`]). Returns the start row and one row per iteration, or `None` when
+/// `stop()` said so (asked before every iteration). Errors name the pair
+/// ([`Error::Context`]).
 pub fn run_pair(
     scenario: &Scenario,
     sweep: &Sweep,
     pair: &Pair,
+    registry: &Registry,
     backend: Box<dyn Backend>,
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Vec<Row>>> {
-    let ctx = |e: Error| {
-        Error::Usage(format!(
-            "strategy {}, seed {}: {e}",
-            pair.strategy, pair.seed
-        ))
-    };
+    let ctx = |e: Error| e.context(format!("strategy {}, seed {}", pair.strategy, pair.seed));
+    let strategy = registry
+        .make(&pair.strategy)
+        .map_err(|e| ctx(Error::Usage(e.to_string())))?;
     let sc = scenario.clone().with_seed(pair.seed);
     let mut sim = Simulation::with_backend(&sc, backend).map_err(ctx)?;
-    sim.set_strategy(pair.strategy).map_err(ctx)?;
+    sim.set_strategy(strategy).map_err(ctx)?;
     sim.hide_targets(sweep.targets).map_err(ctx)?;
     sim.keep_history(Some(1));
     let start: Vec<Vec<[f64; 2]>> = sim.robots().iter().map(|r| vec![r.position]).collect();
     let mut rows = vec![Row {
-        strategy: pair.strategy,
+        strategy: pair.strategy.clone(),
         seed: pair.seed,
         iteration: -1,
         time: 0.0,
@@ -632,7 +637,7 @@ pub fn run_pair(
             rec.targets_found,
         );
         rows.push(Row {
-            strategy: pair.strategy,
+            strategy: pair.strategy.clone(),
             seed: pair.seed,
             iteration: iteration as i64,
             time,
@@ -654,14 +659,17 @@ pub struct RunsDone {
     pub interrupted: bool,
 }
 
-/// Runs `pairs` of `sweep`, `jobs` at a time (each on a backend from `backends`), and hands
-/// each finished pair's rows to `done` as it finishes (from the worker thread, in completion
-/// order). Stops taking pairs and abandons the ones in flight when `stop` is set or a pair
-/// fails; the error returned is that of the failed pair first in `pairs`.
+/// Runs `pairs` of `sweep`, `jobs` at a time (each on a backend from `backends`, its strategy
+/// from `registry`), and hands each finished pair's rows to `done` as it finishes (from the
+/// worker thread, in completion order). Stops taking pairs and abandons the ones in flight
+/// when `stop` is set or a pair fails; the error returned is that of the failed pair first in
+/// `pairs`.
+#[allow(clippy::too_many_arguments)]
 pub fn run_pairs(
     scenario: &Scenario,
     sweep: &Sweep,
     pairs: &[Pair],
+    registry: &Registry,
     jobs: usize,
     backends: &(dyn Fn() -> Result<Box<dyn Backend>> + Sync),
     stop: &AtomicBool,
@@ -682,7 +690,7 @@ pub fn run_pairs(
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(pair) = pairs.get(i) else { return };
                 let r = backends()
-                    .and_then(|b| run_pair(scenario, sweep, pair, b, &halt))
+                    .and_then(|b| run_pair(scenario, sweep, pair, registry, b, &halt))
                     .and_then(|rows| match rows {
                         Some(rows) => done(pair, rows).map(|()| true),
                         None => Ok(false),
@@ -876,8 +884,8 @@ pub fn time_to(rows: &[Row], level: f64, budget: f64) -> f64 {
 /// Per strategy: what `summary.csv` and the table hold ([`summarize`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StrategySummary {
-    /// The strategy.
-    pub strategy: Strategy,
+    /// The strategy's name.
+    pub strategy: String,
     /// Runs (seeds).
     pub n_seeds: usize,
     /// Detected fraction at 25 %, 50 % and 100 % of the time budget ([`BUDGET_FRACTIONS`]).
@@ -914,7 +922,7 @@ pub fn group_runs(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Vec<Ro
         let p = sweep
             .position(&r.pair())
             .ok_or_else(|| format!("a row of {}, which is not in the sweep", r.pair().stem()))?;
-        runs[p].push(*r);
+        runs[p].push(r.clone());
     }
     for (pair, run) in pairs.iter().zip(&mut runs) {
         run.sort_by_key(|r| r.iteration);
@@ -943,7 +951,7 @@ pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> 
         .strategies
         .iter()
         .enumerate()
-        .map(|(s, &strategy)| {
+        .map(|(s, strategy)| {
             let runs = &runs[s * k..(s + 1) * k];
             let fraction = BUDGET_FRACTIONS.map(|f| {
                 let v: Vec<f64> = runs
@@ -987,7 +995,7 @@ pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> 
                 .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
                 .count();
             StrategySummary {
-                strategy,
+                strategy: strategy.clone(),
                 n_seeds: runs.len(),
                 fraction,
                 t50,
@@ -1263,7 +1271,7 @@ pub fn merge(shards: &[ShardInput]) -> Result<(Sweep, Vec<Row>)> {
                         ),
                     )
                 })?;
-            runs.entry(p).or_default().push(*r);
+            runs.entry(p).or_default().push(r.clone());
         }
         for pair in &s.manifest.pairs {
             let p = sweep.position(pair).expect("a pair of the sweep");
@@ -1303,7 +1311,7 @@ mod tests {
         let sweep = Sweep {
             scenario_name: "s".into(),
             scenario_sha256: "x".into(),
-            strategies: vec![Strategy::Greedy, Strategy::VoronoiMc],
+            strategies: vec!["greedy".into(), "voronoi-mc".into()],
             base_seed: u64::MAX,
             seeds: 3,
             targets: 0,
@@ -1312,7 +1320,7 @@ mod tests {
         let pairs = sweep.pairs();
         assert_eq!(pairs[0].seed, u64::MAX);
         assert_eq!(pairs[1].seed, 0, "seeds wrap");
-        assert_eq!(pairs[3].strategy, Strategy::VoronoiMc);
+        assert_eq!(pairs[3].strategy, "voronoi-mc");
         for (p, pair) in pairs.iter().enumerate() {
             assert_eq!(sweep.position(pair), Some(p));
         }
@@ -1330,7 +1338,7 @@ mod tests {
     #[test]
     fn rows_read_back_to_the_same_bits() {
         let r = Row {
-            strategy: Strategy::Lloyd,
+            strategy: "lloyd".into(),
             seed: 7,
             iteration: -1,
             time: 0.1 + 0.2,
@@ -1343,8 +1351,8 @@ mod tests {
         assert_eq!(back, r);
         assert_eq!(back.time.to_bits(), r.time.to_bits());
         assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0").is_err());
-        let text = rows_csv(&[r, r]);
-        assert_eq!(parse_rows(&text, Path::new("t.csv")).unwrap(), vec![r, r]);
+        let text = rows_csv(&[r.clone(), r.clone()]);
+        assert_eq!(parse_rows(&text, Path::new("t.csv")).unwrap(), vec![r.clone(), r]);
     }
 
     #[test]

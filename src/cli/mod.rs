@@ -1,7 +1,11 @@
-//! Results on disk: `metrics.json` (summary), `metrics.jsonl` (one record per iteration),
-//! `trajectories.csv`, `.npy` arrays and PNG figures; `podsearch compare`'s tables and figure
-//! ([`compare`]). Kept out of the core: the simulation
-//! never calls into this module. Final files are written atomically ([`write_atomic`]).
+//! The application side (cargo feature `cli`, on by default): what the `podsearch` command
+//! line does with the library. Run directories with their lock, checkpoint and streams
+//! ([`run`]); strategy sweeps, their rows, statistics, shards and merge ([`sweep`]) and their
+//! directory, tables and figure ([`compare`]); figures ([`figures`]) and the animation
+//! ([`anim`]). Results on disk: `metrics.json` (summary), `metrics.jsonl` (one record per
+//! iteration), `trajectories.csv`, `.npy` arrays and PNG figures. The core never calls into
+//! this module; a planner that embeds the library builds without it
+//! (`default-features = false`). Final files are written atomically ([`write_atomic`]).
 //!
 //! # What an output path may be
 //! Every file podsearch writes goes through [`check_target`] first (from [`write_atomic`],
@@ -24,6 +28,7 @@ pub mod anim;
 pub mod compare;
 pub mod figures;
 pub mod run;
+pub mod sweep;
 
 use crate::backend::BackendInfo;
 use crate::error::{Error, Result};
@@ -101,7 +106,7 @@ pub struct Metrics<'a> {
     /// Where the per-iteration records are (`metrics.jsonl`, one JSON object a line).
     pub records: &'a str,
     /// How the robots chose their goals.
-    pub strategy: crate::strategy::Strategy,
+    pub strategy: &'a str,
     /// The hidden targets (`--targets`): cell, and the search time and iteration that
     /// detected each (`null`: not detected).
     pub hidden_targets: &'a [crate::targets::HiddenTarget],

@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::navfn::NavField;
 use crate::scenario::{Failure, Scenario, SensingMode};
 use crate::sim::{Checkpoint, IterationRecord, Simulation, StageSeconds};
-use crate::strategy::Strategy;
+use crate::strategy::BuiltIn;
 use crate::targets::HiddenTarget;
 use std::fs::File;
 use std::io::{BufRead, BufWriter, Write};
@@ -62,7 +62,7 @@ pub struct RunOptions {
     /// The POD maps' colour scale (Fig. 1 and the animation).
     pub pod_scale: figures::ScaleMode,
     /// How the robots choose their goals (a resumed run takes the checkpoint's).
-    pub strategy: Strategy,
+    pub strategy: BuiltIn,
     /// Hidden targets drawn from the initial map (`--targets K`; a resumed run takes the
     /// checkpoint's).
     pub targets: usize,
@@ -85,7 +85,7 @@ impl RunOptions {
             fig1_iteration: None,
             animate: None,
             pod_scale: figures::ScaleMode::Auto,
-            strategy: Strategy::VoronoiMc,
+            strategy: BuiltIn::VoronoiMc,
             targets: 0,
         }
     }
@@ -124,7 +124,7 @@ pub struct RunManifest {
     pub scenario_sha256: String,
     /// `--strategy` (a run.json without it: the paper's).
     #[serde(default)]
-    pub strategy: Strategy,
+    pub strategy: BuiltIn,
     /// `--targets`.
     #[serde(default)]
     pub targets: usize,
@@ -179,8 +179,8 @@ pub struct RunSummary {
     pub backend: crate::backend::BackendInfo,
     /// The files written, in the order written.
     pub files: Vec<PathBuf>,
-    /// The strategy that ran.
-    pub strategy: Strategy,
+    /// The strategy that ran (its name).
+    pub strategy: String,
     /// The hidden targets and when each was detected.
     pub hidden_targets: Vec<HiddenTarget>,
 }
@@ -394,7 +394,7 @@ struct CheckpointHeader {
     mid_robots: Vec<[u64; 2]>,
     /// The strategy (version 1 files: the paper's).
     #[serde(default)]
-    strategy: Strategy,
+    strategy: BuiltIn,
     /// The hidden targets (detection times as bits).
     #[serde(default)]
     targets: Vec<TargetBits>,
@@ -468,7 +468,9 @@ fn write_checkpoint(
                     .collect()
             })
             .unwrap_or_default(),
-        strategy: ck.strategy,
+        strategy: ck.strategy.parse().map_err(|e: crate::strategy::UnknownStrategy| {
+            Error::Usage(format!("run --resume runs built-in strategies only: {e}"))
+        })?,
         targets: ck
             .targets
             .iter()
@@ -588,7 +590,7 @@ fn read_checkpoint(
             })
             .collect(),
         pod: floats[..cells].to_vec(),
-        strategy: head.strategy,
+        strategy: head.strategy.name().into(),
         targets: head
             .targets
             .iter()
@@ -732,7 +734,7 @@ pub fn run(
             }
         }
         let (head, ck, mid) = read_checkpoint(out, sc.grid.cells())?;
-        if ck.strategy != manifest.strategy || ck.targets.len() != manifest.targets {
+        if ck.strategy != manifest.strategy.name() || ck.targets.len() != manifest.targets {
             return Err(Error::format(
                 out.join(CHECKPOINT),
                 format!(
@@ -860,7 +862,7 @@ pub fn run(
         detected_fraction: fraction,
         interrupted,
         records: JSONL,
-        strategy: sim.strategy(),
+        strategy: sim.strategy().name(),
         hidden_targets: sim.hidden_targets(),
     };
     write_json(&out.join("metrics.json"), &metrics)?;
@@ -919,7 +921,7 @@ pub fn run(
         medians,
         backend: sim.backend_info(),
         files,
-        strategy: sim.strategy(),
+        strategy: sim.strategy().name().into(),
         hidden_targets: sim.hidden_targets().to_vec(),
     })
 }

@@ -1,5 +1,5 @@
 //! `podsearch compare` and `podsearch merge` on disk: the sweep's directory, its tables and
-//! its figure. The runs and the statistics are [`crate::compare`]'s.
+//! its figure. The runs and the statistics are [`crate::cli::sweep`]'s.
 //!
 //! # What a compare directory holds
 //! * `shard.json` — written first: the sweep ([`ShardManifest`]); a directory holds one sweep,
@@ -16,7 +16,7 @@
 use super::figures::{self, PALETTE};
 use super::{write_atomic, write_json};
 use crate::backend::Backend;
-use crate::compare::{self, Pair, Row, Shard, ShardInput, ShardManifest, StrategySummary, Sweep};
+use crate::cli::sweep::{self as compare, Pair, Row, Shard, ShardInput, ShardManifest, StrategySummary, Sweep};
 use crate::error::{Error, Result};
 use crate::scenario::Scenario;
 use plotters::prelude::*;
@@ -48,6 +48,9 @@ pub struct CompareOptions {
     pub progress: bool,
     /// Set (by a signal handler) to stop: the pairs in flight are abandoned.
     pub stop: Arc<AtomicBool>,
+    /// Where the sweep's strategy names come from (default: the built-in ones); a planner
+    /// adds its own strategies here to compare them with the built-in ones.
+    pub registry: Arc<crate::strategy::Registry>,
 }
 
 impl CompareOptions {
@@ -58,6 +61,7 @@ impl CompareOptions {
             jobs: 1,
             progress: false,
             stop: Arc::new(AtomicBool::new(false)),
+            registry: Arc::new(crate::strategy::Registry::builtin()),
         }
     }
 }
@@ -175,6 +179,11 @@ pub fn compare(
 ) -> Result<CompareReport> {
     let sweep = &manifest.sweep;
     manifest.validate()?;
+    for name in &sweep.strategies {
+        if let Err(e) = opts.registry.make(name) {
+            return Err(Error::Usage(e.to_string()));
+        }
+    }
     let out = &opts.out;
     super::create_dir(out)?;
     let _lock = super::run::Lock::take(out)?;
@@ -190,7 +199,7 @@ pub fn compare(
             compare::check_run(pair, &rows, sweep.time_budget, sweep.targets)
                 .map_err(|e| Error::format(&f, e))?;
         } else {
-            pending.push(*pair);
+            pending.push(pair.clone());
         }
     }
     let total = manifest.pairs.len();
@@ -202,7 +211,10 @@ pub fn compare(
         Ok(())
     };
     let stop = &*opts.stop;
-    let r = compare::run_pairs(scenario, sweep, &pending, opts.jobs, backends, stop, &done);
+    let registry = &*opts.registry;
+    let r = compare::run_pairs(
+        scenario, sweep, &pending, registry, opts.jobs, backends, stop, &done,
+    );
     bar.finish_and_clear();
     let r = r?;
     if r.interrupted {
@@ -592,7 +604,7 @@ pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
                 c.stroke_width(2),
             ))
             .map_err(|x| e(&x))?
-            .label(sweep.strategies[s].name())
+            .label(sweep.strategies[s].as_str())
             .legend(move |(x, y)| {
                 EmptyElement::at((x, y))
                     + Rectangle::new([(0, -6), (20, 6)], c.mix(0.18).filled())

@@ -1,0 +1,786 @@
+//! The search loop (paper, Sec. III-B): [`Simulation::step`] runs one iteration of all
+//! stages, [`Simulation::run`] runs them all; [`plan_robot`] is the per-robot planner for a
+//! robot that computes its own goal on board.
+//!
+//! # One iteration
+//! [`Simulation::step`] is [`Simulation::plan`] (failures due now, the partition
+//! [`stages`](Simulation::plan), then the strategy's goals: [`crate::strategy::Strategy::plan`]),
+//! the built-in control law ([`Simulation::drive`]) and the one finishing path that
+//! [`Simulation::observe`] shares: sensing along the paths, the motion model, the record.
+//!
+//! # What the simulation holds
+//! Its configuration (grid, parameters, the team's derived parameters: set once), its state
+//! (clock, robots, map mass, hidden targets, records: what a [`Checkpoint`] saves), the
+//! per-iteration workspace (labels, navigation fields, paths: rebuilt every iteration), the
+//! backend and the strategy, each in its own struct.
+
+mod onboard;
+mod paths;
+mod records;
+mod stages;
+
+pub use onboard::{plan_robot, RobotPlan, RobotView};
+pub use paths::path_length;
+pub use records::{Checkpoint, Goal, IterationRecord, Robot, RobotRecord, StageSeconds};
+
+use crate::backend::{Backend, BackendInfo, CpuBackend};
+use crate::control::{self, ControlParams};
+use crate::error::{Error, Result};
+use crate::grid::{cell_centre, Grid};
+use crate::motion::MotionRates;
+use crate::navfn::{NavField, Stop};
+use crate::sampling::SampleParams;
+use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
+use crate::sensing::{self, SweepList};
+use crate::strategy::{Arrival, BuiltIn, Choice, IntoStrategy, PlanContext, Strategy};
+use crate::targets::{self, HiddenTarget};
+use crate::voronoi::LabelField;
+use nalgebra::Point2;
+use std::time::Instant;
+
+/// What a simulation is given and derives once: the grid, the parameters, each robot's own.
+pub(crate) struct Config {
+    grid: Grid,
+    params: SearchParams,
+    /// Per robot id: its parameters, control parameters and fixed-point squared radius.
+    team: Vec<RobotParams>,
+    controls: Vec<ControlParams>,
+    radius2: Vec<u32>,
+    /// Per robot id: its group of equal `beta`; the groups' `beta`, ascending.
+    beta_group: Vec<usize>,
+    group_beta: Vec<f32>,
+    failures: Vec<Failure>,
+    /// Every robot as it started, by id.
+    initial: Vec<Robot>,
+    /// The motion model's rates (`[pod.motion]`), uploaded to the backend once.
+    motion: Option<MotionRates>,
+    /// The scenario's file (for messages), or `<scenario>`.
+    source: std::path::PathBuf,
+    /// The memory the run was admitted with ([`crate::admission`]).
+    need: u64,
+}
+
+/// What changes from iteration to iteration and a checkpoint saves.
+pub(crate) struct State {
+    iteration: u32,
+    time: f64,
+    robots: Vec<Robot>,
+    initial_mass: f64,
+    mass: f64,
+    hidden: Vec<HiddenTarget>,
+    history: Vec<IterationRecord>,
+    keep_history: Option<usize>,
+}
+
+/// How an observed path went ([`Simulation::observe`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct PathFlags {
+    left_region: bool,
+    in_obstacle: bool,
+}
+
+/// The per-iteration buffers, rebuilt every iteration.
+#[derive(Default)]
+pub(crate) struct Workspace {
+    labels: LabelField,
+    fields: Vec<NavField>,
+    goals: Vec<Option<(usize, usize)>>,
+    cells: Vec<Option<u32>>,
+    paths: Vec<Vec<[f64; 2]>>,
+    tracks: Vec<Vec<[f64; 2]>>,
+    outcomes: Vec<control::DriveOutcome>,
+    next_homes: Vec<u32>,
+    flags: Vec<PathFlags>,
+    sweeps: SweepList,
+    blocks: Vec<f32>,
+    sites: Vec<[i32; 2]>,
+    homes: Vec<u32>,
+    /// The map read back for strategies that read it whole.
+    map: Vec<f32>,
+}
+
+/// What [`Simulation::plan`] leaves for the rest of the iteration.
+#[derive(Clone, Debug)]
+struct PlanState {
+    failed: Vec<u32>,
+    /// Seconds of the labels, sampling and navfn stages.
+    seconds: StageSeconds,
+}
+
+/// A search in progress.
+pub struct Simulation {
+    config: Config,
+    state: State,
+    work: Workspace,
+    backend: Box<dyn Backend>,
+    strategy: Box<dyn Strategy>,
+    /// Set by [`Simulation::plan`], cleared when the iteration is committed.
+    planned: Option<PlanState>,
+}
+
+impl Simulation {
+    /// A simulation of `scenario` on the CPU backend.
+    pub fn new(scenario: &Scenario) -> Result<Self> {
+        Self::with_backend(scenario, Box::new(CpuBackend::new()))
+    }
+
+    /// A simulation of `scenario` on `backend` (validates the scenario first).
+    pub fn with_backend(scenario: &Scenario, mut backend: Box<dyn Backend>) -> Result<Self> {
+        scenario.validate()?;
+        let config = Config::of(scenario)?;
+        let n = scenario.robots.len();
+        let p = &config.params;
+        let max_points = n * 4 * (p.max_control_steps as usize).max(16);
+        backend.prepare(&config.grid, &scenario.pod, n, max_points, p.samples)?;
+        if let Some(rates) = &config.motion {
+            backend.prepare_motion(rates)?;
+        }
+        let mut work = Workspace::default();
+        backend.mass_blocks(&mut work.blocks)?;
+        let mass = sensing::total_mass(&work.blocks);
+        let state = State {
+            iteration: 0,
+            time: 0.0,
+            robots: config.initial.clone(),
+            initial_mass: mass,
+            mass,
+            hidden: Vec::new(),
+            history: Vec::new(),
+            keep_history: None,
+        };
+        Ok(Simulation {
+            config,
+            state,
+            work,
+            backend,
+            strategy: BuiltIn::VoronoiMc.make(),
+            planned: None,
+        })
+    }
+
+    /// The backend in use.
+    pub fn backend_info(&self) -> BackendInfo {
+        self.backend.info()
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.config.grid
+    }
+
+    /// The search parameters.
+    pub fn params(&self) -> &SearchParams {
+        &self.config.params
+    }
+
+    /// The active robots, in partition order (ascending id).
+    pub fn robots(&self) -> &[Robot] {
+        &self.state.robots
+    }
+
+    /// The active robots' positions, in partition order.
+    pub fn positions(&self) -> Vec<Point2<f64>> {
+        self.state
+            .robots
+            .iter()
+            .map(|r| Point2::new(r.position[0], r.position[1]))
+            .collect()
+    }
+
+    /// Iterations done so far.
+    pub fn iteration(&self) -> u32 {
+        self.state.iteration
+    }
+
+    /// The partition of the last iteration (robot `i` of [`Simulation::robots`] owns label `i`).
+    pub fn labels(&self) -> &LabelField {
+        &self.work.labels
+    }
+
+    /// The goal vertices `(col, row)` of the last iteration, per active robot.
+    pub fn goals(&self) -> &[Option<(usize, usize)>] {
+        &self.work.goals
+    }
+
+    /// The cell (row-major index) each active robot's strategy chose in the last iteration
+    /// (its goal vertex is a corner of it).
+    pub fn goal_cells(&self) -> &[Option<u32>] {
+        &self.work.cells
+    }
+
+    /// The navigation fields of the last iteration, per active robot (computed as far as the
+    /// robot needed; use [`Simulation::full_navigation_field`] for the whole field).
+    pub fn navigation_fields(&self) -> &[NavField] {
+        &self.work.fields
+    }
+
+    /// The path of each active robot in the last iteration: its start, then its position after
+    /// each control step.
+    pub fn paths(&self) -> &[Vec<[f64; 2]>] {
+        &self.work.paths
+    }
+
+    /// The exact trajectory of each active robot in the last iteration: its start, then the end
+    /// of every straight segment the control law drove (what
+    /// [`crate::sensing::SensingMode::Swept`] senses).
+    pub fn tracks(&self) -> &[Vec<[f64; 2]>] {
+        &self.work.tracks
+    }
+
+    /// The parameters of robot `id` (scenario index).
+    pub fn robot_params(&self, id: u32) -> Option<RobotParams> {
+        self.config.team.get(id as usize).copied()
+    }
+
+    /// Time since the start of the search (the sum of the iterations' durations).
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    /// The records of the iterations so far: all of them, or the last ones only after
+    /// [`Simulation::keep_history`].
+    pub fn history(&self) -> &[IterationRecord] {
+        &self.state.history
+    }
+
+    /// Keep the records of only the last `last` iterations (`None`: all, the default), so that
+    /// memory stays flat over long runs whose records are streamed elsewhere.
+    pub fn keep_history(&mut self, last: Option<usize>) {
+        self.state.keep_history = last;
+        self.trim_history();
+    }
+
+    fn trim_history(&mut self) {
+        if let Some(k) = self.state.keep_history {
+            let n = self.state.history.len();
+            if n > k {
+                self.state.history.drain(..n - k);
+            }
+        }
+    }
+
+    /// An error when called between [`Simulation::plan`] and [`Simulation::observe`].
+    fn between_iterations(&self, what: &str) -> Result<()> {
+        match self.planned {
+            Some(_) => Err(Error::Usage(format!(
+                "cannot {what} between plan() and observe(): finish the iteration first"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// Everything needed to continue this search exactly where it is (between iterations).
+    pub fn checkpoint(&mut self) -> Result<Checkpoint> {
+        self.between_iterations("checkpoint")?;
+        Ok(Checkpoint {
+            iteration: self.state.iteration,
+            time: self.state.time,
+            initial_mass: self.state.initial_mass,
+            robots: self.state.robots.clone(),
+            pod: self.pod()?,
+            strategy: self.strategy.name().into(),
+            targets: self.state.hidden.clone(),
+            progress: self.strategy.progress(),
+        })
+    }
+
+    /// Continues the search of `scenario` from `checkpoint` on `backend`: the next iteration,
+    /// the map, the robots, the clock and the (built-in) strategy are the checkpoint's, so the
+    /// run goes on exactly as if it had not stopped.
+    pub fn resume(
+        scenario: &Scenario,
+        backend: Box<dyn Backend>,
+        checkpoint: &Checkpoint,
+    ) -> Result<Self> {
+        let bad = |m: String| Error::Usage(format!("checkpoint does not fit the scenario: {m}"));
+        let cells = scenario.grid.cells();
+        if checkpoint.pod.len() != cells {
+            return Err(bad(format!(
+                "{} map values for {cells} cells",
+                checkpoint.pod.len()
+            )));
+        }
+        for r in &checkpoint.robots {
+            if r.id as usize >= scenario.robots.len() || r.home as usize >= cells {
+                return Err(bad(format!("robot {} (home {})", r.id, r.home)));
+            }
+        }
+        if checkpoint.robots.is_empty() {
+            return Err(bad("no robots".into()));
+        }
+        if checkpoint.targets.iter().any(|t| t.cell as usize >= cells) {
+            return Err(bad("a hidden target outside the grid".into()));
+        }
+        let n = scenario.robots.len();
+        if !checkpoint.progress.is_empty() && checkpoint.progress.len() != n {
+            return Err(bad(format!(
+                "{} progress entries for {n} robots",
+                checkpoint.progress.len()
+            )));
+        }
+        let strategy: BuiltIn = checkpoint
+            .strategy
+            .parse()
+            .map_err(|e: crate::strategy::UnknownStrategy| bad(e.to_string()))?;
+        let mut sc = scenario.clone();
+        sc.pod.clone_from(&checkpoint.pod);
+        let mut sim = Simulation::with_backend(&sc, backend)?;
+        sim.set_strategy(strategy)?;
+        sim.strategy.restore(&checkpoint.progress);
+        let s = &mut sim.state;
+        s.iteration = checkpoint.iteration;
+        s.time = checkpoint.time;
+        s.initial_mass = checkpoint.initial_mass;
+        s.robots.clone_from(&checkpoint.robots);
+        s.hidden.clone_from(&checkpoint.targets);
+        Ok(sim)
+    }
+
+    /// The strategy in use ([`Simulation::set_strategy`]; default
+    /// [`crate::strategy::VoronoiMc`], the paper's).
+    pub fn strategy(&self) -> &dyn Strategy {
+        &*self.strategy
+    }
+
+    /// Chooses how the robots pick their goals from the next iteration on: a
+    /// [`BuiltIn`] strategy or any `Box<dyn Strategy>` ([`crate::strategy`]).
+    pub fn set_strategy(&mut self, strategy: impl IntoStrategy) -> Result<()> {
+        self.between_iterations("change the strategy")?;
+        let strategy = strategy.into_strategy();
+        let per_cell = strategy.bytes_per_cell();
+        if per_cell > 0 {
+            // strategies that hold a copy of the map and regions of their own
+            let cells = self.config.grid.cells() as u64;
+            let need = self
+                .config
+                .need
+                .saturating_add(cells.saturating_mul(per_cell));
+            let what = format!("strategy {}", strategy.name());
+            crate::admission::check(&self.config.source, &what, need)?;
+        }
+        self.strategy = strategy;
+        Ok(())
+    }
+
+    /// Hides `k` targets drawn from the current map (the prior) with the scenario's seed
+    /// ([`crate::targets`]); replaces any hidden before. Each iteration's record counts those
+    /// detected so far ([`IterationRecord::targets_found`]).
+    pub fn hide_targets(&mut self, k: usize) -> Result<()> {
+        targets::check_count(k).map_err(|m| Error::Usage(format!("{k} hidden targets: {m}")))?;
+        if k > 0 && self.state.mass.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(Error::Usage(
+                "hidden targets need a map with positive mass to draw them from".into(),
+            ));
+        }
+        let pod = self.pod()?;
+        self.state.hidden = targets::draw(&pod, k, self.config.params.seed);
+        Ok(())
+    }
+
+    /// The hidden targets: where each is and when it was detected.
+    pub fn hidden_targets(&self) -> &[HiddenTarget] {
+        &self.state.hidden
+    }
+
+    /// POD mass at the start.
+    pub fn initial_mass(&self) -> f64 {
+        self.state.initial_mass
+    }
+
+    /// POD mass now.
+    pub fn mass(&self) -> f64 {
+        self.state.mass
+    }
+
+    /// The current POD map (row-major).
+    pub fn pod(&mut self) -> Result<Vec<f32>> {
+        let mut v = Vec::new();
+        self.backend.read_pod(&mut v)?;
+        Ok(v)
+    }
+
+    /// The whole navigation function of active robot `i` for its last goal (`None` when it
+    /// had none), over its box.
+    pub fn full_navigation_field(&self, i: usize) -> Option<NavField> {
+        let g = self.work.goals.get(i).copied().flatten()?;
+        let mut f = NavField::default();
+        let (labels, me) = self.region(i);
+        f.prepare(labels, me, labels.boxes[me]);
+        f.search(g, Stop::Never);
+        Some(f)
+    }
+
+    /// Removes the robot with id `id` (a failed robot); from the next iteration on the others
+    /// partition its area among themselves.
+    pub fn remove_robot(&mut self, id: u32) -> Result<()> {
+        let i = self
+            .state
+            .robots
+            .iter()
+            .position(|r| r.id == id)
+            .ok_or_else(|| Error::Usage(format!("no active robot with id {id}")))?;
+        if self.state.robots.len() == 1 {
+            return Err(Error::Usage("cannot remove the last robot".into()));
+        }
+        self.between_iterations("remove a robot")?;
+        self.state.robots.remove(i);
+        Ok(())
+    }
+
+    /// The region active robot `i` moves in under the current strategy: a label field and the
+    /// label of its own cells ([`Strategy::region`]: its cell of the partition of the last
+    /// iteration, its initial cell for the lawnmower, the whole free space for greedy and
+    /// random).
+    pub fn region(&self, i: usize) -> (&LabelField, usize) {
+        self.strategy
+            .region(&self.work.labels, &self.state.robots[i], i)
+    }
+
+    /// The sample parameters of the current iteration.
+    pub fn sample_params(&self) -> SampleParams {
+        SampleParams::new(&self.config.params, self.state.iteration)
+    }
+
+    /// Runs `f` with the context the strategy plans from in the current iteration (after
+    /// [`Simulation::stage_labels`]): for timing or testing one strategy stage by hand. Nothing
+    /// is committed.
+    pub fn plan_context<R>(&mut self, f: impl FnOnce(&mut PlanContext<'_>) -> R) -> R {
+        let mut ctx = PlanContext {
+            grid: &self.config.grid,
+            params: &self.config.params,
+            team: &self.config.team,
+            robots: &self.state.robots,
+            initial: &self.config.initial,
+            partition: &self.work.labels,
+            iteration: self.state.iteration,
+            fields: &mut self.work.fields,
+            sampling_seconds: 0.0,
+            backend: &mut *self.backend,
+            map: &mut self.work.map,
+        };
+        f(&mut ctx)
+    }
+
+    /// Stages 1-4 for the current positions: applies the failures due now, then the partition
+    /// and the strategy's goals with their navigation functions
+    /// ([`Simulation::navigation_fields`]); returns each active robot's goal (`None` when it
+    /// has none). Nobody moves: finish the iteration with [`Simulation::observe`] (the robots'
+    /// own paths) or [`Simulation::drive`] (the built-in control law). Calling it again before
+    /// that returns the same plan.
+    pub fn plan(&mut self) -> Result<Vec<Option<Goal>>> {
+        if self.planned.is_none() {
+            let failed = self.apply_failures()?;
+            let t0 = Instant::now();
+            self.stage_labels()?;
+            let t1 = Instant::now();
+            let mut strategy = std::mem::replace(&mut self.strategy, BuiltIn::VoronoiMc.make());
+            let planned = self.plan_context(|ctx| {
+                strategy
+                    .plan(ctx)
+                    .map(|choices| (choices, ctx.sampling_seconds))
+            });
+            self.strategy = strategy;
+            let (choices, sampling) = planned?;
+            let t2 = Instant::now();
+            self.set_choices(&choices)?;
+            let labels = (t1 - t0).as_secs_f64();
+            self.planned = Some(PlanState {
+                failed,
+                seconds: StageSeconds {
+                    labels,
+                    sampling,
+                    navfn: ((t2 - t1).as_secs_f64() - sampling).max(0.0),
+                    ..StageSeconds::default()
+                },
+            });
+        }
+        let w = self.config.grid.width;
+        Ok(self
+            .state
+            .robots
+            .iter()
+            .zip(self.work.goals.iter().zip(&self.work.cells))
+            .map(|(r, (g, c))| match (g, c) {
+                (Some(v), Some(c)) => Some(Goal {
+                    id: r.id,
+                    vertex: *v,
+                    cell: *c,
+                    centre: cell_centre(*c as usize, w),
+                }),
+                _ => None,
+            })
+            .collect())
+    }
+
+    /// Keeps the strategy's `choices` as this iteration's goals; an error when it gave a
+    /// wrong number of them or a cell outside the grid.
+    fn set_choices(&mut self, choices: &[Option<Choice>]) -> Result<()> {
+        let n = self.state.robots.len();
+        let cells = self.config.grid.cells();
+        let name = self.strategy.name();
+        if choices.len() != n || self.work.fields.len() != n {
+            return Err(Error::Usage(format!(
+                "strategy {name}: {} goals and {} navigation fields for {n} active robots",
+                choices.len(),
+                self.work.fields.len()
+            )));
+        }
+        if let Some(c) = choices.iter().flatten().find(|c| c.cell as usize >= cells) {
+            return Err(Error::Usage(format!(
+                "strategy {name}: goal cell {} outside the {cells}-cell grid",
+                c.cell
+            )));
+        }
+        self.work.goals.clear();
+        self.work.cells.clear();
+        for c in choices {
+            self.work.goals.push(c.map(|c| c.vertex));
+            self.work.cells.push(c.map(|c| c.cell));
+        }
+        Ok(())
+    }
+
+    /// The built-in control law for the planned iteration: each active robot's exact path
+    /// (its start, then every straight segment's end), as [`Simulation::observe`] takes it.
+    /// Moves nobody; [`Simulation::step`] is [`Simulation::plan`], this, and
+    /// [`Simulation::observe`] in one.
+    pub fn drive(&mut self) -> Result<Vec<Vec<[f64; 2]>>> {
+        self.plan()?;
+        self.stage_control();
+        Ok(self.work.tracks.clone())
+    }
+
+    /// Finishes the planned iteration with the paths the robots actually drove (one polyline
+    /// per active robot, in grid coordinates, from wherever their own controllers took them; a
+    /// path that does not start at the robot's position is taken to start there). Applies the
+    /// sensing of [`SearchParams::sensing`] along them, moves the robots to their ends and
+    /// records the iteration; its `time` is the longest `length / u_max` of the paths. A path
+    /// that leaves the robot's region or crosses the inside of an obstacle cell is accepted and
+    /// reported in the record (`left_region`, `in_obstacle`); one that leaves the grid, holds a
+    /// non-finite point or ends inside an obstacle, or a wrong number of paths, is an error (and
+    /// nothing changes).
+    pub fn observe(&mut self, paths: &[Vec<[f64; 2]>]) -> Result<&IterationRecord> {
+        self.plan()?;
+        self.check_observed(paths)?;
+        let t3 = Instant::now();
+        let elapsed = self.take_observed(paths);
+        let seconds = StageSeconds {
+            control: 0.0,
+            ..self.plan_seconds()
+        };
+        self.finish(elapsed, seconds, t3)
+    }
+
+    /// Runs one iteration: labels, the strategy's goals and their navigation functions
+    /// ([`Simulation::plan`]), control ([`Simulation::drive`]), sensing, motion, the record.
+    pub fn step(&mut self) -> Result<&IterationRecord> {
+        self.plan()?;
+        let t3 = Instant::now();
+        self.stage_control();
+        let t4 = Instant::now();
+        let most_steps = self.work.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
+        let elapsed = most_steps as f64 * self.config.params.dt;
+        self.work.flags.clear();
+        let n = self.state.robots.len();
+        self.work.flags.resize(n, PathFlags::default());
+        let seconds = StageSeconds {
+            control: (t4 - t3).as_secs_f64(),
+            ..self.plan_seconds()
+        };
+        self.finish(elapsed, seconds, t4)
+    }
+
+    /// The plan's stage seconds (labels, sampling, navfn).
+    fn plan_seconds(&self) -> StageSeconds {
+        self.planned
+            .as_ref()
+            .map(|p| p.seconds)
+            .unwrap_or_default()
+    }
+
+    /// The one end of every iteration, after the paths are known (`t` when control ended):
+    /// the motion model's sub-steps checked before anything changes, sensing along the
+    /// paths, the motion stage, the record.
+    fn finish(
+        &mut self,
+        elapsed: f64,
+        mut seconds: StageSeconds,
+        t: Instant,
+    ) -> Result<&IterationRecord> {
+        let step = match &self.config.motion {
+            Some(rates) => rates.substeps(elapsed)?,
+            None => None,
+        };
+        self.stage_sensing()?;
+        let t1 = Instant::now();
+        self.advance_motion(step)?;
+        let t2 = Instant::now();
+        seconds.sensing = (t1 - t).as_secs_f64();
+        seconds.motion = (t2 - t1).as_secs_f64();
+        seconds.total = seconds.labels
+            + seconds.sampling
+            + seconds.navfn
+            + seconds.control
+            + seconds.sensing
+            + seconds.motion;
+        Ok(self.commit(elapsed, seconds))
+    }
+
+    /// Records the iteration whose paths and sensing are done and clears the plan.
+    fn commit(&mut self, elapsed: f64, seconds: StageSeconds) -> &IterationRecord {
+        let plan = self.planned.take().expect("planned");
+        let s = &mut self.state;
+        s.time += elapsed;
+        for t in &mut s.hidden {
+            if t.iteration == Some(s.iteration) {
+                t.detected = Some(s.time);
+            }
+        }
+        let targets_found = s.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
+        let arrivals: Vec<Arrival> = s
+            .robots
+            .iter()
+            .zip(&self.work.outcomes)
+            .map(|(r, o)| Arrival {
+                id: r.id,
+                reached: o.reached,
+            })
+            .collect();
+        self.strategy.finish(&arrivals);
+        let record = IterationRecord {
+            iteration: s.iteration,
+            time: elapsed,
+            cumulative_time: s.time,
+            failed: plan.failed,
+            mass: s.mass,
+            detected_fraction: detected_fraction(s.mass, s.initial_mass),
+            robots: self.robot_records(),
+            targets_found,
+            seconds,
+        };
+        self.state.iteration += 1;
+        self.state.history.push(record);
+        self.trim_history();
+        self.state.history.last().expect("just pushed")
+    }
+
+    /// Each active robot's record of the iteration just sensed.
+    fn robot_records(&self) -> Vec<RobotRecord> {
+        let (w, work) = (self.config.grid.width, &self.work);
+        self.state
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| RobotRecord {
+                id: r.id,
+                start: work.paths[i][0],
+                goal: work.goals[i].map(|g| [g.0 as f64, g.1 as f64]),
+                goal_centre: work.cells[i].map(|c| cell_centre(c as usize, w)),
+                reached: work.outcomes[i].reached,
+                end: r.position,
+                steps: work.paths[i].len() - 1,
+                distance: path_length(&work.tracks[i]),
+                left_region: work.flags[i].left_region,
+                in_obstacle: work.flags[i].in_obstacle,
+            })
+            .collect()
+    }
+
+    /// Runs `iterations` iterations, calling `progress` after each.
+    pub fn run(
+        &mut self,
+        iterations: usize,
+        mut progress: impl FnMut(&IterationRecord),
+    ) -> Result<()> {
+        for _ in 0..iterations {
+            let rec = self.step()?;
+            progress(rec);
+        }
+        Ok(())
+    }
+}
+
+/// `max(0, 1 - mass / initial)` (0 without initial mass): the detected fraction, the
+/// probability of success so far. At least 0: motion may add an `f32` rounding's worth of
+/// mass ([`crate::motion`]).
+pub fn detected_fraction(mass: f64, initial: f64) -> f64 {
+    if initial > 0.0 {
+        (1.0 - mass / initial).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+impl Config {
+    /// The configuration of `scenario` (validated), admitted against the memory available.
+    fn of(scenario: &Scenario) -> Result<Config> {
+        let cells = scenario.grid.cells() as u64;
+        let motion = scenario.motion.is_some() as u64 * crate::admission::BYTES_PER_MOTION_CELL;
+        let need = crate::admission::estimate(
+            cells,
+            scenario.robots.len() as u64,
+            scenario.params.samples as u64,
+        )
+        .saturating_add(cells.saturating_mul(motion));
+        let source = scenario
+            .source
+            .clone()
+            .unwrap_or_else(|| "<scenario>".into());
+        crate::admission::check(&source, "scenario", need)?;
+        let p = scenario.params.clone();
+        let n = scenario.robots.len();
+        let team: Vec<RobotParams> = (0..n).map(|i| scenario.robot_params(i)).collect();
+        let controls = team
+            .iter()
+            .map(|t| ControlParams {
+                u_max: t.u_max,
+                dt: p.dt,
+                max_steps: p.max_control_steps,
+                goal_tolerance: p.goal_tolerance,
+            })
+            .collect();
+        let radius2 = team
+            .iter()
+            .map(|t| sensing::radius2_fixed(t.sensing_radius))
+            .collect();
+        let mut group_beta: Vec<f32> = team.iter().map(|t| t.beta as f32).collect();
+        group_beta.sort_by(f32::total_cmp);
+        group_beta.dedup();
+        let beta_group = team
+            .iter()
+            .map(|t| {
+                group_beta
+                    .iter()
+                    .position(|&b| b == t.beta as f32)
+                    .expect("listed")
+            })
+            .collect();
+        let initial = scenario
+            .robots
+            .iter()
+            .zip(scenario.home_cells())
+            .enumerate()
+            .map(|(i, (&position, home))| Robot {
+                id: i as u32,
+                position,
+                home,
+            })
+            .collect();
+        let grid = scenario.grid.clone();
+        let motion = scenario.motion.as_ref().map(|m| MotionRates::new(&grid, m));
+        Ok(Config {
+            grid,
+            params: p,
+            team,
+            controls,
+            radius2,
+            beta_group,
+            group_beta,
+            failures: scenario.failures.clone(),
+            initial,
+            motion,
+            source,
+            need,
+        })
+    }
+}

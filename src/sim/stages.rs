@@ -1,0 +1,213 @@
+//! The stages of an iteration that the simulation runs itself, one method each, on the
+//! backend and the CPU: the partition (stage 1), the control law (stage 5), sensing (stages
+//! 6-7), the motion model, and the failures due.
+
+use super::Simulation;
+use crate::control;
+use crate::error::Result;
+use crate::grid::{cell_centre, to_fixed};
+use crate::motion::{self, MotionStep};
+use crate::sensing::{self, SensingMode};
+use crate::targets;
+use rayon::prelude::*;
+
+impl Simulation {
+    /// Stage 1: labels for the current positions.
+    pub fn stage_labels(&mut self) -> Result<()> {
+        let (robots, work) = (&self.state.robots, &mut self.work);
+        work.sites.clear();
+        work.sites.extend(robots.iter().map(|r| to_fixed(r.position)));
+        work.homes.clear();
+        work.homes.extend(robots.iter().map(|r| r.home));
+        self.backend
+            .labels(&work.sites, &work.homes, &mut work.labels)
+    }
+
+    /// Stage 5: each robot's path for this iteration into [`Simulation::paths`] (start, then one
+    /// point per control step) and [`Simulation::tracks`] (the exact trajectory), ending with
+    /// the final leg to the chosen cell's centre ([`control::drive`]); the robots move when
+    /// [`Simulation::stage_sensing`] commits.
+    pub fn stage_control(&mut self) {
+        let n = self.state.robots.len();
+        let w = self.config.grid.width;
+        self.size_path_buffers(n);
+        let work = &mut self.work;
+        let (fields, cells, controls) = (&work.fields, &work.cells, &self.config.controls);
+        self.state
+            .robots
+            .par_iter()
+            .zip(work.paths.par_iter_mut())
+            .zip(work.tracks.par_iter_mut())
+            .zip(work.outcomes.par_iter_mut())
+            .zip(work.next_homes.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((((robot, path), track), outcome), home))| {
+                path.clear();
+                path.push(robot.position);
+                track.clear();
+                track.push(robot.position);
+                *home = robot.home;
+                let field = &fields[i];
+                match cells[i] {
+                    Some(cell) => {
+                        let c = cell as usize;
+                        let centre = cell_centre(c, w);
+                        let ctl = &controls[robot.id as usize];
+                        *outcome = control::drive(field, robot.position, centre, ctl, path, track);
+                        let end = *path.last().expect("one step at least");
+                        let local = [end[0] - field.c0 as f64, end[1] - field.r0 as f64];
+                        if let Some((li, lj)) = control::cell_holding(field, local) {
+                            *home = ((li + field.r0) * w + lj + field.c0) as u32;
+                        }
+                    }
+                    None => {
+                        path.push(robot.position);
+                        *outcome = control::DriveOutcome {
+                            steps: 1,
+                            reached: false,
+                        };
+                    }
+                }
+            });
+    }
+
+    /// Sizes the per-robot path, track, outcome and home buffers for `n` robots.
+    pub(crate) fn size_path_buffers(&mut self, n: usize) {
+        let work = &mut self.work;
+        work.paths.resize_with(n, Vec::new);
+        work.tracks.resize_with(n, Vec::new);
+        let none = control::DriveOutcome {
+            steps: 0,
+            reached: false,
+        };
+        work.outcomes.resize(n, none);
+        work.next_homes.resize(n, 0);
+    }
+
+    /// Stages 6-7: every robot senses ([`crate::sensing`]): along its whole trajectory
+    /// ([`SensingMode::Swept`]) or where it stopped ([`SensingMode::AtGoal`]), once, into the
+    /// one global map, one backend call per group of equal `beta`; then the robots move to the
+    /// ends of their paths and the remaining mass is summed.
+    pub fn stage_sensing(&mut self) -> Result<()> {
+        let (w, h) = (self.config.grid.width, self.config.grid.height);
+        for g in 0..self.config.group_beta.len() {
+            let beta = self.config.group_beta[g];
+            let work = &mut self.work;
+            work.sweeps.clear();
+            for (i, robot) in self.state.robots.iter().enumerate() {
+                let id = robot.id as usize;
+                if self.config.beta_group[id] != g {
+                    continue;
+                }
+                let r2 = self.config.radius2[id];
+                match self.config.params.sensing {
+                    SensingMode::Swept => {
+                        work.sweeps.push(work.tracks[i].iter().copied(), r2, w, h)
+                    }
+                    SensingMode::AtGoal => {
+                        let end = *work.paths[i].last().expect("start at least");
+                        work.sweeps.push([end], r2, w, h)
+                    }
+                }
+            }
+            if !work.sweeps.is_empty() {
+                self.backend.sense(&work.sweeps, beta)?;
+                self.detect_targets(g);
+            }
+        }
+        let work = &self.work;
+        for ((robot, path), &home) in self
+            .state
+            .robots
+            .iter_mut()
+            .zip(&work.paths)
+            .zip(&work.next_homes)
+        {
+            robot.position = *path.last().expect("start at least");
+            robot.home = home;
+        }
+        self.backend.mass_blocks(&mut self.work.blocks)?;
+        self.state.mass = sensing::total_mass(&self.work.blocks);
+        Ok(())
+    }
+
+    /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot of the group,
+    /// in partition order) detect in this iteration ([`targets::detects`]).
+    fn detect_targets(&mut self, g: usize) {
+        if self.state.hidden.is_empty() {
+            return;
+        }
+        let w = self.config.grid.width as u32;
+        let (seed, it) = (self.config.params.seed, self.state.iteration);
+        let beta = self.config.group_beta[g];
+        let group = &self.config.beta_group;
+        let ids: Vec<u32> = self
+            .state
+            .robots
+            .iter()
+            .filter(|r| group[r.id as usize] == g)
+            .map(|r| r.id)
+            .collect();
+        let sweeps = &self.work.sweeps;
+        for (t, target) in self.state.hidden.iter_mut().enumerate() {
+            if target.iteration.is_some() {
+                continue;
+            }
+            let (r, c) = ((target.cell / w) as i32, (target.cell % w) as i32);
+            let found = sweeps.sweeps.iter().zip(&ids).any(|(s, &id)| {
+                targets::sweep_covers(s, &sweeps.points, r, c)
+                    && targets::detects(seed, t as u32, it, id, beta)
+            });
+            if found {
+                target.iteration = Some(it);
+            }
+        }
+    }
+
+    /// Removes the robots whose [`crate::scenario::Failure`] is due at the current iteration;
+    /// returns their ids.
+    pub(crate) fn apply_failures(&mut self) -> Result<Vec<u32>> {
+        let it = self.state.iteration;
+        let due: Vec<u32> = self
+            .config
+            .failures
+            .iter()
+            .filter(|f| f.iteration == it)
+            .map(|f| f.robot)
+            .collect();
+        let mut failed = Vec::new();
+        for id in due {
+            if self.state.robots.iter().any(|r| r.id == id) {
+                self.remove_robot(id)?;
+                failed.push(id);
+            }
+        }
+        Ok(failed)
+    }
+
+    /// The motion stage ([`crate::motion`], only with `[pod.motion]`): advances the map by the
+    /// iteration's `elapsed` time on the backend, moves the hidden targets not yet detected
+    /// with the same model ([`motion::move_targets`]) and sums the remaining mass again. An
+    /// error, before anything changes, when it needs more than [`motion::MAX_SUBSTEPS`]
+    /// sub-steps.
+    pub fn stage_motion(&mut self, elapsed: f64) -> Result<()> {
+        let step = match &self.config.motion {
+            Some(rates) => rates.substeps(elapsed)?,
+            None => None,
+        };
+        self.advance_motion(step)
+    }
+
+    /// The motion stage for sub-steps `step` (`None`: nothing moves).
+    pub(crate) fn advance_motion(&mut self, step: Option<MotionStep>) -> Result<()> {
+        let (Some(step), Some(rates)) = (step, &self.config.motion) else {
+            return Ok(());
+        };
+        self.backend.advance(step)?;
+        let (it, seed) = (self.state.iteration, self.config.params.seed);
+        motion::move_targets(rates, step, &mut self.state.hidden, it, seed);
+        self.backend.mass_blocks(&mut self.work.blocks)?;
+        self.state.mass = sensing::total_mass(&self.work.blocks);
+        Ok(())
+    }
+}

@@ -1,0 +1,51 @@
+//! [`Greedy`]: no partition; every robot heads for the reachable cell of highest `M` in the
+//! whole free space.
+
+use super::cells::{free_cells, free_space_labels, sort_by_mass};
+use super::{Choice, PlanContext, Strategy};
+use crate::error::Result;
+use crate::sim::Robot;
+use crate::voronoi::LabelField;
+
+/// Every robot walks one shared order of the free cells, highest `M` first.
+#[derive(Clone, Debug, Default)]
+pub struct Greedy {
+    /// The free space as one region and its cells, made on first use.
+    free: Option<(LabelField, Vec<u32>)>,
+}
+
+impl Strategy for Greedy {
+    fn name(&self) -> &str {
+        "greedy"
+    }
+
+    fn is_partitioned(&self) -> bool {
+        false
+    }
+
+    fn region<'a>(&'a self, partition: &'a LabelField, _: &Robot, i: usize) -> (&'a LabelField, usize) {
+        match &self.free {
+            Some((labels, _)) => (labels, 0),
+            None => (partition, i),
+        }
+    }
+
+    fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
+        let grid = ctx.grid;
+        let (labels, cells) = self
+            .free
+            .get_or_insert_with(|| (free_space_labels(grid), free_cells(grid)));
+        // one order of the free cells for every robot (no copy per robot)
+        let order = greedy_order(cells, ctx.map()?);
+        let labels = &*labels;
+        Ok(ctx.first_reachable(|_| (labels, 0), |_, _, _, _| (&order[..]).into()))
+    }
+}
+
+/// [`Greedy`]: the `free` cells ([`super::free_cells`]) from the highest `M` down (ties:
+/// lowest index).
+pub fn greedy_order(free: &[u32], pod: &[f32]) -> Vec<u32> {
+    let mut cells = free.to_vec();
+    sort_by_mass(&mut cells, pod);
+    cells
+}
