@@ -58,7 +58,7 @@ fn main() -> Result<()> {
         base_seed: sc.params.seed,
         seeds: 4,
         targets: 50,
-        time_budget: compare::time_budget(&sc.params, Some(375.0))?,
+        time_budget: sweep::time_budget(&sc.params, Some(375.0))?,
     };
     let manifest = ShardManifest::new(path, sweep, "cpu".into(), Shard::ALL);
     let out = std::env::temp_dir().join("podsearch-custom-strategy");

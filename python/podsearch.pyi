@@ -48,10 +48,10 @@ class Goal(TypedDict):
     id: int
     #: The goal corner vertex ``(col, row)`` its navigation function leads to.
     vertex: Tuple[int, int]
-    #: The sampled cell ``(row, col)`` (``vertex`` is one of its corners).
+    #: The goal cell ``(row, col)`` its strategy chose (``vertex`` is one of its corners).
     cell: Tuple[int, int]
-    #: The sampled cell's centre ``(x, y)``: where the robot's iteration should end.
-    target: Tuple[float, float]
+    #: The goal cell's centre ``(x, y)``: where the robot's iteration should end.
+    centre: Tuple[float, float]
 
 class RobotRecord(TypedDict):
     """What one robot did in one iteration."""
@@ -272,8 +272,8 @@ class Simulation:
         """Goal vertices ``(col, row)`` of the last planned iteration, float64 ``(n, 2)``; NaN
         rows where a robot has none."""
     @property
-    def targets(self) -> npt.NDArray[np.float64]:
-        """Sampled cells' centres ``(x, y)`` of the last planned iteration, float64 ``(n, 2)``;
+    def goal_centres(self) -> npt.NDArray[np.float64]:
+        """Goal cells' centres ``(x, y)`` of the last planned iteration, float64 ``(n, 2)``;
         NaN rows where a robot has none."""
     @property
     def records(self) -> List[IterationRecord]:

@@ -76,6 +76,7 @@ pub fn available() -> Option<u64> {
 /// The process's finite `RLIMIT_AS` and `RLIMIT_DATA` (soft limits), each with what the
 /// process already uses against it (`VmSize`, `VmData` of `/proc/self/status`).
 #[cfg(unix)]
+#[allow(clippy::unnecessary_cast)] // rlim_t is not u64 on every platform
 fn process_limits() -> Vec<(u64, u64)> {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     let kb = |key: &str| -> u64 {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A scenario (or a file it names) holds a value that is not allowed.
-    #[error("{file}: field `{field}`: {message}")]
+    #[error("{}: field `{field}`: {message}", shown(file))]
     Invalid {
         /// The file the value came from (the scenario, a map or a POD array).
         file: PathBuf,
@@ -16,7 +16,7 @@ pub enum Error {
         message: String,
     },
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", shown(path))]
     Io {
         /// The file.
         path: PathBuf,
@@ -25,7 +25,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// A file is not in the format it should be in (TOML syntax, map header, npy header...).
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", shown(path))]
     Format {
         /// The file.
         path: PathBuf,
@@ -35,7 +35,7 @@ pub enum Error {
     /// An output path that podsearch refuses to write: it exists and is not a regular file
     /// (a device, FIFO, socket, directory or symbolic link), or it is one of the files the
     /// command reads. Nothing was written.
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", shown(path))]
     Output {
         /// The output path.
         path: PathBuf,
@@ -59,7 +59,7 @@ pub enum Error {
     Usage(String),
     /// A run stopped by SIGINT or SIGTERM after finishing an iteration and writing everything
     /// for what it did (with a checkpoint to resume from).
-    #[error("interrupted after {done} of {total} iterations; {dir} holds everything up to there; continue with `podsearch run --resume {dir}`")]
+    #[error("interrupted after {done} of {total} iterations; {dir} holds everything up to there and a checkpoint to resume from")]
     Interrupted {
         /// Iterations done.
         done: u32,
@@ -124,6 +124,12 @@ impl Error {
             message: message.into(),
         }
     }
+}
+
+/// A path as messages show it: whole (up to 4096 characters), control characters (ANSI
+/// escapes, NUL, newlines) escaped so that a hostile file name cannot drive the terminal.
+fn shown(path: &std::path::Path) -> String {
+    crate::scenario::input::escaped(&path.to_string_lossy(), 4096)
 }
 
 /// `Result` with [`Error`].

@@ -86,7 +86,7 @@ impl Grid {
 /// x86-64 has no rounding instruction, so `f64::floor` is a function call; truncation is one
 /// instruction and equals the floor for `x >= 0`).
 #[inline(always)]
-pub fn floor(x: f64) -> f64 {
+pub(crate) fn floor(x: f64) -> f64 {
     if (0.0..9.0e15).contains(&x) {
         (x as i64) as f64
     } else {

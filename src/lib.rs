@@ -32,20 +32,62 @@
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
 //! ## Strategies and hidden targets
-//! [`strategy`] has the paper's algorithm ([`Strategy::VoronoiMc`]) and the baselines it is
-//! compared against: [`Strategy::VoronoiArgmax`] (exact maximum over `D_i`),
-//! [`Strategy::Lawnmower`] (boustrophedon sweep), [`Strategy::Lloyd`] (weighted-centroid
-//! coverage), [`Strategy::Greedy`] and [`Strategy::Random`] (no partition); chosen with
-//! [`Simulation::set_strategy`], all share the control law, navigation function and sensing. [`targets`] hides targets drawn
-//! from the prior and detects each sensing of one with probability `1 - beta`
-//! ([`Simulation::hide_targets`]). [`compare`] runs a scenario with several [`Strategy`]s over
-//! several seeds for one time budget and computes the statistics that compare them (`podsearch
-//! compare`, sharded across machines and combined again by `podsearch merge`).
+//! How each robot picks its goal is a [`Strategy`] (a trait; [`strategy`] lists the built-in
+//! ones by name: the paper's [`strategy::VoronoiMc`], [`strategy::VoronoiArgmax`] (exact
+//! maximum over `D_i`), [`strategy::Lawnmower`] (boustrophedon sweep), [`strategy::Lloyd`]
+//! (weighted-centroid coverage), [`strategy::Greedy`] and [`strategy::Random`] (no partition));
+//! chosen with [`Simulation::set_strategy`], all share the control law, navigation function and
+//! sensing, and a planner can add its own ([`strategy::Registry`]). [`targets`] hides targets
+//! drawn from the prior and detects each sensing of one with probability `1 - beta`
+//! ([`Simulation::hide_targets`]).
 //!
 //! The stages that touch every cell sit behind [`backend::Backend`]: [`backend::CpuBackend`]
 //! and, with the default `gpu` feature, `backend::GpuBackend` (device and queue made by it or
-//! handed in by the caller). Output (JSON, CSV, npy, PNG figures) is in [`output`], kept out of
-//! the core.
+//! handed in by the caller).
+//!
+//! ## Layout
+//! ```text
+//! src/lib.rs            this map; the prelude
+//! src/error.rs          the one error type: which input, field, value, what kind
+//! src/scenario/         reading inputs: TOML (mod.rs), maps (MovingAI, ROS), .npy, polygons;
+//!                       every file through scenario/input.rs (admission, quoting)
+//! src/grid.rs rng.rs    the grid and fixed-point coordinates; counter-based random numbers
+//! src/voronoi.rs sampling.rs navfn.rs control.rs sensing.rs motion.rs targets.rs
+//!                       one stage each (CPU reference); the GPU twins in shaders/*.wgsl
+//! src/backend/          the Backend trait; cpu.rs; gpu/ (one kernel struct per shader, its
+//!                       pipelines and dispatch); shaders.rs holds the layouts and constants
+//!                       the WGSL files share
+//! src/strategy/         the Strategy trait, its context, the registry; one file per built-in
+//! src/sim/              Simulation: configuration, state and workspace apart; stages.rs
+//!                       (labels, control, sensing, motion), paths.rs (observed paths),
+//!                       records.rs, onboard.rs (plan_robot)
+//! src/admission.rs      memory estimates and the host's limits
+//! src/cli/              the application side (feature `cli`): run directories (run.rs),
+//!                       sweeps and their statistics (sweep.rs) and files (compare.rs),
+//!                       figures, animation, the one atomic writer and output guard
+//! src/main.rs           the `podsearch` command line (feature `cli`)
+//! ```
+//! One iteration, data flowing down: [`Simulation::plan`] applies the failures due, asks the
+//! backend for the labels of the current positions (the partition), then the strategy for
+//! each robot's goal and navigation field ([`strategy::PlanContext`]: the map, the partition,
+//! the backend for sampling); [`Simulation::drive`] integrates the control law on the CPU (or
+//! [`Simulation::observe`] takes the robots' own paths); sensing decays the map on the backend
+//! along the paths and detects hidden targets; the motion model advances the map; the record
+//! ([`sim::IterationRecord`]) closes the iteration. Nothing in the core writes files.
+//!
+//! Where things go: a new **strategy** is a file under `src/strategy/` implementing
+//! [`Strategy`], listed in [`strategy::BuiltIn`] (or, outside the crate, added to a
+//! [`strategy::Registry`]); a new **kernel** is a WGSL file in `shaders/`, its CPU twin of the
+//! same name and loop structure in `src/`, a kernel struct in `src/backend/gpu/`, a method of
+//! [`backend::Backend`], and a case in `tests/parity.rs`; a new **output** is a writer in
+//! `src/cli/` that goes through [`cli::write_atomic`].
+//!
+//! ## Conventions
+//! Positions are `[f64; 2]` = `(x, y)` in cells, `x` the column and `y` the row, row 0 at the
+//! top (a cell `(c, r)` spans `[c, c+1] x [r, r+1]`, its centre `(c + 0.5, r + 0.5)`); cells
+//! are row-major `u32` indices `r * width + c`; vertices (cell corners) are `(col, row)`
+//! pairs; paths are polylines `Vec<[f64; 2]>`. "Target" means a hidden target
+//! ([`targets`]); the cell a strategy sends a robot to is its goal cell.
 //!
 //! ## Quick start
 //! ```
@@ -85,6 +127,22 @@ pub use error::{Error, Result};
 pub use scenario::{Scenario, SearchParams};
 pub use sim::{plan_robot, Simulation};
 pub use strategy::Strategy;
+
+/// What a planner needs most, in one `use podsearch::prelude::*;`.
+pub mod prelude {
+    pub use crate::backend::{Backend, BackendChoice, CpuBackend};
+    pub use crate::grid::Grid;
+    pub use crate::scenario::{Scenario, SearchParams, SensingMode};
+    pub use crate::sim::{Goal, IterationRecord, Robot, Simulation};
+    pub use crate::strategy::{BuiltIn, Choice, PlanContext, Registry, Strategy};
+    pub use crate::voronoi::LabelField;
+    pub use crate::{Error, Result};
+}
+
+/// The README's code, compiled and run as doctests (`cargo test --doc`), so that it stays true.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
 
 /// The geometry types of the API (positions and polygons that planners hand in).
 pub use nalgebra::{Point2, Vector2};

@@ -3,8 +3,8 @@
 
 use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
-use podsearch::navfn::{NavField, Stop};
 use podsearch::cli as output;
+use podsearch::navfn::{NavField, Stop};
 use podsearch::scenario::SensingMode;
 use podsearch::strategy::{BuiltIn, Registry};
 use podsearch::{Error, Result, Scenario};
@@ -57,6 +57,9 @@ enum Cmd {
     },
     /// Print the GPU adapter that `--backend gpu` would use (exit status 1 when there is none).
     GpuInfo,
+    /// List the strategies `run --strategy` and `compare --strategies` take, one a line with
+    /// what it does.
+    Strategies,
     /// Write the Voronoi labels of the initial positions as int32 [row, col], -1 on obstacles.
     Voronoi {
         /// Scenario file (TOML).
@@ -85,8 +88,8 @@ enum Cmd {
 struct CompareArgs {
     /// Scenario file (TOML).
     scenario: PathBuf,
-    /// Strategies, comma-separated, in the order of the rows and tables (default: all:
-    /// voronoi-mc,voronoi-argmax,lawnmower,lloyd,greedy,random).
+    /// Strategies, comma-separated, in the order of the rows and tables (default: all; the
+    /// list is the registry's, filled in by `main`).
     #[arg(long, value_name = "A,B,...")]
     strategies: Option<String>,
     /// Seeds per strategy: seed k is the scenario's `search.seed` + k, k = 0..K-1.
@@ -138,44 +141,6 @@ struct MergeArgs {
     out: PathBuf,
 }
 
-/// Makes the backend of each (strategy, seed) run of a compare.
-type BackendFactory = Box<dyn Fn() -> Result<Box<dyn backend::Backend>> + Sync>;
-
-/// The backend kind a compare runs on and the maker of its backends: a CPU backend per run,
-/// or GPU backends sharing one device.
-fn compare_backends(
-    choice: BackendChoice,
-    sc: &Scenario,
-    quiet: bool,
-) -> Result<(String, BackendFactory)> {
-    let cpu: BackendFactory =
-        Box::new(|| Ok(Box::new(backend::CpuBackend::new()) as Box<dyn backend::Backend>));
-    if choice == BackendChoice::Cpu {
-        return Ok(("cpu".into(), cpu));
-    }
-    let mut log = |m: &str| {
-        if !quiet {
-            eprintln!("{m}")
-        }
-    };
-    let first = backend::create_for(choice, Some(backend::Workload::of(sc)), &mut log)?;
-    if first.info().kind != "gpu" {
-        return Ok(("cpu".into(), cpu));
-    }
-    #[cfg(feature = "gpu")]
-    {
-        drop(first);
-        let ctx = backend::GpuContext::new()?;
-        let gpu: BackendFactory = Box::new(move || {
-            Ok(Box::new(backend::GpuBackend::with_context(ctx.clone())?)
-                as Box<dyn backend::Backend>)
-        });
-        Ok(("gpu".into(), gpu))
-    }
-    #[cfg(not(feature = "gpu"))]
-    unreachable!("without the gpu feature every backend is the CPU's")
-}
-
 /// Sets `stop` on SIGINT and SIGTERM.
 fn stop_on_signals() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
@@ -186,6 +151,8 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
+/// `podsearch compare`: the sweep from the options and the scenario, its shard run
+/// ([`output::compare::compare`]), then the table (a whole sweep) or a note (a shard).
 fn cmd_compare(a: CompareArgs) -> Result<()> {
     let CompareArgs {
         scenario,
@@ -199,20 +166,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         jobs,
         quiet,
     } = a;
-    let strategies = match &strategies {
-        None => Registry::builtin().names().map(String::from).collect(),
-        Some(list) => list
-            .split(',')
-            .map(|s| {
-                if s.trim().is_empty() {
-                    return Err(Error::Usage(format!(
-                        "--strategies `{list}`: an empty name; give names separated by commas, e.g. voronoi-mc,greedy"
-                    )));
-                }
-                parse_strategy("--strategies", s).map(|b| b.name().to_string())
-            })
-            .collect::<Result<Vec<_>>>()?,
-    };
+    let strategies = strategy_names(strategies.as_deref())?;
     let shard = match &shard {
         None => podsearch::cli::sweep::Shard::ALL,
         Some(s) => s.parse().map_err(Error::Usage)?,
@@ -235,22 +189,8 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     sweep.validate()?;
     let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
     podsearch::cli::sweep::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
-    let (kind, backends) = compare_backends(backend.into(), &sc, quiet)?;
-    let jobs = jobs.unwrap_or_else(|| {
-        if kind == "gpu" {
-            return 1;
-        }
-        // the cores, but no more runs at a time than the memory holds
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let w = backend::Workload::of(&sc);
-        let cells = w.cells as u64;
-        let per_cell = sc.motion.is_some() as u64 * podsearch::admission::BYTES_PER_MOTION_CELL
-            + podsearch::admission::BYTES_PER_STRATEGY_CELL;
-        let need = podsearch::admission::estimate(cells, w.robots as u64, w.samples as u64)
-            .saturating_add(cells.saturating_mul(per_cell));
-        let fit = podsearch::admission::available().map_or(cores as u64, |a| a / need.max(1));
-        cores.min(fit as usize).max(1)
-    });
+    let (kind, backends) = output::compare::backends(backend.into(), &sc, quiet)?;
+    let jobs = jobs.unwrap_or_else(|| output::compare::default_jobs(&sc, &kind));
     let manifest = podsearch::cli::sweep::ShardManifest::new(abs, sweep, kind, shard);
     let opts = output::compare::CompareOptions {
         registry: Arc::new(Registry::builtin()),
@@ -260,11 +200,6 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         stop: stop_on_signals()?,
     };
     let report = output::compare::compare(&sc, &manifest, &*backends, &opts)?;
-    let names: Vec<String> = report
-        .files
-        .iter()
-        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
     match &report.summaries {
         Some(sums) => {
             let table = output::compare::summary_table(&manifest.sweep, sums);
@@ -280,12 +215,39 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     say!(
         "wrote into {}: {} ({} now, {} from before in {}/)",
         opts.out.display(),
-        names.join(", "),
+        file_names(&report.files),
         runs(report.ran),
         runs(report.reused),
         output::compare::RUNS
     );
     Ok(())
+}
+
+/// `--strategies A,B,...` as the strategies' names (default: every built-in one).
+fn strategy_names(list: Option<&str>) -> Result<Vec<String>> {
+    match list {
+        None => Ok(Registry::builtin().names().map(String::from).collect()),
+        Some(list) => list
+            .split(',')
+            .map(|s| {
+                if s.trim().is_empty() {
+                    return Err(Error::Usage(format!(
+                        "--strategies `{list}`: an empty name; give names separated by commas, e.g. voronoi-mc,greedy"
+                    )));
+                }
+                parse_strategy("--strategies", s).map(|b| b.name().to_string())
+            })
+            .collect::<Result<Vec<_>>>(),
+    }
+}
+
+/// The names of `files`, comma-separated.
+fn file_names(files: &[PathBuf]) -> String {
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    names.join(", ")
 }
 
 /// `n run(s)`.
@@ -297,15 +259,11 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
     let (sweep, files, sums) = output::compare::merge(&a.dirs, &a.out)?;
     let table = output::compare::summary_table(&sweep, &sums);
     say!("{}", table.trim_end());
-    let names: Vec<String> = files
-        .iter()
-        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
     say!(
         "merged {} into {}: {}",
         output::compare::plural(a.dirs.len(), "shard", "shards"),
         a.out.display(),
-        names.join(", ")
+        file_names(&files)
     );
     Ok(())
 }
@@ -341,10 +299,39 @@ impl From<BackendArg> for BackendChoice {
     }
 }
 
+/// The command line, with the strategies' names and docs from the one registry
+/// ([`Registry::builtin`]) in the help of `run --strategy` and `compare --strategies`.
+fn command() -> clap::Command {
+    let registry = Registry::builtin();
+    let names: Vec<&str> = registry.names().collect();
+    let list = names.join(", ");
+    Cli::command()
+        .mut_subcommand("compare", |c| {
+            c.mut_arg("strategies", |a| {
+                a.help(format!(
+                    "Strategies, comma-separated, in the order of the rows and tables (default: all: {}); `podsearch strategies` says what each does",
+                    names.join(",")
+                ))
+            })
+        })
+        .mut_subcommand("run", |c| {
+            c.mut_arg("strategy", |a| {
+                a.help(format!(
+                    "How the robots choose their goals: one of {list} (default {}, the paper's); `podsearch strategies` says what each does. With --resume: must be the run's",
+                    BuiltIn::VoronoiMc.name()
+                ))
+            })
+        })
+}
+
 fn main() {
-    let cli = Cli::try_parse().unwrap_or_else(|e| exit_with_suggestion(e));
+    use clap::FromArgMatches;
+    let cli = command()
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m))
+        .unwrap_or_else(|e| exit_with_suggestion(e));
     if let Err(e) = real_main(cli) {
-        eprintln!("error: {e}");
+        eprintln!("error: {}", message(&e));
         // 130: stopped by a signal (the shell's convention), after writing everything
         let code = if matches!(
             e,
@@ -358,6 +345,17 @@ fn main() {
     }
 }
 
+/// What the command line says for `e`: the library's message, and for an interrupted run
+/// the command that continues it (library messages name no command-line options).
+fn message(e: &Error) -> String {
+    match e {
+        Error::Interrupted { done, total, dir } => format!(
+            "interrupted after {done} of {total} iterations; {dir} holds everything up to there; continue with `podsearch run --resume {dir}`"
+        ),
+        _ => e.to_string(),
+    }
+}
+
 /// Exits with clap's message, adding a suggestion for a mistyped subcommand where clap has none
 /// (it suggests only close matches of longer names: `rn` gets no `run`).
 fn exit_with_suggestion(e: clap::Error) -> ! {
@@ -365,7 +363,7 @@ fn exit_with_suggestion(e: clap::Error) -> ! {
     if e.kind() == ErrorKind::InvalidSubcommand && e.get(ContextKind::SuggestedSubcommand).is_none()
     {
         if let Some(ContextValue::String(bad)) = e.get(ContextKind::InvalidSubcommand) {
-            let names: Vec<String> = Cli::command()
+            let names: Vec<String> = command()
                 .get_subcommands()
                 .map(|c| c.get_name().to_string())
                 .collect();
@@ -483,8 +481,8 @@ struct RunArgs {
     /// POD maps on a linear colour scale.
     #[arg(long)]
     linear_scale: bool,
-    /// How the robots choose their goals: voronoi-mc (default, the paper's), voronoi-argmax,
-    /// lawnmower, lloyd, greedy, random. With --resume: must be the run's.
+    /// How the robots choose their goals (the registry's names, filled in by `main`). With
+    /// --resume: must be the run's.
     #[arg(long, value_name = "NAME")]
     strategy: Option<String>,
     /// Hide K targets drawn from the initial POD map (seeded) and record when each is
@@ -493,84 +491,17 @@ struct RunArgs {
     targets: Option<usize>,
 }
 
+/// `podsearch run`: the run's manifest (read back with `--resume`, else from the options),
+/// the run ([`output::run::run`]), then its summary lines.
 fn cmd_run(a: RunArgs) -> Result<()> {
-    let RunArgs {
-        scenario,
-        out,
-        resume,
-        checkpoint_every,
-        max_output,
-        iterations,
-        seed,
-        backend,
-        navfn_figures,
-        no_figures,
-        sensing,
-        fail,
-        fig1_iteration,
-        animate,
-        no_animate,
-        log_scale,
-        linear_scale,
-        strategy,
-        targets,
-    } = a;
-    let strategy = strategy
-        .map(|s| parse_strategy("--strategy", &s))
+    let strategy = a
+        .strategy
+        .as_deref()
+        .map(|s| parse_strategy("--strategy", s))
         .transpose()?;
-    let (manifest, out) = match (&resume, scenario) {
-        (Some(dir), _) => {
-            let m = output::run::RunManifest::read(dir)?;
-            if let Some(s) = strategy.filter(|&s| s != m.strategy) {
-                return Err(Error::Usage(format!(
-                    "--strategy {s}: the run in {} uses strategy {}; a resumed run keeps its strategy (leave --strategy out, or start a new run)",
-                    dir.display(),
-                    m.strategy
-                )));
-            }
-            if let Some(k) = targets.filter(|&k| k != m.targets) {
-                return Err(Error::Usage(format!(
-                    "--targets {k}: the run in {} hides {} targets; a resumed run keeps its targets (leave --targets out, or start a new run)",
-                    dir.display(),
-                    m.targets
-                )));
-            }
-            (m, dir.clone())
-        }
-        (None, Some(path)) => {
-            let mut failures = Vec::new();
-            for f in &fail {
-                failures.push(parse_failure(f)?);
-            }
-            let abs = std::fs::canonicalize(&path).map_err(|e| Error::io(&path, e))?;
-            let m = output::run::RunManifest {
-                scenario: abs,
-                seed,
-                iterations,
-                sensing: sensing.map(|m| match m {
-                    SensingArg::Swept => SensingMode::Swept,
-                    SensingArg::AtGoal => SensingMode::AtGoal,
-                }),
-                failures,
-                no_figures,
-                navfn_figures,
-                fig1_iteration,
-                animate: match (animate, no_animate) {
-                    (true, _) => Some(true),
-                    (_, true) => Some(false),
-                    _ => None,
-                },
-                pod_scale: match (log_scale, linear_scale) {
-                    (true, _) => output::figures::ScaleMode::Log,
-                    (_, true) => output::figures::ScaleMode::Linear,
-                    _ => output::figures::ScaleMode::Auto,
-                },
-                scenario_sha256: String::new(),
-                strategy: strategy.unwrap_or_default(),
-                targets: targets.unwrap_or(0),
-            };
-            (m, out)
-        }
+    let (manifest, out) = match (&a.resume, &a.scenario) {
+        (Some(dir), _) => (resumed_manifest(dir, strategy, a.targets)?, dir.clone()),
+        (None, Some(path)) => (fresh_manifest(&a, path, strategy)?, a.out.clone()),
         (None, None) => unreachable!("clap requires a scenario or --resume"),
     };
     let sc = manifest.scenario()?;
@@ -579,10 +510,10 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         figures: !manifest.no_figures,
         navfn_figures: manifest.navfn_figures,
         progress: true,
-        checkpoint_every,
-        resume: resume.is_some(),
+        checkpoint_every: a.checkpoint_every,
+        resume: a.resume.is_some(),
         stop,
-        max_output_bytes: max_output,
+        max_output_bytes: a.max_output,
         fig1_iteration: manifest.fig1_iteration,
         animate: manifest.animate,
         pod_scale: manifest.pod_scale,
@@ -590,11 +521,81 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         targets: manifest.targets,
         ..output::run::RunOptions::new(out)
     };
-    let sum = output::run::run(&sc, make_backend(backend.into(), &sc)?, &opts, &manifest)?;
+    let sum = output::run::run(&sc, make_backend(a.backend.into(), &sc)?, &opts, &manifest)?;
+    report_run(&sc, &sum, &opts.out)
+}
+
+/// The manifest of the run in `dir` (`--resume DIR`); `--strategy` and `--targets`, when
+/// given, must be the run's.
+fn resumed_manifest(
+    dir: &std::path::Path,
+    strategy: Option<BuiltIn>,
+    targets: Option<usize>,
+) -> Result<output::run::RunManifest> {
+    let m = output::run::RunManifest::read(dir)?;
+    if let Some(s) = strategy.filter(|&s| s != m.strategy) {
+        return Err(Error::Usage(format!(
+            "--strategy {s}: the run in {} uses strategy {}; a resumed run keeps its strategy (leave --strategy out, or start a new run)",
+            dir.display(),
+            m.strategy
+        )));
+    }
+    if let Some(k) = targets.filter(|&k| k != m.targets) {
+        return Err(Error::Usage(format!(
+            "--targets {k}: the run in {} hides {} targets; a resumed run keeps its targets (leave --targets out, or start a new run)",
+            dir.display(),
+            m.targets
+        )));
+    }
+    Ok(m)
+}
+
+/// The manifest of a new run of the scenario file `path` with the options of `a`.
+fn fresh_manifest(
+    a: &RunArgs,
+    path: &std::path::Path,
+    strategy: Option<BuiltIn>,
+) -> Result<output::run::RunManifest> {
+    let mut failures = Vec::new();
+    for f in &a.fail {
+        failures.push(parse_failure(f)?);
+    }
+    let abs = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
+    Ok(output::run::RunManifest {
+        scenario: abs,
+        seed: a.seed,
+        iterations: a.iterations,
+        sensing: a.sensing.map(|m| match m {
+            SensingArg::Swept => SensingMode::Swept,
+            SensingArg::AtGoal => SensingMode::AtGoal,
+        }),
+        failures,
+        no_figures: a.no_figures,
+        navfn_figures: a.navfn_figures,
+        fig1_iteration: a.fig1_iteration,
+        animate: match (a.animate, a.no_animate) {
+            (true, _) => Some(true),
+            (_, true) => Some(false),
+            _ => None,
+        },
+        pod_scale: match (a.log_scale, a.linear_scale) {
+            (true, _) => output::figures::ScaleMode::Log,
+            (_, true) => output::figures::ScaleMode::Linear,
+            _ => output::figures::ScaleMode::Auto,
+        },
+        scenario_sha256: String::new(),
+        strategy: strategy.unwrap_or_default(),
+        targets: a.targets.unwrap_or(0),
+    })
+}
+
+/// The lines a finished run prints: what it detected, the stage medians, the strategy and
+/// hidden targets (when not the defaults), and the files written into `out`.
+fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Path) -> Result<()> {
     let m = &sum.medians;
     say!(
         "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
-        sc.name,
+        podsearch::scenario::input::quote(&sc.name),
         sum.detected_fraction * 100.0,
         sum.search_time,
         sum.iterations,
@@ -630,12 +631,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
             sum.hidden_targets.len()
         );
     }
-    let names: Vec<String> = sum
-        .files
-        .iter()
-        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
-    say!("wrote into {}: {}", opts.out.display(), names.join(", "));
+    say!("wrote into {}: {}", out.display(), file_names(&sum.files));
     Ok(())
 }
 
@@ -716,6 +712,14 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::GpuInfo => {
             let b = backend::create(BackendChoice::Gpu, &mut |msg| eprintln!("{msg}"))?;
             say!("{}", b.info().device);
+            Ok(())
+        }
+        Cmd::Strategies => {
+            let registry = Registry::builtin();
+            let width = registry.names().map(str::len).max().unwrap_or(0);
+            for (name, summary) in registry.summaries() {
+                say!("{name:width$}  {summary}");
+            }
             Ok(())
         }
         Cmd::Run(a) => cmd_run(a),

@@ -15,7 +15,7 @@ const W1: u32 = 0xBB67_AE85;
 
 /// High and low 32 bits of `a * b`.
 #[inline(always)]
-pub fn mulhilo(a: u32, b: u32) -> (u32, u32) {
+pub(crate) fn mulhilo(a: u32, b: u32) -> (u32, u32) {
     let p = a as u64 * b as u64;
     ((p >> 32) as u32, p as u32)
 }

@@ -151,3 +151,59 @@ fn bad_observations_are_errors_and_change_nothing() {
     assert!(rec.robots.iter().all(|r| r.distance == 0.0 && !r.reached));
     assert_eq!(sim.iteration(), 1);
 }
+
+/// A 60 x 60 map with a block of cells (10..18) x (35..45) and one robot at (5.5, 50.5).
+fn walled() -> Scenario {
+    use podsearch::grid::Grid;
+    let mut grid = Grid::new(60, 60);
+    for r in 35..45 {
+        for c in 10..18 {
+            grid.blocked[r * 60 + c] = true;
+        }
+    }
+    let pod = podsearch::scenario::gaussian_pod(
+        &grid,
+        &[podsearch::scenario::Gaussian {
+            x: 30.0,
+            y: 30.0,
+            sigma: 8.0,
+            weight: 1.0,
+        }],
+        0.01,
+    );
+    let params = podsearch::SearchParams {
+        iterations: 3,
+        ..Default::default()
+    };
+    Scenario::new(grid, pod, vec![[5.5, 50.5]], params)
+}
+
+#[test]
+fn an_observed_segment_through_a_wall_is_flagged_and_one_ending_inside_is_refused() {
+    let sc = walled();
+    // each segment's own vertices are free: only the crossing tells
+    let cases: [(&[[f64; 2]], bool); 4] = [
+        (&[[5.5, 50.5], [22.0, 30.0]], true),  // straight across the block
+        (&[[5.5, 50.5], [10.0, 36.0], [10.0, 44.0]], false), // along its west side
+        (&[[5.5, 50.5], [9.0, 46.0], [19.0, 34.0]], true), // diagonally through its corner region
+        (&[[5.5, 50.5], [10.0, 45.0], [20.0, 45.0]], false), // touching a corner, then its south side
+    ];
+    for (path, crosses) in cases {
+        let mut sim = Simulation::new(&sc).unwrap();
+        sim.plan().unwrap();
+        let rec = sim.observe(&[path.to_vec()]).unwrap();
+        assert_eq!(rec.robots[0].in_obstacle, crosses, "{path:?}");
+    }
+    // a path that ends inside the block is refused and nothing changes
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.plan().unwrap();
+    let before = (sim.positions(), sim.pod().unwrap(), sim.iteration());
+    let e = sim
+        .observe(&[vec![[5.5, 50.5], [14.5, 40.5]]])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ends inside an obstacle at (14.5, 40.5)"), "{e}");
+    assert_eq!((sim.positions(), sim.pod().unwrap(), sim.iteration()), before);
+    // the same iteration can still be finished with a good path
+    sim.observe(&[vec![[5.5, 50.5], [6.5, 49.5]]]).unwrap();
+}

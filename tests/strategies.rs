@@ -389,3 +389,27 @@ fn a_new_seed_draws_random_placements_again_and_keeps_given_ones() {
     assert_eq!(paper.random_robots, None);
     assert_eq!(paper.clone().with_seed(77).robots, paper.robots);
 }
+
+#[test]
+fn the_readme_table_lists_the_registry_in_order() {
+    // the README's strategy table (under "Comparing strategies") names exactly the built-in
+    // strategies of the registry, in its order
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let table = readme
+        .split("| strategy | goal of robot `i` each iteration | region it moves in |")
+        .nth(1)
+        .expect("the strategy table");
+    let names: Vec<&str> = table
+        .lines()
+        .skip(2)
+        .take_while(|l| l.starts_with("| `"))
+        .map(|l| l[3..].split('`').next().unwrap())
+        .collect();
+    let registry = podsearch::strategy::Registry::builtin();
+    let want: Vec<&str> = registry.names().collect();
+    assert_eq!(names, want);
+    for (name, summary) in registry.summaries() {
+        assert!(!summary.is_empty(), "{name}: a summary");
+    }
+}

@@ -35,7 +35,7 @@ def demo_scenario(iterations):
 
 def descend(field, labels, me, start, goal):
     """A path from `start` down `field` (vertex values, +inf off the graph) to the goal vertex
-    `goal["vertex"]`, then to `goal["target"]`, staying on cells owned by robot `me`."""
+    `goal["vertex"]`, then to `goal["centre"]`, staying on cells owned by robot `me`."""
     h, w = labels.shape
     x, y = start
     # the robot's own cell(s) holding the start; go to the lowest finite corner of one
@@ -68,7 +68,7 @@ def descend(field, labels, me, start, goal):
             raise AssertionError("a breadth-first field always has a lower neighbour")
         path.append((float(c), float(r)))
     assert (c, r) == tuple(goal["vertex"])
-    path.append(tuple(goal["target"]))
+    path.append(tuple(goal["centre"]))
     return path
 
 

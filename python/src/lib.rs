@@ -35,15 +35,14 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-/// The strategies' names ([`BuiltIn::ALL`]: the paper's first, then the baselines).
-const STRATEGIES: &[&str] = &[
-    "voronoi-mc",
-    "voronoi-argmax",
-    "lawnmower",
-    "lloyd",
-    "greedy",
-    "random",
-];
+/// The strategies' names, from the one registry ([`ps::strategy::Registry::builtin`]: the
+/// paper's first, then the baselines).
+fn strategies() -> Vec<String> {
+    ps::strategy::Registry::builtin()
+        .names()
+        .map(String::from)
+        .collect()
+}
 
 /// A serializable value as plain Python objects (through JSON: dicts, lists, floats, None).
 fn to_py<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
@@ -268,7 +267,7 @@ fn goal_dict<'py>(py: Python<'py>, g: &Goal, width: usize) -> PyResult<Bound<'py
     d.set_item("id", g.id)?;
     d.set_item("vertex", g.vertex)?;
     d.set_item("cell", (g.cell as usize / width, g.cell as usize % width))?;
-    d.set_item("target", (g.centre[0], g.centre[1]))?;
+    d.set_item("centre", (g.centre[0], g.centre[1]))?;
     Ok(d)
 }
 
@@ -296,11 +295,13 @@ impl PySimulation {
     #[pyo3(signature = (scenario, backend = "auto", strategy = "voronoi-mc"))]
     fn new(py: Python<'_>, scenario: &PyScenario, backend: &str, strategy: &str) -> PyResult<Self> {
         guard(|| {
-            if !STRATEGIES.contains(&strategy) {
+            let names = strategies();
+            if !names.iter().any(|n| n == strategy) {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
                 return Err(PyValueError::new_err(format!(
                     "strategy `{}`: expected one of {}",
                     quote(strategy),
-                    one_of(STRATEGIES)
+                    one_of(&names)
                 )));
             }
             let choice = match backend {
@@ -380,7 +381,7 @@ impl PySimulation {
     /// functions; failures due now are applied first) without moving anybody. Returns one
     /// entry per active robot: None when nothing reachable was sampled, else a dict with `id`,
     /// `vertex` (the goal corner (col, row) its navigation function leads to), `cell` (the
-    /// sampled cell (row, col)) and `target` (that cell's centre (x, y), where its iteration
+    /// cell its strategy chose (row, col)) and `centre` (that cell's centre (x, y), where its iteration
     /// should end). Planning again before `observe` returns the same plan.
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         guard(|| {
@@ -507,10 +508,10 @@ impl PySimulation {
         })
     }
 
-    /// The centres (x, y) of the sampled cells of the last planned iteration (where the robots
+    /// The centres (x, y) of the goal cells of the last planned iteration (where the robots
     /// end it), float64 (n, 2); NaN rows for robots without a goal.
     #[getter]
-    fn targets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    fn goal_centres<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         guard(|| {
             let w = self.width;
             let t = self.with(py, |s| {
@@ -793,7 +794,7 @@ fn podsearch(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add_function(wrap_pyfunction!(navigation_function, m)?)?;
         m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-        m.add("STRATEGIES", PyTuple::new(m.py(), STRATEGIES)?)?;
+        m.add("STRATEGIES", PyTuple::new(m.py(), strategies())?)?;
         // What `from podsearch import *` (and maturin's package `__init__`) re-exports.
         m.add(
             "__all__",

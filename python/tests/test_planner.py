@@ -58,9 +58,9 @@ def test_plan_entries(paper):
     assert sim.navigation_field(0) is None
     plan = sim.plan()
     w = paper.width
-    for g, t in zip(plan, sim.targets):
+    for g, t in zip(plan, sim.goal_centres):
         r, c = g["cell"]
-        assert g["target"] == (c + 0.5, r + 0.5) == tuple(t)
+        assert g["centre"] == (c + 0.5, r + 0.5) == tuple(t)
         col, row = g["vertex"]
         assert col in (c, c + 1) and row in (r, r + 1)
         assert 0 <= r < paper.height and 0 <= c < w
@@ -74,14 +74,14 @@ def test_own_controller_straight_lines(paper):
     for _ in range(3):
         plan = sim.plan()
         paths = [
-            np.array([p, g["target"]]) if g else np.array([p])
+            np.array([p, g["centre"]]) if g else np.array([p])
             for p, g in zip(sim.positions, plan)
         ]
         rec = sim.observe(paths)
         for r, g in zip(rec["robots"], plan):
-            assert r["reached"] and r["end"] == list(g["target"])
+            assert r["reached"] and r["end"] == list(g["centre"])
             assert r["steps"] == 1
-        np.testing.assert_array_equal(sim.positions, [g["target"] for g in plan])
+        np.testing.assert_array_equal(sim.positions, [g["centre"] for g in plan])
     assert sim.mass < m0 and 0 < sim.detected_fraction < 1
     assert sim.iteration == 3 and sim.time > 0
 

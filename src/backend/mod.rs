@@ -129,6 +129,19 @@ impl Workload {
             motion: scenario.motion.is_some(),
         }
     }
+
+    /// The host memory a run of this workload needs at its peak, in bytes, with a strategy
+    /// that holds `strategy_bytes_per_cell` of its own ([`crate::Strategy::bytes_per_cell`]):
+    /// the one estimate behind memory admission ([`crate::admission`]), the simulation's
+    /// check and the number of runs a compare runs at a time. (What the GPU must hold is
+    /// [`GpuBackend::fits`]'s.)
+    pub fn host_bytes(&self, strategy_bytes_per_cell: u64) -> u64 {
+        use crate::admission::{estimate, BYTES_PER_MOTION_CELL};
+        let cells = self.cells as u64;
+        let per_cell = self.motion as u64 * BYTES_PER_MOTION_CELL + strategy_bytes_per_cell;
+        estimate(cells, self.robots as u64, self.samples as u64)
+            .saturating_add(cells.saturating_mul(per_cell))
+    }
 }
 
 /// Creates the backend for `choice`, with no workload known ([`create_for`] checks one).
@@ -154,7 +167,14 @@ pub fn create_for(
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new())),
         #[cfg(feature = "gpu")]
         BackendChoice::Gpu => {
-            let b = GpuBackend::new()?;
+            let ctx = GpuContext::new()?;
+            if ctx.is_software() {
+                log(&format!(
+                    "podsearch: warning: the GPU adapter is a software rasteriser on the CPU ({}), usually slower than the CPU backend",
+                    ctx.describe()
+                ));
+            }
+            let b = GpuBackend::with_context(ctx)?;
             log(&format!("podsearch: GPU backend on {}", b.info().device));
             Ok(Box::new(b))
         }

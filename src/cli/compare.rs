@@ -16,7 +16,9 @@
 use super::figures::{self, PALETTE};
 use super::{write_atomic, write_json};
 use crate::backend::Backend;
-use crate::cli::sweep::{self as compare, Pair, Row, Shard, ShardInput, ShardManifest, StrategySummary, Sweep};
+use crate::cli::sweep::{
+    self as compare, Pair, Row, Shard, ShardInput, ShardManifest, StrategySummary, Sweep,
+};
 use crate::error::{Error, Result};
 use crate::scenario::Scenario;
 use plotters::prelude::*;
@@ -66,6 +68,65 @@ impl CompareOptions {
     }
 }
 
+/// Makes the backend of each (strategy, seed) run of a compare.
+pub type BackendFactory = Box<dyn Fn() -> Result<Box<dyn Backend>> + Sync>;
+
+/// The backend kind a compare of `sc` runs on (`cpu`, `gpu`) for `choice`, and the maker of
+/// its backends: a CPU backend per run, or GPU backends sharing one device. The notes of the
+/// choice go to stderr unless `quiet`.
+pub fn backends(
+    choice: crate::backend::BackendChoice,
+    sc: &Scenario,
+    quiet: bool,
+) -> Result<(String, BackendFactory)> {
+    use crate::backend;
+    let cpu: BackendFactory =
+        Box::new(|| Ok(Box::new(backend::CpuBackend::new()) as Box<dyn backend::Backend>));
+    if choice == backend::BackendChoice::Cpu {
+        return Ok(("cpu".into(), cpu));
+    }
+    let mut log = |m: &str| {
+        if !quiet {
+            eprintln!("{m}")
+        }
+    };
+    let first = backend::create_for(choice, Some(backend::Workload::of(sc)), &mut log)?;
+    if first.info().kind != "gpu" {
+        return Ok(("cpu".into(), cpu));
+    }
+    #[cfg(feature = "gpu")]
+    {
+        drop(first);
+        let ctx = backend::GpuContext::new()?;
+        let gpu: BackendFactory = Box::new(move || {
+            Ok(Box::new(backend::GpuBackend::with_context(ctx.clone())?)
+                as Box<dyn backend::Backend>)
+        });
+        Ok(("gpu".into(), gpu))
+    }
+    #[cfg(not(feature = "gpu"))]
+    unreachable!("without the gpu feature every backend is the CPU's")
+}
+
+/// The runs a compare of `sc` takes at a time when `--jobs` is not given, on backends of
+/// `kind`: one on a GPU (the runs take turns on the device), else the CPU cores, but no more
+/// runs at a time than the memory holds ([`crate::admission`]).
+pub fn default_jobs(sc: &Scenario, kind: &str) -> usize {
+    if kind == "gpu" {
+        return 1;
+    }
+    // the cores, but no more runs at a time than the memory holds
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let w = crate::backend::Workload::of(sc);
+    let cells = w.cells as u64;
+    let per_cell = sc.motion.is_some() as u64 * crate::admission::BYTES_PER_MOTION_CELL
+        + crate::admission::BYTES_PER_STRATEGY_CELL;
+    let need = crate::admission::estimate(cells, w.robots as u64, w.samples as u64)
+        .saturating_add(cells.saturating_mul(per_cell));
+    let fit = crate::admission::available().map_or(cores as u64, |a| a / need.max(1));
+    cores.min(fit as usize).max(1)
+}
+
 /// What a compare did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CompareReport {
@@ -112,15 +173,20 @@ fn admit_tables(files: &[PathBuf]) -> Result<()> {
         .filter_map(|f| std::fs::metadata(f).ok())
         .map(|m| m.len())
         .sum();
-    let first = files.first().map(PathBuf::as_path).unwrap_or(Path::new("."));
+    let first = files
+        .first()
+        .map(PathBuf::as_path)
+        .unwrap_or(Path::new("."));
     crate::admission::check_bytes(
         first,
         "rows",
         bytes.saturating_mul(ROW_MEMORY_PER_CSV_BYTE),
-        &format!("reading {} of compare tables", crate::admission::human(bytes)),
+        &format!(
+            "reading {} of compare tables",
+            crate::admission::human(bytes)
+        ),
     )
 }
-
 
 /// Reads `dir/shard.json`.
 pub fn read_manifest(dir: &Path) -> Result<ShardManifest> {

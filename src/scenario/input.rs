@@ -177,9 +177,15 @@ pub fn text<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str> {
 /// `s` cut to at most [`QUOTE_CHARS`] characters (with `…` when cut), control characters
 /// (ANSI escapes, NUL, newlines...) written as `\u{..}` escapes, for error messages.
 pub fn quote(s: &str) -> String {
-    let mut out = String::with_capacity(s.len().min(4 * QUOTE_CHARS));
+    escaped(s, QUOTE_CHARS)
+}
+
+/// `s` cut to at most `most` characters (with `…` when cut), control characters written as
+/// escapes so that no input can drive the terminal.
+pub fn escaped(s: &str, most: usize) -> String {
+    let mut out = String::with_capacity(s.len().min(4 * most));
     for (k, c) in s.chars().enumerate() {
-        if k == QUOTE_CHARS {
+        if k == most {
             out.push('…');
             break;
         }
@@ -190,6 +196,24 @@ pub fn quote(s: &str) -> String {
         }
     }
     out
+}
+
+/// The Levenshtein distance of `a` and `b` in characters (for "did you mean").
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let next = (diag + (ca != *cb) as usize)
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
 }
 
 /// `v` for a message or a table, with bounded width (at most 24 characters): Rust's shortest

@@ -56,8 +56,8 @@ pub(crate) struct Config {
     motion: Option<MotionRates>,
     /// The scenario's file (for messages), or `<scenario>`.
     source: std::path::PathBuf,
-    /// The memory the run was admitted with ([`crate::admission`]).
-    need: u64,
+    /// What the run holds, for memory admission ([`crate::backend::Workload::host_bytes`]).
+    workload: crate::backend::Workload,
 }
 
 /// What changes from iteration to iteration and a checkpoint saves.
@@ -350,11 +350,7 @@ impl Simulation {
         let per_cell = strategy.bytes_per_cell();
         if per_cell > 0 {
             // strategies that hold a copy of the map and regions of their own
-            let cells = self.config.grid.cells() as u64;
-            let need = self
-                .config
-                .need
-                .saturating_add(cells.saturating_mul(per_cell));
+            let need = self.config.workload.host_bytes(per_cell);
             let what = format!("strategy {}", strategy.name());
             crate::admission::check(&self.config.source, &what, need)?;
         }
@@ -714,14 +710,7 @@ pub fn detected_fraction(mass: f64, initial: f64) -> f64 {
 impl Config {
     /// The configuration of `scenario` (validated), admitted against the memory available.
     fn of(scenario: &Scenario) -> Result<Config> {
-        let cells = scenario.grid.cells() as u64;
-        let motion = scenario.motion.is_some() as u64 * crate::admission::BYTES_PER_MOTION_CELL;
-        let need = crate::admission::estimate(
-            cells,
-            scenario.robots.len() as u64,
-            scenario.params.samples as u64,
-        )
-        .saturating_add(cells.saturating_mul(motion));
+        let need = crate::backend::Workload::of(scenario).host_bytes(0);
         let source = scenario
             .source
             .clone()
@@ -780,7 +769,7 @@ impl Config {
             initial,
             motion,
             source,
-            need,
+            workload: crate::backend::Workload::of(scenario),
         })
     }
 }

@@ -12,7 +12,9 @@ use crate::targets;
 use rayon::prelude::*;
 
 impl Simulation {
-    /// Stage 1: labels for the current positions.
+    /// Stage 1: labels for the current positions. (One stage by hand, for benchmarks and
+    /// tests: the stages are order-sensitive; [`Simulation::step`] runs them in order.)
+    #[doc(hidden)]
     pub fn stage_labels(&mut self) -> Result<()> {
         let (robots, work) = (&self.state.robots, &mut self.work);
         work.sites.clear();
@@ -27,6 +29,7 @@ impl Simulation {
     /// point per control step) and [`Simulation::tracks`] (the exact trajectory), ending with
     /// the final leg to the chosen cell's centre ([`control::drive`]); the robots move when
     /// [`Simulation::stage_sensing`] commits.
+    #[doc(hidden)]
     pub fn stage_control(&mut self) {
         let n = self.state.robots.len();
         let w = self.config.grid.width;
@@ -88,6 +91,7 @@ impl Simulation {
     /// ([`SensingMode::Swept`]) or where it stopped ([`SensingMode::AtGoal`]), once, into the
     /// one global map, one backend call per group of equal `beta`; then the robots move to the
     /// ends of their paths and the remaining mass is summed.
+    #[doc(hidden)]
     pub fn stage_sensing(&mut self) -> Result<()> {
         let (w, h) = (self.config.grid.width, self.config.grid.height);
         for g in 0..self.config.group_beta.len() {
@@ -190,6 +194,7 @@ impl Simulation {
     /// with the same model ([`motion::move_targets`]) and sums the remaining mass again. An
     /// error, before anything changes, when it needs more than [`motion::MAX_SUBSTEPS`]
     /// sub-steps.
+    #[doc(hidden)]
     pub fn stage_motion(&mut self, elapsed: f64) -> Result<()> {
         let step = match &self.config.motion {
             Some(rates) => rates.substeps(elapsed)?,

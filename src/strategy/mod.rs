@@ -357,7 +357,7 @@ impl UnknownStrategy {
         let g = given.trim();
         let near = known
             .iter()
-            .map(|k| (edit_distance(g, k), k))
+            .map(|k| (crate::scenario::input::edit_distance(g, k), k))
             .min()
             .filter(|(d, k)| *d <= 2.max(k.len() / 3));
         UnknownStrategy {
@@ -368,21 +368,6 @@ impl UnknownStrategy {
     }
 }
 
-/// Levenshtein distance (for "did you mean").
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + (ca != cb) as usize).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
 
 /// Checks a strategy name: 1 to 64 characters of `a-z`, `0-9`, `-` and `_`, starting with a
 /// letter or digit (names become file names of a compare's runs, so no path can hide in one).

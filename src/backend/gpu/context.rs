@@ -14,6 +14,20 @@ pub struct GpuContext {
     pub info: wgpu::AdapterInfo,
 }
 
+/// The backends podsearch asks for: those of `WGPU_BACKEND` when it is set, else every one but
+/// OpenGL. Through GL the WGSL kernels are translated to GLSL and compiled by the GL driver,
+/// which is not held to the exactness the kernels are written for: on Mesa's llvmpipe GL
+/// adapter the motion kernel's results differed from the CPU's in the last bit (the parity
+/// suite, `motion_is_bit_identical_on_every_backend`), where Vulkan's lavapipe agrees bit for
+/// bit. `WGPU_BACKEND=gl` still selects it, at the caller's own risk.
+pub fn exact_backends(from_env: wgpu::Backends) -> wgpu::Backends {
+    if std::env::var_os("WGPU_BACKEND").is_some() {
+        from_env
+    } else {
+        from_env - wgpu::Backends::GL
+    }
+}
+
 pub(super) fn gpu_err(e: impl std::fmt::Display) -> Error {
     Error::Gpu(e.to_string())
 }
@@ -21,10 +35,12 @@ pub(super) fn gpu_err(e: impl std::fmt::Display) -> Error {
 impl GpuContext {
     /// Creates a device on the adapter chosen by `WGPU_ADAPTER_NAME` (a substring of the
     /// adapter name, case-insensitive) or else the default adapter, among the backends that
-    /// `WGPU_BACKEND` allows. Requests the adapter's own limits.
+    /// `WGPU_BACKEND` allows — by default Vulkan, Metal and DX12 only ([`exact_backends`]).
+    /// Requests the adapter's own limits.
     pub fn new() -> Result<Self> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        desc.backends = exact_backends(desc.backends);
+        let instance = wgpu::Instance::new(desc);
         let adapter = pollster::block_on(pick_adapter(&instance))?;
         Self::on_adapter(&adapter)
     }
@@ -136,7 +152,7 @@ pub const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
 
 async fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
     if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
-        let adapters = instance.enumerate_adapters(wgpu::Backends::all()).await;
+        let adapters = instance.enumerate_adapters(exact_backends(wgpu::Backends::all())).await;
         let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
         return adapters
             .into_iter()
@@ -161,5 +177,9 @@ async fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
             ..Default::default()
         })
         .await
-        .map_err(|e| Error::Gpu(format!("no GPU adapter: {e}")))
+        .map_err(|e| {
+            Error::Gpu(format!(
+                "no GPU adapter ({e}); use the CPU backend (backend `cpu`: the same numbers), or install a Vulkan driver (the software one, lavapipe: Debian/Ubuntu package mesa-vulkan-drivers)"
+            ))
+        })
 }

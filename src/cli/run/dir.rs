@@ -1,0 +1,161 @@
+//! The run directory itself: the lock that keeps a second run out, the clean-up before a fresh
+//! run (an earlier run's files go, anything else is refused), and the two files streamed one
+//! iteration at a time (`metrics.jsonl`, `trajectories.csv`), cut back to a checkpoint's
+//! lengths when a run resumes.
+
+use super::{CHECKPOINT, JSONL, LOCK, MANIFEST, TRAJECTORIES};
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Holds `podsearch.lock` in a run directory; removes it when dropped.
+pub(crate) struct Lock(PathBuf);
+
+impl Lock {
+    /// Takes `dir`'s lock, or the lock of a run whose process is gone; refuses a live one.
+    pub(crate) fn take(dir: &Path) -> Result<Lock> {
+        let p = dir.join(LOCK);
+        let me = std::process::id();
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&p)
+            {
+                Ok(mut f) => {
+                    writeln!(f, "{me}").map_err(|e| Error::io(&p, e))?;
+                    return Ok(Lock(p));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let pid: Option<u32> = std::fs::read_to_string(&p)
+                        .ok()
+                        .and_then(|t| t.trim().parse().ok());
+                    let alive = pid.is_some_and(|pid| {
+                        pid != me && Path::new(&format!("/proc/{pid}")).exists()
+                    });
+                    if alive {
+                        return Err(Error::Usage(format!(
+                            "{}: another podsearch run (pid {}) is writing this directory; wait for it or choose another --out",
+                            dir.display(),
+                            pid.unwrap_or(0)
+                        )));
+                    }
+                    // stale: its process is gone
+                    let _ = std::fs::remove_file(&p);
+                }
+                Err(e) => return Err(Error::io(&p, e)),
+            }
+        }
+        Err(Error::Usage(format!(
+            "{}: could not take {LOCK}",
+            dir.display()
+        )))
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// True for the names a podsearch run writes.
+fn is_run_file(name: &str) -> bool {
+    matches!(
+        name,
+        "metrics.json"
+            | JSONL
+            | TRAJECTORIES
+            | "final_pod.npy"
+            | CHECKPOINT
+            | MANIFEST
+            | "search.gif"
+    ) || name.contains(".partial")
+        || (name.ends_with(".png")
+            && (name.starts_with("fig") || name.starts_with("detected_fraction")))
+}
+
+/// Makes `dir` ready for a fresh run: created, or emptied of an earlier run's files; refuses a
+/// non-empty directory that is not a podsearch run.
+pub(super) fn clean_dir(dir: &Path) -> Result<()> {
+    let entries: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != LOCK)
+        .collect();
+    let is_run = entries.iter().any(|n| n == MANIFEST || n == "metrics.json");
+    if !entries.is_empty() && !is_run {
+        return Err(Error::Usage(format!(
+            "{}: not empty and not a podsearch run directory (no {MANIFEST}); choose a new or empty --out",
+            dir.display()
+        )));
+    }
+    for n in entries.iter().filter(|n| is_run_file(n)) {
+        let p = dir.join(n);
+        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+    }
+    Ok(())
+}
+
+/// A file appended to and flushed after every iteration.
+pub(super) struct Stream {
+    /// Where it is.
+    pub(super) path: PathBuf,
+    w: BufWriter<File>,
+    /// Bytes written so far.
+    pub(super) len: u64,
+}
+
+impl Stream {
+    /// Creates `path` (through the output guard) holding `header`.
+    pub(super) fn create(path: PathBuf, header: &str) -> Result<Self> {
+        let f = crate::cli::create_file(&path)?;
+        let mut s = Stream {
+            w: BufWriter::new(f),
+            path,
+            len: 0,
+        };
+        s.write(header.as_bytes())?;
+        s.flush()?;
+        Ok(s)
+    }
+
+    /// Opens `path` for appending after cutting it to `len` bytes (a resumed run).
+    pub(super) fn reopen(path: PathBuf, len: u64) -> Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        let have = f.metadata().map_err(|e| Error::io(&path, e))?.len();
+        if have < len {
+            return Err(Error::format(
+                &path,
+                format!("{have} bytes, but the checkpoint was taken at {len}: the run directory is damaged"),
+            ));
+        }
+        f.set_len(len).map_err(|e| Error::io(&path, e))?;
+        let mut f = f;
+        use std::io::Seek;
+        f.seek(std::io::SeekFrom::End(0))
+            .map_err(|e| Error::io(&path, e))?;
+        Ok(Stream {
+            w: BufWriter::new(f),
+            path,
+            len,
+        })
+    }
+
+    /// Appends `b`.
+    pub(super) fn write(&mut self, b: &[u8]) -> Result<()> {
+        self.w.write_all(b).map_err(|e| Error::io(&self.path, e))?;
+        self.len += b.len() as u64;
+        Ok(())
+    }
+
+    /// Flushes what was appended.
+    pub(super) fn flush(&mut self) -> Result<()> {
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}

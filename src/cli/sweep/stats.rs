@@ -1,0 +1,335 @@
+//! The statistics of a sweep (see the module docs of [`super`]): percentiles, the pooled
+//! detection times of the hidden targets, a run's value at a time and its time to a level,
+//! and per strategy the [`StrategySummary`] that `summary.csv` and the table print.
+
+use super::{check_run, Row, Sweep, BUDGET_FRACTIONS, CLOSE_ENCOUNTER};
+use std::fmt::Write as _;
+
+/// Median, 10th and 90th percentile of a set of values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spread {
+    /// The median (50th percentile).
+    pub median: f64,
+    /// The 10th percentile.
+    pub p10: f64,
+    /// The 90th percentile.
+    pub p90: f64,
+}
+
+impl Spread {
+    /// The spread of `values` (not empty; `inf` allowed, no NaN).
+    pub fn of(values: &[f64]) -> Spread {
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        Spread {
+            median: percentile(&v, 0.5),
+            p10: percentile(&v, 0.1),
+            p90: percentile(&v, 0.9),
+        }
+    }
+}
+
+/// The `p`-th quantile (`p` in `[0, 1]`) of `sorted` (ascending, not empty), numpy's default
+/// method ("linear"): with `h = (n - 1) p`, `x[floor(h)] + (h - floor(h)) (x[floor(h) + 1] -
+/// x[floor(h)])`, evaluated in exactly this form (numpy's own evaluation may differ in the
+/// last bit). Infinite values stay infinite (never NaN): a quantile that interpolates towards
+/// `inf` is `inf`, and one that falls on an order statistic is that statistic.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    assert!(!sorted.is_empty(), "percentile of no values");
+    let h = (sorted.len() - 1) as f64 * p.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let frac = h - lo as f64;
+    let a = sorted[lo];
+    if frac == 0.0 || lo + 1 >= sorted.len() {
+        return a;
+    }
+    let b = sorted[lo + 1];
+    if a == b {
+        a
+    } else {
+        a + frac * (b - a)
+    }
+}
+
+/// A multiset of values held as (value, count) pairs, ascending by value: the pooled
+/// detection times of a strategy's hidden targets, without one entry per target (a sweep of
+/// `K` seeds with `M` targets each holds at most one pair per row, not `K M` values).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Counted {
+    items: Vec<(f64, u64)>,
+}
+
+impl Counted {
+    /// The multiset of `items` (value, count), in any order; values not NaN.
+    pub fn new(mut items: Vec<(f64, u64)>) -> Self {
+        items.retain(|&(_, c)| c > 0);
+        items.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Counted { items }
+    }
+
+    /// How many values there are.
+    pub fn total(&self) -> u64 {
+        self.items.iter().map(|&(_, c)| c).sum()
+    }
+
+    /// How many values are finite.
+    pub fn finite(&self) -> u64 {
+        self.items
+            .iter()
+            .filter(|(v, _)| v.is_finite())
+            .map(|&(_, c)| c)
+            .sum()
+    }
+
+    /// The value of rank `i` (0-based) in ascending order.
+    fn at(&self, mut i: u64) -> f64 {
+        for &(v, c) in &self.items {
+            if i < c {
+                return v;
+            }
+            i -= c;
+        }
+        unreachable!("rank below total")
+    }
+
+    /// [`percentile`] `p` of the values, exactly as of the expanded sorted list; `None` when
+    /// there are none.
+    pub fn percentile(&self, p: f64) -> Option<f64> {
+        let n = self.total();
+        if n == 0 {
+            return None;
+        }
+        let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
+        let lo = h.floor() as u64;
+        let frac = h - lo as f64;
+        let a = self.at(lo);
+        if frac == 0.0 || lo + 1 >= n {
+            return Some(a);
+        }
+        let b = self.at(lo + 1);
+        Some(if a == b { a } else { a + frac * (b - a) })
+    }
+
+    /// The median ([`Counted::percentile`] 0.5).
+    pub fn median(&self) -> Option<f64> {
+        self.percentile(0.5)
+    }
+}
+
+/// The detection times of the `targets` hidden targets of each of `runs` up to `budget`,
+/// pooled: target `j` of a run is detected at the first row whose count reaches `j`; the
+/// targets a run has not found by `budget` count as `inf`.
+pub fn detection_times(runs: &[Vec<Row>], targets: usize, budget: f64) -> Counted {
+    let mut items = Vec::new();
+    for r in runs {
+        let mut found = 0u64;
+        for x in r.iter().take_while(|x| x.time <= budget) {
+            let now = (x.targets_found as u64).min(targets as u64);
+            if now > found {
+                items.push((x.time, now - found));
+                found = now;
+            }
+        }
+        items.push((f64::INFINITY, targets as u64 - found));
+    }
+    Counted::new(items)
+}
+
+/// The median of `values` ([`percentile`] 0.5); `None` when there are none.
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    Some(percentile(&v, 0.5))
+}
+
+/// A run's value of `get` at time `t`: that of its last row with `time <= t` (0 before the
+/// first). `rows` in iteration order.
+pub fn value_at(rows: &[Row], t: f64, get: impl Fn(&Row) -> f64) -> f64 {
+    let n = rows.partition_point(|r| r.time <= t);
+    if n == 0 {
+        0.0
+    } else {
+        get(&rows[n - 1])
+    }
+}
+
+/// The time of a run's first row up to `budget` whose detected fraction reaches `level`
+/// (`inf` when none does).
+pub fn time_to(rows: &[Row], level: f64, budget: f64) -> f64 {
+    rows.iter()
+        .take_while(|r| r.time <= budget)
+        .find(|r| r.detected_fraction >= level)
+        .map_or(f64::INFINITY, |r| r.time)
+}
+
+/// Per strategy: what `summary.csv` and the table hold ([`summarize`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StrategySummary {
+    /// The strategy's name.
+    pub strategy: String,
+    /// Runs (seeds).
+    pub n_seeds: usize,
+    /// Detected fraction at 25 %, 50 % and 100 % of the time budget ([`BUDGET_FRACTIONS`]).
+    pub fraction: [Spread; 3],
+    /// Median time to 50 % of the mass (`inf` when at most half of the runs got there).
+    pub t50: f64,
+    /// Runs that reached 50 % within the budget.
+    pub t50_reached: usize,
+    /// Median time to 90 % of the mass.
+    pub t90: f64,
+    /// Runs that reached 90 % within the budget.
+    pub t90_reached: usize,
+    /// Median over the runs of the team distance at the budget / the fraction detected by then.
+    pub distance_per_mass: f64,
+    /// Median detection time of all runs' hidden targets pooled (`inf` when at most half were
+    /// detected; `None` without hidden targets).
+    pub target_time: Option<f64>,
+    /// Hidden targets detected within the budget, all runs.
+    pub targets_detected: usize,
+    /// Hidden targets, all runs.
+    pub targets_hidden: usize,
+    /// Median over the runs of each run's closest robot-robot distance (`inf` with one robot).
+    pub min_separation: f64,
+    /// Iterations, all runs, with two robots closer than [`CLOSE_ENCOUNTER`].
+    pub close_encounters: usize,
+}
+
+/// The rows of each pair of `sweep`, in canonical pair order; an error when a pair's rows are
+/// missing or broken ([`check_run`]) or a row is of no pair of the sweep. `rows` in any order.
+pub fn group_runs(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<Vec<Row>>, String> {
+    let pairs = sweep.pairs();
+    let mut runs: Vec<Vec<Row>> = vec![Vec::new(); pairs.len()];
+    for r in rows {
+        let p = sweep
+            .position(&r.pair())
+            .ok_or_else(|| format!("a row of {}, which is not in the sweep", r.pair().stem()))?;
+        runs[p].push(r.clone());
+    }
+    for (pair, run) in pairs.iter().zip(&mut runs) {
+        run.sort_by_key(|r| r.iteration);
+        check_run(pair, run, sweep.time_budget, sweep.targets)?;
+    }
+    Ok(runs)
+}
+
+/// `rows` sorted canonically: pairs in [`Sweep::pairs`] order, iterations ascending (rows of
+/// pairs not in the sweep last, in the order given).
+pub fn sort_rows(sweep: &Sweep, rows: &mut [Row]) {
+    rows.sort_by_key(|r| (sweep.position(&r.pair()).unwrap_or(usize::MAX), r.iteration));
+}
+
+/// The statistics of every strategy of `sweep` (in its order) from the rows of all its pairs
+/// (see the module documentation for the definitions).
+pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<StrategySummary>, String> {
+    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?))
+}
+
+/// [`summarize`] of the runs [`group_runs`] made (checked, in [`Sweep::pairs`] order).
+pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> {
+    let t = sweep.time_budget;
+    let k = sweep.seeds as usize;
+    sweep
+        .strategies
+        .iter()
+        .enumerate()
+        .map(|(s, strategy)| {
+            let runs = &runs[s * k..(s + 1) * k];
+            let fraction = BUDGET_FRACTIONS.map(|f| {
+                let v: Vec<f64> = runs
+                    .iter()
+                    .map(|r| value_at(r, f * t, |x| x.detected_fraction))
+                    .collect();
+                Spread::of(&v)
+            });
+            let times = |level: f64| -> (f64, usize) {
+                let v: Vec<f64> = runs.iter().map(|r| time_to(r, level, t)).collect();
+                let reached = v.iter().filter(|x| x.is_finite()).count();
+                (median(&v).expect("K >= 1"), reached)
+            };
+            let (t50, t50_reached) = times(0.5);
+            let (t90, t90_reached) = times(0.9);
+            let per_mass: Vec<f64> = runs
+                .iter()
+                .map(|r| {
+                    let d = value_at(r, t, |x| x.distance);
+                    let f = value_at(r, t, |x| x.detected_fraction);
+                    if f > 0.0 {
+                        d / f
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect();
+            let detections = detection_times(runs, sweep.targets, t);
+            let minima: Vec<f64> = runs
+                .iter()
+                .map(|r| {
+                    r.iter()
+                        .take_while(|x| x.time <= t)
+                        .map(|x| x.min_separation)
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect();
+            let close_encounters = runs
+                .iter()
+                .flat_map(|r| r.iter().take_while(|x| x.time <= t))
+                .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
+                .count();
+            StrategySummary {
+                strategy: strategy.clone(),
+                n_seeds: runs.len(),
+                fraction,
+                t50,
+                t50_reached,
+                t90,
+                t90_reached,
+                distance_per_mass: median(&per_mass).expect("K >= 1"),
+                target_time: detections.median(),
+                targets_detected: detections.finite() as usize,
+                targets_hidden: detections.total() as usize,
+                min_separation: median(&minima).expect("K >= 1"),
+                close_encounters,
+            }
+        })
+        .collect()
+}
+
+/// The header of `summary.csv`.
+pub const SUMMARY_HEADER: &str = "strategy,n_seeds,\
+fraction_25_median,fraction_25_p10,fraction_25_p90,\
+fraction_50_median,fraction_50_p10,fraction_50_p90,\
+fraction_100_median,fraction_100_p10,fraction_100_p90,\
+t50_median,t50_reached,t90_median,t90_reached,distance_per_mass_median,\
+target_time_median,targets_detected,targets_hidden,min_separation_median,close_encounters";
+
+/// `summary.csv`'s text: [`SUMMARY_HEADER`], then one line per strategy (floating-point
+/// values as in [`Row::csv_line`]; `target_time_median` empty without hidden targets).
+pub fn summary_csv(summaries: &[StrategySummary]) -> String {
+    let mut s = String::new();
+    s.push_str(SUMMARY_HEADER);
+    s.push('\n');
+    for m in summaries {
+        let _ = write!(s, "{},{}", m.strategy, m.n_seeds);
+        for f in &m.fraction {
+            let _ = write!(s, ",{},{},{}", f.median, f.p10, f.p90);
+        }
+        let _ = writeln!(
+            s,
+            ",{},{},{},{},{},{},{},{},{},{}",
+            m.t50,
+            m.t50_reached,
+            m.t90,
+            m.t90_reached,
+            m.distance_per_mass,
+            m.target_time.map(|t| t.to_string()).unwrap_or_default(),
+            m.targets_detected,
+            m.targets_hidden,
+            m.min_separation,
+            m.close_encounters
+        );
+    }
+    s
+}

@@ -1,0 +1,584 @@
+//! The TOML reader: the file schema (`FileScenario` and its tables, as serde reads them) and
+//! one function per table that turns it into the parts of a [`Scenario`] ([`Scenario::parse`]
+//! calls them in file order: grid, obstacles, POD map, motion, search, robots). Values are
+//! checked here where the file form carries a rule the built scenario cannot (integer ranges
+//! before the casts, `samples` or `alpha` + `confidence`, a two-number `drift`, files that
+//! exist); everything else is left to [`Scenario::validate`] ([`super::validate`]), which
+//! checks scenarios built in code the same way.
+
+use super::input::{num, quote};
+use super::toml_error::toml_error;
+use super::validate::{check_diffusion, check_drift, check_field};
+use super::{
+    gaussian_pod, maps, npy, polygon, random_positions, rasterize_polygon, Failure, Gaussian,
+    Scenario, SearchParams, SensingMode, TeamParams, MAX_CANDIDATES, MAX_CONTROL_STEPS,
+    MAX_ITERATIONS, MAX_ROBOTS, MAX_SAMPLES, MAX_SAMPLE_ATTEMPTS,
+};
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::motion::MotionModel;
+use serde::Deserialize;
+use std::path::Path;
+
+/// [`Scenario::parse`]: the file's tables in order, then [`Scenario::validate`].
+pub(super) fn scenario(text: &str, path: &Path) -> Result<Scenario> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let f: FileScenario = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let (mut grid, ros) = parse_grid(&f.grid, path, dir)?;
+    parse_obstacles(&f.obstacles, path, &mut grid)?;
+    let pod = parse_pod(&f.pod, path, dir, &grid)?;
+    let motion = match &f.pod.motion {
+        Some(m) => Some(parse_motion(m, path, dir, &grid)?),
+        None => None,
+    };
+    let params = parse_search(&f.search, path)?;
+    let random = f.robots.random.is_some();
+    let (robots, team) = parse_robots(f.robots, path, &grid, params.seed)?;
+    let n = robots.len();
+    let mut sc = Scenario::new(grid, pod, robots, params);
+    sc.random_robots = random.then_some(n);
+    sc.team = team;
+    sc.failures = f.failures;
+    sc.name = f.name.unwrap_or_else(|| {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    });
+    sc.source = Some(path.to_path_buf());
+    sc.ros = ros;
+    sc.motion = motion;
+    sc.validate()?;
+    Ok(sc)
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileScenario {
+    name: Option<String>,
+    grid: FileGrid,
+    #[serde(default)]
+    obstacles: Vec<FilePolygon>,
+    pod: FilePod,
+    robots: FileRobots,
+    search: FileSearch,
+    #[serde(default)]
+    failures: Vec<Failure>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileGrid {
+    map: Option<String>,
+    width: Option<i64>,
+    height: Option<i64>,
+    #[serde(default)]
+    unknown_free: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FilePolygon {
+    points: Vec<Pair>,
+}
+
+/// A point `[x, y]` in a scenario file: exactly two numbers (serde's `[f64; 2]` would ignore a
+/// third).
+#[derive(Clone, Copy)]
+struct Pair([f64; 2]);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let v: Vec<f64> = Vec::deserialize(d)?;
+        match v[..] {
+            [x, y] => Ok(Pair([x, y])),
+            _ => Err(serde::de::Error::custom(format!(
+                "a point is [x, y]: two numbers, got {}",
+                v.len()
+            ))),
+        }
+    }
+}
+
+fn pairs(v: &[Pair]) -> Vec<[f64; 2]> {
+    v.iter().map(|p| p.0).collect()
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FilePod {
+    file: Option<String>,
+    gaussians: Option<Vec<Gaussian>>,
+    #[serde(default)]
+    floor: f64,
+    motion: Option<FileMotion>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileMotion {
+    drift: Option<Vec<f64>>,
+    diffusion: Option<f64>,
+    field: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileRobots {
+    positions: Option<Vec<Pair>>,
+    random: Option<i64>,
+    sensing_radius: Option<OneOrMany>,
+    u_max: Option<OneOrMany>,
+    beta: Option<OneOrMany>,
+}
+
+/// A per-robot value in the file: one for all, or an array.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum OneOrMany {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+impl OneOrMany {
+    fn expand(self, n: usize) -> Vec<f64> {
+        match self {
+            OneOrMany::One(v) => vec![v; n],
+            OneOrMany::Many(v) => v,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSearch {
+    beta: f64,
+    sensing_radius: f64,
+    u_max: f64,
+    samples: Option<i64>,
+    alpha: Option<f64>,
+    confidence: Option<f64>,
+    iterations: i64,
+    #[serde(default)]
+    seed: u64,
+    dt: Option<f64>,
+    max_control_steps: Option<i64>,
+    goal_tolerance: Option<f64>,
+    sample_attempts: Option<i64>,
+    candidates: Option<i64>,
+    sensing: Option<String>,
+}
+fn int_field(file: &Path, field: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
+    if v < lo || v > hi {
+        return Err(Error::invalid(
+            file,
+            field,
+            format!("must be in {lo}..={hi}, got {v}"),
+        ));
+    }
+    Ok(v)
+}
+
+/// The `[grid]` table: a map file (MovingAI or ROS) or `width` x `height`.
+fn parse_grid(g: &FileGrid, path: &Path, dir: &Path) -> Result<(Grid, Option<maps::RosMapInfo>)> {
+    let mut ros = None;
+    let grid = match (&g.map, g.width, g.height) {
+        (Some(m), None, None) => {
+            let mp = dir.join(m);
+            if !mp.exists() {
+                return Err(Error::invalid(
+                    path,
+                    "grid.map",
+                    format!("file `{}` not found", quote(&mp.to_string_lossy())),
+                ));
+            }
+            match mp.extension().and_then(|e| e.to_str()) {
+                Some("map") => maps::read_movingai(&mp)?,
+                Some("yaml") | Some("yml") => {
+                    let (g, info) = maps::read_ros(&mp, g.unknown_free)?;
+                    ros = Some(info);
+                    g
+                }
+                _ => {
+                    return Err(Error::invalid(
+                        path,
+                        "grid.map",
+                        format!("`{}`: expected a MovingAI .map or a ROS .yaml", quote(m)),
+                    ))
+                }
+            }
+        }
+        (None, Some(w), Some(h)) => {
+            let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
+            let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
+            let cells = (w * h) as u64;
+            crate::admission::check(path, "grid", crate::admission::estimate(cells, 0, 0))?;
+            Grid::new(w as usize, h as usize)
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "grid",
+                "give either `map` or both `width` and `height`",
+            ))
+        }
+    };
+    Ok((grid, ros))
+}
+
+/// The `[[obstacles]]` tables: each polygon checked, then rasterised into `grid`.
+fn parse_obstacles(obstacles: &[FilePolygon], path: &Path, grid: &mut Grid) -> Result<()> {
+    let vertices: usize = obstacles.iter().map(|p| p.points.len()).sum();
+    if vertices > polygon::MAX_POLYGON_VERTICES {
+        return Err(Error::invalid(
+            path,
+            "obstacles",
+            format!(
+                "{vertices} polygon vertices in total; at most {} are accepted",
+                polygon::MAX_POLYGON_VERTICES
+            ),
+        ));
+    }
+    let mut crossings = 0u64;
+    for (k, poly) in obstacles.iter().enumerate() {
+        polygon::check_polygon(&pairs(&poly.points)).map_err(|e| match e {
+            polygon::PolygonError::Point(i, m) => {
+                Error::invalid(path, format!("obstacles[{k}].points[{i}]"), m)
+            }
+            polygon::PolygonError::Shape(m) => {
+                Error::invalid(path, format!("obstacles[{k}].points"), m)
+            }
+        })?;
+        crossings += polygon::row_crossings(&pairs(&poly.points), grid.height);
+        if crossings > polygon::MAX_ROW_CROSSINGS {
+            return Err(Error::invalid(
+                path,
+                format!("obstacles[{k}].points"),
+                format!(
+                    "the polygons up to this one cross {crossings} cell-centre rows in total \
+                     (edges x rows spanned); at most {} are rasterised: simplify them",
+                    polygon::MAX_ROW_CROSSINGS
+                ),
+            ));
+        }
+    }
+    for poly in obstacles {
+        rasterize_polygon(grid, &pairs(&poly.points));
+    }
+    Ok(())
+}
+
+/// The `[pod]` table: an `.npy` file or a Gaussian mixture, plus the floor.
+fn parse_pod(p: &FilePod, path: &Path, dir: &Path, grid: &Grid) -> Result<Vec<f32>> {
+    let pod: Vec<f32> = match (&p.file, &p.gaussians) {
+        (Some(file), None) => pod_from_npy(&dir.join(file), path, grid, p.floor)?,
+        (None, Some(gs)) => {
+            check_gaussians(gs, path)?;
+            gaussian_pod(grid, gs, p.floor)
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "pod",
+                "give either `file` or `gaussians`",
+            ))
+        }
+    };
+    if !(p.floor >= 0.0 && p.floor.is_finite()) {
+        return Err(Error::invalid(
+            path,
+            "pod.floor",
+            format!("must be finite and >= 0, got {}", num(p.floor)),
+        ));
+    }
+    Ok(pod)
+}
+
+/// `pod.file`: the `.npy` map at `pp` (named by the scenario `path`), of the grid's shape,
+/// finite and non-negative, plus `floor`.
+fn pod_from_npy(pp: &Path, path: &Path, grid: &Grid, floor: f64) -> Result<Vec<f32>> {
+    let (w, h) = (grid.width, grid.height);
+    if !pp.exists() {
+        return Err(Error::invalid(
+            path,
+            "pod.file",
+            format!("file `{}` not found", quote(&pp.to_string_lossy())),
+        ));
+    }
+    let (shape, vals) = npy::read_f64_2d(pp)?;
+    if shape != [h, w] {
+        return Err(Error::invalid(
+            pp,
+            "pod.file",
+            format!("shape {shape:?} does not match the grid [{h}, {w}] (rows, cols)"),
+        ));
+    }
+    if let Some((i, v)) = vals
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err(Error::invalid(
+            pp,
+            "pod.file",
+            format!(
+                "value {} at [{}, {}] is negative or not finite",
+                num(*v),
+                i / w,
+                i % w
+            ),
+        ));
+    }
+    Ok(vals.iter().map(|&v| (v + floor) as f32).collect())
+}
+
+/// `pod.gaussians`: finite centres, finite `sigma > 0`, finite `weight >= 0`.
+fn check_gaussians(gs: &[Gaussian], path: &Path) -> Result<()> {
+    for (k, g) in gs.iter().enumerate() {
+        let bad = |field: &str, v: f64| {
+            Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].{field}"),
+                format!("must be finite and > 0, got {}", num(v)),
+            )
+        };
+        if !(g.sigma > 0.0 && g.sigma.is_finite()) {
+            return Err(bad("sigma", g.sigma));
+        }
+        if !(g.weight >= 0.0 && g.weight.is_finite()) {
+            return Err(Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].weight"),
+                format!("must be finite and >= 0, got {}", num(g.weight)),
+            ));
+        }
+        if let Some((field, v)) = [("x", g.x), ("y", g.y)]
+            .into_iter()
+            .find(|v| !v.1.is_finite())
+        {
+            return Err(Error::invalid(
+                path,
+                format!("pod.gaussians[{k}].{field}"),
+                format!("must be finite, got {}", num(v)),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The `[pod.motion]` table: `drift` or `field` (exclusive), and `diffusion`.
+fn parse_motion(m: &FileMotion, path: &Path, dir: &Path, grid: &Grid) -> Result<MotionModel> {
+    if m.drift.is_none() && m.field.is_none() && m.diffusion.is_none() {
+        return Err(Error::invalid(
+            path,
+            "pod.motion",
+            "give `drift` or `field`, and/or `diffusion`",
+        ));
+    }
+    if m.drift.is_some() && m.field.is_some() {
+        return Err(Error::invalid(
+            path,
+            "pod.motion",
+            "give either `drift` (uniform) or `field` (per cell), not both",
+        ));
+    }
+    let diffusion = m.diffusion.unwrap_or(0.0);
+    check_diffusion(path, diffusion)?;
+    let mut model = MotionModel::uniform([0.0, 0.0], diffusion);
+    if let Some(d) = &m.drift {
+        let [vx, vy] = d[..] else {
+            return Err(Error::invalid(
+                path,
+                "pod.motion.drift",
+                format!("is [vx, vy]: two numbers, got {}", d.len()),
+            ));
+        };
+        model.drift = [vx, vy];
+        check_drift(path, model.drift)?;
+    }
+    if let Some(file) = &m.field {
+        let pp = dir.join(file);
+        if !pp.exists() {
+            return Err(Error::invalid(
+                path,
+                "pod.motion.field",
+                format!("file `{}` not found", quote(&pp.to_string_lossy())),
+            ));
+        }
+        let (shape, vals) = npy::read_f32_nd(&pp)?;
+        let (w, h) = (grid.width, grid.height);
+        if shape != [h, w, 2] {
+            return Err(Error::invalid(
+                &pp,
+                "pod.motion.field",
+                format!(
+                    "shape {shape:?} does not match the grid: expected [{h}, {w}, 2] (rows, cols, [vx, vy])"
+                ),
+            ));
+        }
+        let field: Vec<[f32; 2]> = vals.chunks_exact(2).map(|v| [v[0], v[1]]).collect();
+        check_field(&pp, &field, w)?;
+        model.field = Some(field);
+        model.field_file = Some(pp);
+    }
+    Ok(model)
+}
+
+/// The sample count `N = ceil(ln(1 - confidence) / ln(1 - alpha))` of
+/// [`crate::sampling::sample_count`], when `alpha` and `confidence` are in `(0, 1)` and give
+/// `1..=MAX_SAMPLES` samples; errors name the field the user wrote (`search.alpha`,
+/// `search.confidence`), its value and the rule.
+fn samples_from(a: f64, c: f64, path: &Path) -> Result<usize> {
+    if !(a > 0.0 && a < 1.0) {
+        return Err(Error::invalid(
+            path,
+            "search.alpha",
+            format!("must be in (0, 1), got {}", num(a)),
+        ));
+    }
+    if !(c > 0.0 && c < 1.0) {
+        return Err(Error::invalid(
+            path,
+            "search.confidence",
+            format!("must be in (0, 1), got {}", num(c)),
+        ));
+    }
+    // the same expression as sample_count, before its cast (which saturates)
+    let n = ((1.0 - c).ln() / (1.0 - a).ln()).ceil();
+    if n > MAX_SAMPLES as f64 || (1.0 - a).ln() == 0.0 {
+        // the smallest alpha that needs at most MAX_SAMPLES samples at this confidence
+        let least = -((1.0 - c).ln() / MAX_SAMPLES as f64).exp_m1();
+        return Err(Error::invalid(
+            path,
+            "search.alpha",
+            format!(
+                "{} with confidence {} needs more than {MAX_SAMPLES} samples \
+                 (N = ceil(ln(1 - confidence) / ln(1 - alpha))); alpha must be at least about \
+                 {least:.3e} here",
+                num(a),
+                num(c),
+            ),
+        ));
+    }
+    // n is not NaN: ln(1 - alpha) < 0 here, and ln(1 - confidence) is finite and <= 0
+    if n < 1.0 {
+        return Err(Error::invalid(
+            path,
+            "search.confidence",
+            format!(
+                "{} is too small: with alpha {} it asks for no sample \
+                 (N = ceil(ln(1 - confidence) / ln(1 - alpha)) must be at least 1)",
+                num(c),
+                num(a)
+            ),
+        ));
+    }
+    Ok(crate::sampling::sample_count(a, c))
+}
+
+/// The `[search]` table.
+fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
+    let samples = match (s.samples, s.alpha, s.confidence) {
+        (Some(n), None, None) => {
+            int_field(path, "search.samples", n, 1, MAX_SAMPLES as i64)? as usize
+        }
+        (None, Some(a), Some(c)) => samples_from(a, c, path)?,
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "search.samples",
+                "give either `samples` or both `alpha` and `confidence`",
+            ))
+        }
+    };
+    let d = SearchParams::default();
+    let params = SearchParams {
+        beta: s.beta,
+        sensing_radius: s.sensing_radius,
+        u_max: s.u_max,
+        samples,
+        iterations: int_field(
+            path,
+            "search.iterations",
+            s.iterations,
+            0,
+            MAX_ITERATIONS as i64,
+        )? as usize,
+        seed: s.seed,
+        dt: s.dt.unwrap_or(d.dt),
+        max_control_steps: match s.max_control_steps {
+            Some(v) => int_field(
+                path,
+                "search.max_control_steps",
+                v,
+                0,
+                MAX_CONTROL_STEPS as i64,
+            )? as u32,
+            None => d.max_control_steps,
+        },
+        goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
+        sample_attempts: match s.sample_attempts {
+            Some(v) => int_field(
+                path,
+                "search.sample_attempts",
+                v,
+                1,
+                MAX_SAMPLE_ATTEMPTS as i64,
+            )? as u32,
+            None => d.sample_attempts,
+        },
+        candidates: match s.candidates {
+            Some(v) => int_field(path, "search.candidates", v, 1, MAX_CANDIDATES as i64)? as usize,
+            None => d.candidates,
+        },
+        sensing: match s.sensing.as_deref() {
+            None => d.sensing,
+            Some("swept") => SensingMode::Swept,
+            Some("at_goal") => SensingMode::AtGoal,
+            Some(other) => {
+                return Err(Error::invalid(
+                    path,
+                    "search.sensing",
+                    format!("`{}`: expected \"swept\" or \"at_goal\"", quote(other)),
+                ))
+            }
+        },
+    };
+    Ok(params)
+}
+
+/// The `[robots]` table: positions (or random ones, seeded) and the per-robot values.
+fn parse_robots(
+    r: FileRobots,
+    path: &Path,
+    grid: &Grid,
+    seed: u64,
+) -> Result<(Vec<[f64; 2]>, TeamParams)> {
+    let robots = match (&r.positions, r.random) {
+        (Some(p), None) => pairs(p),
+        (None, Some(n)) => {
+            let n = int_field(path, "robots.random", n, 1, MAX_ROBOTS as i64)? as usize;
+            random_positions(grid, n, seed).ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    "robots.random",
+                    format!("{n} robots but only {} free cells", grid.free_cells()),
+                )
+            })?
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "robots",
+                "give either `positions` or `random`",
+            ))
+        }
+    };
+    let n = robots.len();
+    let team = TeamParams {
+        sensing_radius: r.sensing_radius.map(|v| v.expand(n)),
+        u_max: r.u_max.map(|v| v.expand(n)),
+        beta: r.beta.map(|v| v.expand(n)),
+    };
+    Ok((robots, team))
+}
