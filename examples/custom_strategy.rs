@@ -6,8 +6,8 @@
 //! `cargo run --release --example custom_strategy`
 
 use podsearch::backend::{Backend, CpuBackend};
-use podsearch::cli::sweep::{self, Shard, ShardManifest, Sweep};
 use podsearch::cli::compare::{compare as run_compare, summary_table, CompareOptions};
+use podsearch::cli::sweep::{self, Shard, ShardManifest, Sweep};
 use podsearch::strategy::{Choice, PlanContext, Registry, Strategy};
 use podsearch::{Result, Scenario};
 use std::borrow::Cow;
@@ -54,7 +54,11 @@ fn main() -> Result<()> {
     let sweep = Sweep {
         scenario_name: sc.name.clone(),
         scenario_sha256: digest,
-        strategies: vec!["voronoi-mc".into(), "voronoi-argmax".into(), "nearest-best".into()],
+        strategies: vec![
+            "voronoi-mc".into(),
+            "voronoi-argmax".into(),
+            "nearest-best".into(),
+        ],
         base_seed: sc.params.seed,
         seeds: 4,
         targets: 50,

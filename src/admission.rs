@@ -87,10 +87,7 @@ fn process_limits() -> Vec<(u64, u64)> {
             .map_or(0, |k| k * 1024)
     };
     let mut out = Vec::new();
-    for (resource, key) in [
-        (libc::RLIMIT_AS, "VmSize:"),
-        (libc::RLIMIT_DATA, "VmData:"),
-    ] {
+    for (resource, key) in [(libc::RLIMIT_AS, "VmSize:"), (libc::RLIMIT_DATA, "VmData:")] {
         let mut lim = libc::rlimit {
             rlim_cur: 0,
             rlim_max: 0,

@@ -14,7 +14,7 @@
 //!    `N = ceil(ln(1-Pr) / ln(1-alpha1))` ([`sampling::sample_count`]).
 //!    (`shaders/sampling.wgsl`, `shaders/rng.wgsl`)
 //! 3. feasibility — the best candidate whose goal vertex is reachable inside `D_i`
-//!    ([`sim`]), else the next.
+//!    ([`strategy::VoronoiMc::walk`], [`strategy::PlanContext::first_reachable`]), else the next.
 //! 4. [`navfn`] — navigation function: breadth-first shortest paths on the corner graph of
 //!    `D_i`, triangles split through the highest corner, linear interpolation. (CPU, shared)
 //! 5. [`control`] — `u = -k grad f`, `k = |p - g|`, saturated at `u_max`, integrated exactly per
@@ -49,8 +49,9 @@
 //! ```text
 //! src/lib.rs            this map; the prelude
 //! src/error.rs          the one error type: which input, field, value, what kind
-//! src/scenario/         reading inputs: TOML (mod.rs), maps (MovingAI, ROS), .npy, polygons;
-//!                       every file through scenario/input.rs (admission, quoting)
+//! src/scenario/         reading inputs: the scenario type (mod.rs), its TOML tables (parse.rs),
+//!                       checks (validate.rs) and messages (toml_error.rs); maps (MovingAI,
+//!                       ROS), .npy, polygons; every file through input.rs (admission, quoting)
 //! src/grid.rs rng.rs    the grid and fixed-point coordinates; counter-based random numbers
 //! src/voronoi.rs sampling.rs navfn.rs control.rs sensing.rs motion.rs targets.rs
 //!                       one stage each (CPU reference); the GPU twins in shaders/*.wgsl
@@ -62,9 +63,10 @@
 //!                       (labels, control, sensing, motion), paths.rs (observed paths),
 //!                       records.rs, onboard.rs (plan_robot)
 //! src/admission.rs      memory estimates and the host's limits
-//! src/cli/              the application side (feature `cli`): run directories (run.rs),
-//!                       sweeps and their statistics (sweep.rs) and files (compare.rs),
-//!                       figures, animation, the one atomic writer and output guard
+//! src/cli/              the application side (feature `cli`): run directories (run/),
+//!                       sweeps, rows, statistics and shards (sweep/) and their files
+//!                       (compare.rs), figures (figures/), animation, the one atomic writer and
+//!                       output guard (mod.rs)
 //! src/main.rs           the `podsearch` command line (feature `cli`)
 //! ```
 //! One iteration, data flowing down: [`Simulation::plan`] applies the failures due, asks the

@@ -387,20 +387,7 @@ fn exit_with_suggestion(e: clap::Error) -> ! {
 
 /// The name nearest to `bad` by edit distance, if at most two edits and fewer than its length.
 fn suggest(bad: &str, names: &[String]) -> Option<String> {
-    let lev = |a: &str, b: &str| -> usize {
-        let b: Vec<char> = b.chars().collect();
-        let mut prev: Vec<usize> = (0..=b.len()).collect();
-        for (i, ca) in a.chars().enumerate() {
-            let mut cur = vec![i + 1; b.len() + 1];
-            for (j, &cb) in b.iter().enumerate() {
-                cur[j + 1] = (prev[j] + (ca != cb) as usize)
-                    .min(prev[j + 1] + 1)
-                    .min(cur[j] + 1);
-            }
-            prev = cur;
-        }
-        prev[b.len()]
-    };
+    let lev = podsearch::scenario::input::edit_distance;
     names
         .iter()
         .map(|n| (lev(&bad.to_lowercase(), n), n))

@@ -692,7 +692,8 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
         .unwrap();
     let err = fails(&o);
     assert!(
-        err.contains("--strategy: unknown strategy `best`") && err.contains("voronoi-mc, voronoi-argmax"),
+        err.contains("--strategy: unknown strategy `best`")
+            && err.contains("voronoi-mc, voronoi-argmax"),
         "{err}"
     );
 
@@ -723,7 +724,10 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     assert!(!busy.join("compare.csv").exists(), "nothing written there");
     let m = d.join("m");
     let err = fails(&merge(&[&s[0], &s[2]], &m));
-    assert!(err.contains("1 of the sweep's 3 shards is missing (1/3)"), "{err}");
+    assert!(
+        err.contains("1 of the sweep's 3 shards is missing (1/3)"),
+        "{err}"
+    );
     let err = fails(&merge(&[&s[0], &s[1], &s[1], &s[2]], &m));
     assert!(err.contains("shard 1/3 is given twice"), "{err}");
     let copy = d.join("s1-copy");

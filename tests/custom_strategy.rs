@@ -4,8 +4,8 @@
 //! that strategy's rows bit for bit, under its own name.
 
 use podsearch::backend::{Backend, CpuBackend};
-use podsearch::cli::sweep::{self, Shard, ShardManifest, Sweep};
 use podsearch::cli::compare::{compare as run_compare, read_rows, CompareOptions};
+use podsearch::cli::sweep::{self, Shard, ShardManifest, Sweep};
 use podsearch::strategy::{Choice, PlanContext, Registry, Strategy};
 use podsearch::{Result, Scenario};
 use std::borrow::Cow;
@@ -30,11 +30,7 @@ impl Strategy for MyArgmax {
                 let mut cells: Vec<u32> = (0..labels.label.len() as u32)
                     .filter(|&c| labels.label[c as usize] == me as i32)
                     .collect();
-                cells.sort_by(|&a, &b| {
-                    map[b as usize]
-                        .total_cmp(&map[a as usize])
-                        .then(a.cmp(&b))
-                });
+                cells.sort_by(|&a, &b| map[b as usize].total_cmp(&map[a as usize]).then(a.cmp(&b)));
                 Cow::Owned(cells)
             },
         ))
@@ -59,7 +55,9 @@ fn an_outside_strategy_runs_through_compare_like_a_built_in_one() {
     let mut opts = CompareOptions::new(dir.path().join("c"));
     opts.registry = Arc::new(
         Registry::builtin()
-            .with("my-argmax", "voronoi-argmax written outside", || Box::new(MyArgmax))
+            .with("my-argmax", "voronoi-argmax written outside", || {
+                Box::new(MyArgmax)
+            })
             .unwrap(),
     );
     let backends = || -> Result<Box<dyn Backend>> { Ok(Box::new(CpuBackend::new())) };
@@ -68,19 +66,38 @@ fn an_outside_strategy_runs_through_compare_like_a_built_in_one() {
     assert_eq!(summaries.len(), 2);
     assert_eq!(summaries[1].strategy, "my-argmax");
     let rows = read_rows(&dir.path().join("c/compare.csv")).unwrap();
-    let (builtin, mine): (Vec<_>, Vec<_>) =
-        rows.into_iter().partition(|r| r.strategy == "voronoi-argmax");
+    let (builtin, mine): (Vec<_>, Vec<_>) = rows
+        .into_iter()
+        .partition(|r| r.strategy == "voronoi-argmax");
     assert_eq!(builtin.len(), mine.len());
     assert!(builtin.len() > 3 * 5, "several iterations per seed");
     for (a, b) in builtin.iter().zip(&mine) {
         assert_eq!(b.strategy, "my-argmax");
         assert_eq!(
-            (a.seed, a.iteration, a.time.to_bits(), a.detected_fraction.to_bits()),
-            (b.seed, b.iteration, b.time.to_bits(), b.detected_fraction.to_bits())
+            (
+                a.seed,
+                a.iteration,
+                a.time.to_bits(),
+                a.detected_fraction.to_bits()
+            ),
+            (
+                b.seed,
+                b.iteration,
+                b.time.to_bits(),
+                b.detected_fraction.to_bits()
+            )
         );
         assert_eq!(
-            (a.distance.to_bits(), a.min_separation.to_bits(), a.targets_found),
-            (b.distance.to_bits(), b.min_separation.to_bits(), b.targets_found)
+            (
+                a.distance.to_bits(),
+                a.min_separation.to_bits(),
+                a.targets_found
+            ),
+            (
+                b.distance.to_bits(),
+                b.min_separation.to_bits(),
+                b.targets_found
+            )
         );
     }
     // the summary statistics agree too, name aside
@@ -94,9 +111,15 @@ fn registry_names_are_checked() {
     let r = Registry::builtin();
     assert!(r.with("../escape", "", || Box::new(MyArgmax)).is_err());
     let r = Registry::builtin();
-    assert!(r.with("greedy", "", || Box::new(MyArgmax)).is_err(), "taken");
+    assert!(
+        r.with("greedy", "", || Box::new(MyArgmax)).is_err(),
+        "taken"
+    );
     let r = Registry::builtin();
-    assert!(r.with("other", "", || Box::new(MyArgmax)).is_err(), "factory name differs");
+    assert!(
+        r.with("other", "", || Box::new(MyArgmax)).is_err(),
+        "factory name differs"
+    );
     let e = Registry::builtin().make("gredy").err().unwrap().to_string();
     assert!(e.contains("did you mean `greedy`?"), "{e}");
 }

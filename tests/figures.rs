@@ -2,11 +2,11 @@
 //! GIF has the frames and size it should, and every figure file is written for thin (1 x N,
 //! N x 1) grids and for a ROS map (metres).
 
-use podsearch::grid::Grid;
-use podsearch::navfn::{NavField, Stop};
 use podsearch::cli::anim::{frame_iterations, Animation};
 use podsearch::cli::figures::{contour_segments, field_triangles, Segment};
 use podsearch::cli::run::{run, RunOptions};
+use podsearch::grid::Grid;
+use podsearch::navfn::{NavField, Stop};
 use podsearch::scenario::{gaussian_pod, Gaussian};
 use podsearch::{Scenario, SearchParams};
 use std::collections::HashMap;

@@ -54,7 +54,10 @@ fn fails(o: &Output) -> String {
     assert_eq!(o.status.code(), Some(1), "status {:?}: {err}", o.status);
     let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error: ")).collect();
     assert_eq!(errors.len(), 1, "one error line: {err}");
-    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("memory allocation"),
+        "{err}"
+    );
     errors[0].to_string()
 }
 
@@ -107,7 +110,11 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, (String, Vec<u8>)> {
 fn special_files(dir: &Path, scenario: &Path) -> Vec<(PathBuf, &'static str)> {
     let mut v = Vec::new();
     let fifo = dir.join("fifo.npy");
-    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
     v.push((fifo, "a FIFO"));
     let sock = dir.join("sock.npy");
     let _listener = std::os::unix::net::UnixListener::bind(&sock).unwrap();
@@ -141,7 +148,12 @@ fn voronoi_navfn_and_generate_refuse_special_files_and_their_inputs() {
     let specials = special_files(dir.path(), &sc);
     let before = snapshot(dir.path());
     let commands: Vec<Vec<String>> = vec![
-        vec!["voronoi".into(), s(&sc).into(), "--backend".into(), "cpu".into()],
+        vec![
+            "voronoi".into(),
+            s(&sc).into(),
+            "--backend".into(),
+            "cpu".into(),
+        ],
         vec![
             "navfn".into(),
             s(&sc).into(),
@@ -182,7 +194,12 @@ fn voronoi_navfn_and_generate_refuse_special_files_and_their_inputs() {
             }
             std::fs::remove_file(&hard).unwrap();
         }
-        assert_eq!(snapshot(dir.path()), before, "{}: something changed", cmd[0]);
+        assert_eq!(
+            snapshot(dir.path()),
+            before,
+            "{}: something changed",
+            cmd[0]
+        );
     }
     // and a regular file is still written
     let out = dir.path().join("labels.npy");
@@ -223,7 +240,16 @@ fn run_and_compare_refuse_an_output_that_is_not_a_directory() {
     let before = snapshot(dir.path());
     for args in [
         vec!["run", s(&sc), "--backend", "cpu", "--out", s(&file)],
-        vec!["compare", s(&sc), "--seeds", "1", "--strategies", "greedy", "--out", s(&file)],
+        vec![
+            "compare",
+            s(&sc),
+            "--seeds",
+            "1",
+            "--strategies",
+            "greedy",
+            "--out",
+            s(&file),
+        ],
     ] {
         let e = fails(&bin().args(&args).output().unwrap());
         assert!(e.contains("exists and is not a directory"), "{e}");
@@ -236,7 +262,14 @@ fn two_shards(dir: &Path, sc: &Path, seeds: &str) -> [PathBuf; 2] {
     let shards = [dir.join("s0"), dir.join("s1")];
     for (i, d) in shards.iter().enumerate() {
         ok(&bin()
-            .args(["compare", s(sc), "--strategies", "greedy,random", "--seeds", seeds])
+            .args([
+                "compare",
+                s(sc),
+                "--strategies",
+                "greedy,random",
+                "--seeds",
+                seeds,
+            ])
             .args(["--targets", "3", "--backend", "cpu", "--quiet"])
             .args(["--shard", &format!("{i}/2"), "--out", s(d)])
             .output()
@@ -277,14 +310,46 @@ fn manifests_with_absurd_counts_are_refused_before_anything_is_allocated() {
     let good = std::fs::read(&manifest).unwrap();
     type Edit = Box<dyn Fn(&mut serde_json::Value)>;
     let cases: Vec<(&str, Edit, &str)> = vec![
-        ("N = 2^32-1", Box::new(|v| v["shard"]["count"] = 4294967295u32.into()), "N may be at most"),
-        ("N = 1e8", Box::new(|v| v["shard"]["count"] = 100_000_000u32.into()), "N may be at most"),
-        ("seeds = 2^32-1", Box::new(|v| v["seeds"] = 4294967295u32.into()), "--seeds 4294967295"),
-        ("seeds = 0", Box::new(|v| v["seeds"] = 0.into()), "--seeds 0"),
-        ("targets = 2^64-1", Box::new(|v| v["targets"] = u64::MAX.into()), "hidden targets are allowed"),
-        ("targets = 2^32", Box::new(|v| v["targets"] = (1u64 << 32).into()), "hidden targets are allowed"),
-        ("time_budget = 1e308", Box::new(|v| v["time_budget"] = 1e308.into()), "1e308"),
-        ("format", Box::new(|v| v["format"] = "podsearch-compare-shard/1".into()), "format"),
+        (
+            "N = 2^32-1",
+            Box::new(|v| v["shard"]["count"] = 4294967295u32.into()),
+            "N may be at most",
+        ),
+        (
+            "N = 1e8",
+            Box::new(|v| v["shard"]["count"] = 100_000_000u32.into()),
+            "N may be at most",
+        ),
+        (
+            "seeds = 2^32-1",
+            Box::new(|v| v["seeds"] = 4294967295u32.into()),
+            "--seeds 4294967295",
+        ),
+        (
+            "seeds = 0",
+            Box::new(|v| v["seeds"] = 0.into()),
+            "--seeds 0",
+        ),
+        (
+            "targets = 2^64-1",
+            Box::new(|v| v["targets"] = u64::MAX.into()),
+            "hidden targets are allowed",
+        ),
+        (
+            "targets = 2^32",
+            Box::new(|v| v["targets"] = (1u64 << 32).into()),
+            "hidden targets are allowed",
+        ),
+        (
+            "time_budget = 1e308",
+            Box::new(|v| v["time_budget"] = 1e308.into()),
+            "1e308",
+        ),
+        (
+            "format",
+            Box::new(|v| v["format"] = "podsearch-compare-shard/1".into()),
+            "format",
+        ),
     ];
     for (name, edit, want) in cases {
         edit_json(&manifest, edit);
@@ -299,7 +364,10 @@ fn manifests_with_absurd_counts_are_refused_before_anything_is_allocated() {
         assert!(e.len() < 400, "{name}: bounded message: {e}");
         std::fs::write(&manifest, &good).unwrap();
     }
-    assert!(!dir.path().join("m2").exists(), "nothing written for a refused merge");
+    assert!(
+        !dir.path().join("m2").exists(),
+        "nothing written for a refused merge"
+    );
 }
 
 #[test]
@@ -309,7 +377,15 @@ fn merge_names_missing_shards_as_a_count_with_a_few() {
     let d = dir.path().join("s0");
     ok(&bin()
         .args(["compare", s(&sc), "--strategies", "greedy", "--seeds", "8"])
-        .args(["--backend", "cpu", "--quiet", "--shard", "0/8", "--out", s(&d)])
+        .args([
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--shard",
+            "0/8",
+            "--out",
+            s(&d),
+        ])
         .output()
         .unwrap());
     let e = fails(
@@ -341,7 +417,10 @@ fn merge_refuses_edited_tables_and_impossible_rows() {
     let shards = two_shards(dir.path(), &sc, "2");
     let csv = shards[0].join("compare.csv");
     let manifest = shards[0].join("shard.json");
-    let (good_csv, good_manifest) = (std::fs::read(&csv).unwrap(), std::fs::read(&manifest).unwrap());
+    let (good_csv, good_manifest) = (
+        std::fs::read(&csv).unwrap(),
+        std::fs::read(&manifest).unwrap(),
+    );
     let merge = || {
         bin()
             .arg("merge")
@@ -381,7 +460,10 @@ fn merge_refuses_edited_tables_and_impossible_rows() {
         edit_json(&manifest, |v| v["rows_sha256"] = digest.into());
         let e = fails(&merge());
         assert!(e.contains(want), "{value}: {e}");
-        assert!(e.contains("which no run produces") || e.contains("goes back"), "{e}");
+        assert!(
+            e.contains("which no run produces") || e.contains("goes back"),
+            "{e}"
+        );
     }
     std::fs::write(&csv, &good_csv).unwrap();
     std::fs::write(&manifest, &good_manifest).unwrap();
@@ -400,7 +482,12 @@ fn a_compare_rerun_refuses_an_impossible_run_file() {
         c
     };
     ok(&args(&out).output().unwrap());
-    let run = std::fs::read_dir(out.join("runs")).unwrap().next().unwrap().unwrap().path();
+    let run = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     edit_row(&run, 2, 4, "7.5");
     let e = fails(&args(&out).output().unwrap());
     assert!(e.contains("outside [0, 1]"), "{e}");
@@ -450,14 +537,29 @@ fn memory_admission_counts_the_address_space_limit() {
     let sc = dir.path().join("big.toml");
     // 12000 x 12000 cells need about 6.4 GiB; the TOML itself is small
     let o = bin()
-        .args(["generate", "--size", "12000", "--robots", "4", "--out", s(&sc)])
+        .args([
+            "generate",
+            "--size",
+            "12000",
+            "--robots",
+            "4",
+            "--out",
+            s(&sc),
+        ])
         .env("PODSEARCH_MEMORY_LIMIT", "1000000000")
         .output()
         .unwrap();
     ok(&o);
     assert!(String::from_utf8_lossy(&o.stderr).contains("note: not loaded"));
     let o = with_address_limit(
-        bin().args(["run", s(&sc), "--backend", "cpu", "--out", s(&dir.path().join("o"))]),
+        bin().args([
+            "run",
+            s(&sc),
+            "--backend",
+            "cpu",
+            "--out",
+            s(&dir.path().join("o")),
+        ]),
         3_000_000_000,
     );
     let e = fails(&o);
@@ -473,8 +575,21 @@ fn a_sweep_with_a_million_targets_per_run_is_summarised_within_a_small_address_s
     let o = with_address_limit(
         bin()
             .args(["compare", s(&sc), "--strategies", "greedy", "--seeds", "96"])
-            .args(["--targets", "1048576", "--time-budget", "0.5", "--jobs", "1"])
-            .args(["--backend", "cpu", "--quiet", "--out", s(&dir.path().join("c"))]),
+            .args([
+                "--targets",
+                "1048576",
+                "--time-budget",
+                "0.5",
+                "--jobs",
+                "1",
+            ])
+            .args([
+                "--backend",
+                "cpu",
+                "--quiet",
+                "--out",
+                s(&dir.path().join("c")),
+            ]),
         700_000_000,
     );
     let table = ok(&o);
@@ -490,20 +605,50 @@ fn generate_checks_its_options_up_front() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("g.toml");
     for (args, want) in [
-        (vec!["--size", "1", "--robots", "2"], "--size 1: must be in 8..="),
+        (
+            vec!["--size", "1", "--robots", "2"],
+            "--size 1: must be in 8..=",
+        ),
         (vec!["--size", "65537", "--robots", "2"], "--size 65537"),
         (vec!["--size", "16", "--robots", "0"], "--robots 0"),
-        (vec!["--size", "16", "--robots", "2", "--seed", "18446744073709551615"], "--seed 18446744073709551615: must be in 0..=9223372036854775807"),
-        (vec!["--size", "16", "--robots", "2", "--iterations", "0"], "--iterations 0"),
+        (
+            vec![
+                "--size",
+                "16",
+                "--robots",
+                "2",
+                "--seed",
+                "18446744073709551615",
+            ],
+            "--seed 18446744073709551615: must be in 0..=9223372036854775807",
+        ),
+        (
+            vec!["--size", "16", "--robots", "2", "--iterations", "0"],
+            "--iterations 0",
+        ),
     ] {
-        let o = bin().arg("generate").args(&args).arg("--out").arg(&out).output().unwrap();
+        let o = bin()
+            .arg("generate")
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
         let e = fails(&o);
         assert!(e.contains(want), "{args:?}: {e}");
         assert!(!out.exists(), "nothing written");
     }
     // the largest seed a TOML holds works, and the file it names is there and loads
     let o = bin()
-        .args(["generate", "--size", "16", "--robots", "2", "--seed", "9223372036854775807"])
+        .args([
+            "generate",
+            "--size",
+            "16",
+            "--robots",
+            "2",
+            "--seed",
+            "9223372036854775807",
+        ])
         .arg("--out")
         .arg(&out)
         .output()
@@ -513,7 +658,15 @@ fn generate_checks_its_options_up_front() {
     // a side this machine cannot hold is still written (the TOML is small), with a note
     let huge = dir.path().join("huge.toml");
     let o = bin()
-        .args(["generate", "--size", "65536", "--robots", "2", "--out", s(&huge)])
+        .args([
+            "generate",
+            "--size",
+            "65536",
+            "--robots",
+            "2",
+            "--out",
+            s(&huge),
+        ])
         .output()
         .unwrap();
     ok(&o);
@@ -527,7 +680,9 @@ fn pooled_target_times_equal_the_expanded_list() {
     // random runs, each target's time listed out one by one as the old summary did
     let mut x = 7u64;
     let mut rnd = |n: u64| {
-        x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (x >> 33) % n
     };
     for case in 0..200 {
@@ -575,7 +730,11 @@ fn pooled_target_times_equal_the_expanded_list() {
         if !expanded.is_empty() {
             expanded.sort_by(f64::total_cmp);
             for p in [0.0, 0.1, 0.37, 0.9, 1.0] {
-                assert_eq!(pooled.percentile(p), Some(percentile(&expanded, p)), "case {case}");
+                assert_eq!(
+                    pooled.percentile(p),
+                    Some(percentile(&expanded, p)),
+                    "case {case}"
+                );
             }
         }
     }

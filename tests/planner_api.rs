@@ -183,7 +183,7 @@ fn an_observed_segment_through_a_wall_is_flagged_and_one_ending_inside_is_refuse
     let sc = walled();
     // each segment's own vertices are free: only the crossing tells
     let cases: [(&[[f64; 2]], bool); 4] = [
-        (&[[5.5, 50.5], [22.0, 30.0]], true),  // straight across the block
+        (&[[5.5, 50.5], [22.0, 30.0]], true), // straight across the block
         (&[[5.5, 50.5], [10.0, 36.0], [10.0, 44.0]], false), // along its west side
         (&[[5.5, 50.5], [9.0, 46.0], [19.0, 34.0]], true), // diagonally through its corner region
         (&[[5.5, 50.5], [10.0, 45.0], [20.0, 45.0]], false), // touching a corner, then its south side
@@ -203,7 +203,10 @@ fn an_observed_segment_through_a_wall_is_flagged_and_one_ending_inside_is_refuse
         .unwrap_err()
         .to_string();
     assert!(e.contains("ends inside an obstacle at (14.5, 40.5)"), "{e}");
-    assert_eq!((sim.positions(), sim.pod().unwrap(), sim.iteration()), before);
+    assert_eq!(
+        (sim.positions(), sim.pod().unwrap(), sim.iteration()),
+        before
+    );
     // the same iteration can still be finished with a good path
     sim.observe(&[vec![[5.5, 50.5], [6.5, 49.5]]]).unwrap();
 }

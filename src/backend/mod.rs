@@ -195,7 +195,7 @@ pub fn create_for(
             };
             if ctx.is_software() && std::env::var_os("WGPU_ADAPTER_NAME").is_none() {
                 log(&format!(
-                    "podsearch: the only GPU adapter is a software rasteriser ({}), slower than the CPU backend; using the CPU backend (WGPU_ADAPTER_NAME=\"{}\" or --backend gpu uses it anyway)",
+                    "podsearch: the only GPU adapter is a software rasteriser ({}), slower than the CPU backend; using the CPU backend (WGPU_ADAPTER_NAME=\"{}\" or the backend `gpu` uses it anyway)",
                     ctx.describe(),
                     ctx.info.name
                 ));

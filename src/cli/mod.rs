@@ -220,6 +220,7 @@ pub fn create_file(path: &Path) -> Result<std::fs::File> {
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     check_target(path)?;
     let tmp = partial_path(path);
+    check_target(&tmp)?;
     let io = |e| Error::io(path, e);
     let result = (|| {
         let mut f = create_temporary(&tmp)?;
@@ -251,6 +252,7 @@ pub fn partial_path(path: &Path) -> std::path::PathBuf {
 pub fn with_atomic_path(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     check_target(path)?;
     let tmp = partial_path(path);
+    check_target(&tmp)?;
     if let Ok(md) = std::fs::symlink_metadata(&tmp) {
         if !md.file_type().is_file() {
             return Err(Error::Output {

@@ -99,7 +99,6 @@ fn nearest_key<'a>(key: &str, valid: &[&'a str]) -> Option<&'a str> {
     (d <= (k.chars().count() / 3).max(2) || contains).then_some(best)
 }
 
-
 /// `msg` with serde's `floating point `...`` value in bounded width ([`num`]): serde
 /// prints `1e308` with all its 309 digits.
 fn tidy_floats(msg: &str) -> String {

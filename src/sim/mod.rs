@@ -292,6 +292,23 @@ impl Simulation {
         backend: Box<dyn Backend>,
         checkpoint: &Checkpoint,
     ) -> Result<Self> {
+        let strategy: BuiltIn = checkpoint.strategy.parse().map_err(|e: crate::strategy::UnknownStrategy| {
+            Error::Usage(format!(
+                "checkpoint does not fit the scenario: {e} (resume a strategy of your own with Simulation::resume_with)"
+            ))
+        })?;
+        Self::resume_with(scenario, backend, checkpoint, strategy)
+    }
+
+    /// [`Simulation::resume`] with `strategy`, the one the checkpoint was taken with (its name
+    /// must be the checkpoint's): for strategies of your own.
+    pub fn resume_with(
+        scenario: &Scenario,
+        backend: Box<dyn Backend>,
+        checkpoint: &Checkpoint,
+        strategy: impl IntoStrategy,
+    ) -> Result<Self> {
+        let strategy = strategy.into_strategy();
         let bad = |m: String| Error::Usage(format!("checkpoint does not fit the scenario: {m}"));
         let cells = scenario.grid.cells();
         if checkpoint.pod.len() != cells {
@@ -318,10 +335,13 @@ impl Simulation {
                 checkpoint.progress.len()
             )));
         }
-        let strategy: BuiltIn = checkpoint
-            .strategy
-            .parse()
-            .map_err(|e: crate::strategy::UnknownStrategy| bad(e.to_string()))?;
+        if strategy.name() != checkpoint.strategy {
+            return Err(bad(format!(
+                "it was taken with strategy `{}`, not `{}`",
+                crate::scenario::input::quote(&checkpoint.strategy),
+                strategy.name()
+            )));
+        }
         let mut sc = scenario.clone();
         sc.pod.clone_from(&checkpoint.pod);
         let mut sim = Simulation::with_backend(&sc, backend)?;
@@ -441,19 +461,12 @@ impl Simulation {
     /// [`Simulation::stage_labels`]): for timing or testing one strategy stage by hand. Nothing
     /// is committed.
     pub fn plan_context<R>(&mut self, f: impl FnOnce(&mut PlanContext<'_>) -> R) -> R {
-        let mut ctx = PlanContext {
-            grid: &self.config.grid,
-            params: &self.config.params,
-            team: &self.config.team,
-            robots: &self.state.robots,
-            initial: &self.config.initial,
-            partition: &self.work.labels,
-            iteration: self.state.iteration,
-            fields: &mut self.work.fields,
-            sampling_seconds: 0.0,
-            backend: &mut *self.backend,
-            map: &mut self.work.map,
-        };
+        let mut ctx = context(
+            &self.config,
+            &self.state,
+            &mut self.work,
+            &mut *self.backend,
+        );
         f(&mut ctx)
     }
 
@@ -465,20 +478,16 @@ impl Simulation {
     /// that returns the same plan.
     pub fn plan(&mut self) -> Result<Vec<Option<Goal>>> {
         if self.planned.is_none() {
-            let failed = self.apply_failures()?;
-            let t0 = Instant::now();
-            self.stage_labels()?;
-            let t1 = Instant::now();
-            let mut strategy = std::mem::replace(&mut self.strategy, BuiltIn::VoronoiMc.make());
-            let planned = self.plan_context(|ctx| {
-                strategy
-                    .plan(ctx)
-                    .map(|choices| (choices, ctx.sampling_seconds))
-            });
-            self.strategy = strategy;
-            let (choices, sampling) = planned?;
-            let t2 = Instant::now();
-            self.set_choices(&choices)?;
+            // a plan that fails changes nothing: the robots due to fail are back
+            let robots = self.state.robots.clone();
+            let planned = self.plan_stages();
+            let (failed, [t0, t1, t2], sampling) = match planned {
+                Ok(p) => p,
+                Err(e) => {
+                    self.state.robots = robots;
+                    return Err(e);
+                }
+            };
             let labels = (t1 - t0).as_secs_f64();
             self.planned = Some(PlanState {
                 failed,
@@ -506,6 +515,26 @@ impl Simulation {
                 _ => None,
             })
             .collect())
+    }
+
+    /// The failures due, the labels and the strategy's plan, checked ([`Simulation::plan`]):
+    /// the ids that failed, the stage instants and the sampling seconds.
+    fn plan_stages(&mut self) -> Result<(Vec<u32>, [Instant; 3], f64)> {
+        let failed = self.apply_failures()?;
+        let t0 = Instant::now();
+        self.stage_labels()?;
+        let t1 = Instant::now();
+        let mut ctx = context(
+            &self.config,
+            &self.state,
+            &mut self.work,
+            &mut *self.backend,
+        );
+        let choices = self.strategy.plan(&mut ctx)?;
+        let sampling = ctx.sampling_seconds;
+        let t2 = Instant::now();
+        self.set_choices(&choices)?;
+        Ok((failed, [t0, t1, t2], sampling))
     }
 
     /// Keeps the strategy's `choices` as this iteration's goals; an error when it gave a
@@ -574,7 +603,13 @@ impl Simulation {
         let t3 = Instant::now();
         self.stage_control();
         let t4 = Instant::now();
-        let most_steps = self.work.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
+        let most_steps = self
+            .work
+            .outcomes
+            .iter()
+            .map(|o| o.steps)
+            .max()
+            .unwrap_or(1);
         let elapsed = most_steps as f64 * self.config.params.dt;
         self.work.flags.clear();
         let n = self.state.robots.len();
@@ -588,10 +623,7 @@ impl Simulation {
 
     /// The plan's stage seconds (labels, sampling, navfn).
     fn plan_seconds(&self) -> StageSeconds {
-        self.planned
-            .as_ref()
-            .map(|p| p.seconds)
-            .unwrap_or_default()
+        self.planned.as_ref().map(|p| p.seconds).unwrap_or_default()
     }
 
     /// The one end of every iteration, after the paths are known (`t` when control ended):
@@ -693,6 +725,28 @@ impl Simulation {
             progress(rec);
         }
         Ok(())
+    }
+}
+
+/// The context a strategy plans from, borrowed from the simulation's parts.
+fn context<'a>(
+    config: &'a Config,
+    state: &'a State,
+    work: &'a mut Workspace,
+    backend: &'a mut dyn Backend,
+) -> PlanContext<'a> {
+    PlanContext {
+        grid: &config.grid,
+        params: &config.params,
+        team: &config.team,
+        robots: &state.robots,
+        initial: &config.initial,
+        partition: &work.labels,
+        iteration: state.iteration,
+        fields: &mut work.fields,
+        sampling_seconds: 0.0,
+        backend,
+        map: &mut work.map,
     }
 }
 

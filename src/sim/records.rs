@@ -127,7 +127,6 @@ pub struct Checkpoint {
     pub progress: Vec<u32>,
 }
 
-
 /// The strategy of a checkpoint without one: the paper's.
 fn default_strategy() -> String {
     crate::strategy::BuiltIn::VoronoiMc.name().into()

@@ -18,7 +18,8 @@ impl Simulation {
     pub fn stage_labels(&mut self) -> Result<()> {
         let (robots, work) = (&self.state.robots, &mut self.work);
         work.sites.clear();
-        work.sites.extend(robots.iter().map(|r| to_fixed(r.position)));
+        work.sites
+            .extend(robots.iter().map(|r| to_fixed(r.position)));
         work.homes.clear();
         work.homes.extend(robots.iter().map(|r| r.home));
         self.backend

@@ -16,14 +16,19 @@ pub struct Greedy {
 
 impl Strategy for Greedy {
     fn name(&self) -> &str {
-        "greedy"
+        super::BuiltIn::Greedy.name()
     }
 
     fn is_partitioned(&self) -> bool {
         false
     }
 
-    fn region<'a>(&'a self, partition: &'a LabelField, _: &Robot, i: usize) -> (&'a LabelField, usize) {
+    fn region<'a>(
+        &'a self,
+        partition: &'a LabelField,
+        _: &Robot,
+        i: usize,
+    ) -> (&'a LabelField, usize) {
         match &self.free {
             Some((labels, _)) => (labels, 0),
             None => (partition, i),

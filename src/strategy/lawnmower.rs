@@ -21,10 +21,15 @@ pub struct Lawnmower {
 
 impl Strategy for Lawnmower {
     fn name(&self) -> &str {
-        "lawnmower"
+        super::BuiltIn::Lawnmower.name()
     }
 
-    fn region<'a>(&'a self, partition: &'a LabelField, robot: &Robot, i: usize) -> (&'a LabelField, usize) {
+    fn region<'a>(
+        &'a self,
+        partition: &'a LabelField,
+        robot: &Robot,
+        i: usize,
+    ) -> (&'a LabelField, usize) {
         match &self.fixed {
             Some((labels, _)) => (labels, robot.id as usize),
             None => (partition, i),
@@ -55,7 +60,12 @@ impl Strategy for Lawnmower {
             |i, _, _, _| {
                 let lane = &lanes[robots[i].id as usize];
                 let k = start(i);
-                lane[k..].iter().chain(&lane[..k]).copied().collect::<Vec<u32>>().into()
+                lane[k..]
+                    .iter()
+                    .chain(&lane[..k])
+                    .copied()
+                    .collect::<Vec<u32>>()
+                    .into()
             },
         );
         self.waypoint = choices

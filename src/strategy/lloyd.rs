@@ -13,7 +13,7 @@ pub struct Lloyd;
 
 impl Strategy for Lloyd {
     fn name(&self) -> &str {
-        "lloyd"
+        super::BuiltIn::Lloyd.name()
     }
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {

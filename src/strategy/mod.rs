@@ -184,7 +184,14 @@ impl PlanContext<'_> {
                 let (labels, me) = region(i);
                 field.prepare(labels, me, labels.boxes[me]);
                 let cands = candidates(i, labels, me, map);
-                match walk(field, w, r.position, r.home, cands.iter().copied(), usize::MAX) {
+                match walk(
+                    field,
+                    w,
+                    r.position,
+                    r.home,
+                    cands.iter().copied(),
+                    usize::MAX,
+                ) {
                     Walk::Goal(c) => Some(c),
                     _ => None,
                 }
@@ -368,7 +375,6 @@ impl UnknownStrategy {
     }
 }
 
-
 /// Checks a strategy name: 1 to 64 characters of `a-z`, `0-9`, `-` and `_`, starting with a
 /// letter or digit (names become file names of a compare's runs, so no path can hide in one).
 pub fn check_name(name: &str) -> std::result::Result<(), String> {
@@ -404,8 +410,11 @@ impl Registry {
             entries: Vec::new(),
         };
         for b in BuiltIn::ALL {
-            r.entries
-                .push((b.name().into(), b.summary().into(), Box::new(move || b.make())));
+            r.entries.push((
+                b.name().into(),
+                b.summary().into(),
+                Box::new(move || b.make()),
+            ));
         }
         r
     }
@@ -420,7 +429,9 @@ impl Registry {
     ) -> Result<Self> {
         check_name(name).map_err(Error::Usage)?;
         if self.entries.iter().any(|e| e.0 == name) {
-            return Err(Error::Usage(format!("strategy `{name}` is registered already")));
+            return Err(Error::Usage(format!(
+                "strategy `{name}` is registered already"
+            )));
         }
         let made = make();
         if made.name() != name {
@@ -429,7 +440,8 @@ impl Registry {
                 made.name()
             )));
         }
-        self.entries.push((name.into(), summary.into(), Box::new(make)));
+        self.entries
+            .push((name.into(), summary.into(), Box::new(make)));
         Ok(self)
     }
 

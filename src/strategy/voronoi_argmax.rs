@@ -13,7 +13,7 @@ pub struct VoronoiArgmax;
 
 impl Strategy for VoronoiArgmax {
     fn name(&self) -> &str {
-        "voronoi-argmax"
+        super::BuiltIn::VoronoiArgmax.name()
     }
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {

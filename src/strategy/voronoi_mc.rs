@@ -22,7 +22,7 @@ pub struct VoronoiMc {
 
 impl Strategy for VoronoiMc {
     fn name(&self) -> &str {
-        "voronoi-mc"
+        super::BuiltIn::VoronoiMc.name()
     }
 
     fn bytes_per_cell(&self) -> u64 {
@@ -75,14 +75,16 @@ impl VoronoiMc {
                 Walk::Goal(c) => Some(c),
                 Walk::NoGoal => None,
                 Walk::Exhausted => {
-                    ctx.backend
-                        .all_samples(labels, &self.cands, i, &mut all)?;
+                    ctx.backend.all_samples(labels, &self.cands, i, &mut all)?;
                     let mut order = Vec::new();
                     sampling::top_k(&all, all.len(), &mut order);
                     let r = robots[i];
                     let rest = order.iter().skip(k).map(|&s| all[s as usize].cell);
                     match walk(&mut ctx.fields[i], w, r.position, r.home, rest, usize::MAX) {
-                        Walk::Goal(c) => Some(Choice { rank: c.rank + k, ..c }),
+                        Walk::Goal(c) => Some(Choice {
+                            rank: c.rank + k,
+                            ..c
+                        }),
                         _ => None,
                     }
                 }

@@ -52,6 +52,8 @@ impl GpuContext {
             label: Some("podsearch"),
             required_features: wgpu::Features::empty(),
             required_limits: adapter.limits(),
+            // unlabelled, as wgpu 30 left it
+            default_queue: wgpu::QueueDescriptor::default(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
@@ -152,7 +154,9 @@ pub const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
 
 async fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
     if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
-        let adapters = instance.enumerate_adapters(exact_backends(wgpu::Backends::all())).await;
+        let adapters = instance
+            .enumerate_adapters(exact_backends(wgpu::Backends::all()))
+            .await;
         let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
         return adapters
             .into_iter()

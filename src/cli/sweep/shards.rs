@@ -240,7 +240,11 @@ fn shard_rows(sweep: &Sweep, s: &ShardInput) -> Result<Vec<Row>> {
     for r in &s.rows {
         let p = sweep
             .position(&r.pair())
-            .filter(|_| s.manifest.pairs.contains(&r.pair()))
+            // the shard's pairs are those at positions I modulo N (checked with its manifest)
+            .filter(|&p| {
+                let shard = s.manifest.shard;
+                p as u64 % shard.count as u64 == shard.index as u64
+            })
             .ok_or_else(|| {
                 Error::format(
                     &csv,
