@@ -114,29 +114,7 @@ pub struct Metrics<'a> {
 
 /// What a file that is not a regular file is, in words.
 fn kind_of(ft: &std::fs::FileType) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        if ft.is_fifo() {
-            return "a FIFO (named pipe)";
-        }
-        if ft.is_char_device() {
-            return "a character device";
-        }
-        if ft.is_block_device() {
-            return "a block device";
-        }
-        if ft.is_socket() {
-            return "a socket";
-        }
-    }
-    if ft.is_symlink() {
-        "a symbolic link"
-    } else if ft.is_dir() {
-        "a directory"
-    } else {
-        "not a regular file"
-    }
+    crate::scenario::input::describe(ft)
 }
 
 /// Checks that `path` may be written (see the module documentation): it does not exist, or

@@ -69,8 +69,8 @@ impl InputKind {
     }
 }
 
-/// What a non-regular file is, in words.
-fn describe(ft: &std::fs::FileType) -> &'static str {
+/// What a non-regular file is, in words (`a FIFO (named pipe)`, `a symbolic link`, ...).
+pub fn describe(ft: &std::fs::FileType) -> &'static str {
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
@@ -87,7 +87,9 @@ fn describe(ft: &std::fs::FileType) -> &'static str {
             return "a socket";
         }
     }
-    if ft.is_dir() {
+    if ft.is_symlink() {
+        "a symbolic link"
+    } else if ft.is_dir() {
         "a directory"
     } else {
         "not a regular file"

@@ -81,3 +81,30 @@ pub fn free_cells(grid: &Grid) -> Vec<u32> {
         .filter(|&c| !grid.blocked[c as usize])
         .collect()
 }
+
+/// The free space as one region and its cells, made on first use: the region of the
+/// strategies without a partition ([`super::Greedy`], [`super::Random`]).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FreeSpace(Option<(LabelField, Vec<u32>)>);
+
+impl FreeSpace {
+    /// The region (label 0 for every free cell) and the free cells of `grid`.
+    pub(crate) fn get(&mut self, grid: &Grid) -> (&LabelField, &[u32]) {
+        let (labels, cells) = self
+            .0
+            .get_or_insert_with(|| (free_space_labels(grid), free_cells(grid)));
+        (labels, cells)
+    }
+
+    /// The region robot `i` moves in: the free space once made, else its cell of `partition`.
+    pub(crate) fn region<'a>(
+        &'a self,
+        partition: &'a LabelField,
+        i: usize,
+    ) -> (&'a LabelField, usize) {
+        match &self.0 {
+            Some((labels, _)) => (labels, 0),
+            None => (partition, i),
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! [`Greedy`]: no partition; every robot heads for the reachable cell of highest `M` in the
 //! whole free space.
 
-use super::cells::{free_cells, free_space_labels, sort_by_mass};
+use super::cells::{sort_by_mass, FreeSpace};
 use super::{Choice, PlanContext, Strategy};
 use crate::error::Result;
 use crate::sim::Robot;
@@ -11,7 +11,7 @@ use crate::voronoi::LabelField;
 #[derive(Clone, Debug, Default)]
 pub struct Greedy {
     /// The free space as one region and its cells, made on first use.
-    free: Option<(LabelField, Vec<u32>)>,
+    free: FreeSpace,
 }
 
 impl Strategy for Greedy {
@@ -29,17 +29,12 @@ impl Strategy for Greedy {
         _: &Robot,
         i: usize,
     ) -> (&'a LabelField, usize) {
-        match &self.free {
-            Some((labels, _)) => (labels, 0),
-            None => (partition, i),
-        }
+        self.free.region(partition, i)
     }
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
         let grid = ctx.grid;
-        let (labels, cells) = self
-            .free
-            .get_or_insert_with(|| (free_space_labels(grid), free_cells(grid)));
+        let (labels, cells) = self.free.get(grid);
         // one order of the free cells for every robot (no copy per robot)
         let order = greedy_order(cells, ctx.map()?);
         let labels = &*labels;

@@ -1,6 +1,6 @@
 //! [`Random`]: no partition; random reachable goals in the free space.
 
-use super::cells::{free_cells, free_space_labels};
+use super::cells::FreeSpace;
 use super::{Choice, PlanContext, Strategy};
 use crate::error::Result;
 use crate::rng::{below, philox4x32_10, seed_key, stream};
@@ -11,7 +11,7 @@ use crate::voronoi::LabelField;
 #[derive(Clone, Debug, Default)]
 pub struct Random {
     /// The free space as one region and its cells, made on first use.
-    free: Option<(LabelField, Vec<u32>)>,
+    free: FreeSpace,
 }
 
 impl Strategy for Random {
@@ -29,17 +29,12 @@ impl Strategy for Random {
         _: &Robot,
         i: usize,
     ) -> (&'a LabelField, usize) {
-        match &self.free {
-            Some((labels, _)) => (labels, 0),
-            None => (partition, i),
-        }
+        self.free.region(partition, i)
     }
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
         let grid = ctx.grid;
-        let (labels, cells) = &*self
-            .free
-            .get_or_insert_with(|| (free_space_labels(grid), free_cells(grid)));
+        let (labels, cells) = self.free.get(grid);
         let (seed, it, robots) = (ctx.params.seed, ctx.iteration, ctx.robots);
         Ok(ctx.first_reachable(
             |_| (labels, 0),
