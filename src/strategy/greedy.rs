@@ -37,7 +37,6 @@ impl Strategy for Greedy {
         let (labels, cells) = self.free.get(grid);
         // one order of the free cells for every robot (no copy per robot)
         let order = greedy_order(cells, ctx.map()?);
-        let labels = &*labels;
         Ok(ctx.first_reachable(|_| (labels, 0), |_, _, _, _| (&order[..]).into()))
     }
 }
