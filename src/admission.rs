@@ -145,6 +145,32 @@ pub fn human(bytes: u64) -> String {
 /// available (`PODSEARCH_MEMORY_LIMIT`, in bytes, overrides the measured value: for tests and
 /// for leaving room to other programs).
 pub fn check(file: &std::path::Path, what: &str, need: u64) -> Result<()> {
+    check_need(file, what, need)
+}
+
+/// Admits a run of `scenario` with `strategy` against the memory available: the one estimate
+/// ([`crate::backend::Workload::host_bytes`], with the strategy's own
+/// [`crate::Strategy::bytes_per_cell`]) against [`limit`]. The application calls it before
+/// building a [`crate::Simulation`] (the CLI's runs and compares, Python's `Simulation`); the
+/// simulation itself reads nothing from the host. Errors name the scenario file (or
+/// `<scenario>`) and field `scenario` (or `strategy NAME` when the strategy's copy is what
+/// does not fit).
+pub fn admit(scenario: &crate::Scenario, strategy: &dyn crate::Strategy) -> Result<()> {
+    let work = crate::backend::Workload::of(scenario);
+    let source = scenario
+        .source
+        .clone()
+        .unwrap_or_else(|| "<scenario>".into());
+    check_need(&source, "scenario", work.host_bytes(0))?;
+    let per_cell = strategy.bytes_per_cell();
+    if per_cell > 0 {
+        let what = format!("strategy {}", strategy.name());
+        check_need(&source, &what, work.host_bytes(per_cell))?;
+    }
+    Ok(())
+}
+
+fn check_need(file: &std::path::Path, what: &str, need: u64) -> Result<()> {
     match limit() {
         Some(have) if need > have => Err(Error::invalid(
             file,

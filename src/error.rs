@@ -54,6 +54,13 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+    /// A name (strategy, backend, sensing mode) that is not one of those there are.
+    #[error(transparent)]
+    Unknown(#[from] UnknownName),
+    /// A parameter out of its bounds or of the wrong kind, given in code (a flag, a keyword)
+    /// rather than read from a file (which gives [`Error::Invalid`]).
+    #[error(transparent)]
+    Param(#[from] crate::params::ParamError),
     /// A call into the library with arguments that do not fit the simulation state.
     #[error("{0}")]
     Usage(String),
@@ -123,6 +130,46 @@ impl Error {
             path: path.into(),
             message: message.into(),
         }
+    }
+}
+
+/// A name that is not one of the known ones, with the nearest known name when one is close.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} `{given}`{hint} (one of: {})", known.join(", "))]
+pub struct UnknownName {
+    /// What kind of name (`strategy`, `backend`, `sensing mode`).
+    pub what: &'static str,
+    /// The name given (quoted, bounded).
+    pub given: String,
+    /// The names there are.
+    pub known: Vec<String>,
+    hint: String,
+}
+
+impl UnknownName {
+    /// The error for `given`, a `what` that is none of `known`.
+    pub fn new<'a>(what: &'static str, given: &str, known: impl Iterator<Item = &'a str>) -> Self {
+        let known: Vec<String> = known.map(String::from).collect();
+        let g = given.trim();
+        let near = known
+            .iter()
+            .map(|k| (crate::scenario::input::edit_distance(g, k), k))
+            .min()
+            .filter(|(d, k)| *d <= 2.max(k.len() / 3));
+        UnknownName {
+            what,
+            given: crate::scenario::input::quote(given),
+            hint: near.map_or(String::new(), |(_, k)| format!(": did you mean `{k}`?")),
+            known,
+        }
+    }
+
+    /// The index of `given` (spaces around it ignored) in `known`, or the error.
+    pub fn find(what: &'static str, given: &str, known: &[&str]) -> Result<usize, UnknownName> {
+        known
+            .iter()
+            .position(|k| *k == given.trim())
+            .ok_or_else(|| UnknownName::new(what, given, known.iter().copied()))
     }
 }
 

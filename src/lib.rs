@@ -52,6 +52,8 @@
 //! src/scenario/         reading inputs: the scenario type (mod.rs), its TOML tables (parse.rs),
 //!                       checks (validate.rs) and messages (toml_error.rs); maps (MovingAI,
 //!                       ROS), .npy, polygons; every file through input.rs (admission, quoting)
+//! src/params.rs        the parameter types, their bounds (one table) and the one override
+//!                       function the reader, the CLI and Python call
 //! src/grid.rs rng.rs    the grid and fixed-point coordinates; counter-based random numbers
 //! src/voronoi.rs sampling.rs navfn.rs control.rs sensing.rs motion.rs targets.rs
 //!                       one stage each (CPU reference); the GPU twins in shaders/*.wgsl
@@ -115,6 +117,7 @@ pub mod error;
 pub mod grid;
 pub mod motion;
 pub mod navfn;
+pub mod params;
 pub mod rng;
 pub mod sampling;
 pub mod scenario;
@@ -146,8 +149,6 @@ pub mod prelude {
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
 
-/// The geometry types of the API (positions and polygons that planners hand in).
-pub use nalgebra::{Point2, Vector2};
 /// The `wgpu` this crate is built against, so that a planner's device and queue are of the
 /// same version ([`backend::GpuContext::from_device`]).
 #[cfg(feature = "gpu")]

@@ -68,8 +68,8 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
         /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendArg,
+        #[arg(long, default_value = "auto", value_parser = named::<BackendChoice>(BackendChoice::NAMES))]
+        backend: BackendChoice,
     },
     /// Write robot I's navigation function for a goal vertex, float32 (H+1, W+1), +inf where
     /// a vertex is not in its graph or not reachable.
@@ -120,8 +120,8 @@ struct CompareArgs {
     #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
     shard: Option<String>,
     /// Backend (with a GPU the runs take turns on the one device).
-    #[arg(long, value_enum, default_value = "cpu")]
-    backend: BackendArg,
+    #[arg(long, default_value = "cpu", value_parser = named::<BackendChoice>(BackendChoice::NAMES))]
+    backend: BackendChoice,
     /// Runs at a time (default: the CPU cores, as many as the memory holds; 1 on a GPU).
     #[arg(long, value_name = "J", allow_negative_numbers = true)]
     jobs: Option<usize>,
@@ -189,7 +189,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     sweep.validate()?;
     let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
     podsearch::cli::sweep::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
-    let (kind, backends) = output::compare::backends(backend.into(), &sc, quiet)?;
+    let (kind, backends) = output::compare::backends(backend, &sc, quiet)?;
     let jobs = jobs.unwrap_or_else(|| output::compare::default_jobs(&sc, &kind));
     let manifest = podsearch::cli::sweep::ShardManifest::new(abs, sweep, kind, shard);
     let opts = output::compare::CompareOptions {
@@ -268,35 +268,16 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--sensing` values (the scenario spelling).
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum SensingArg {
-    /// Along the whole trajectory, once per robot and iteration.
-    Swept,
-    /// Where the robot's actuation ended.
-    #[value(name = "at_goal")]
-    AtGoal,
-}
-
-/// `--backend` values.
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum BackendArg {
-    /// A GPU when an adapter exists, else the CPU (says which on stderr).
-    Auto,
-    /// The CPU.
-    Cpu,
-    /// The GPU; an error when there is no adapter.
-    Gpu,
-}
-
-impl From<BackendArg> for BackendChoice {
-    fn from(a: BackendArg) -> Self {
-        match a {
-            BackendArg::Auto => BackendChoice::Auto,
-            BackendArg::Cpu => BackendChoice::Cpu,
-            BackendArg::Gpu => BackendChoice::Gpu,
-        }
-    }
+/// A clap parser for a library type read by its `FromStr` from one of `names` (the library's
+/// one list: [`BackendChoice::NAMES`], [`SensingMode::NAMES`]), so that `--help` shows them.
+fn named<T>(names: &'static [&'static str]) -> impl clap::builder::TypedValueParser<Value = T>
+where
+    T: std::str::FromStr + Clone + Send + Sync + 'static,
+    T::Err: std::fmt::Debug,
+{
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(names)
+        .map(|s| s.parse::<T>().expect("one of the names the parser allows"))
 }
 
 /// The command line, with the strategies' names and docs from the one registry
@@ -436,8 +417,8 @@ struct RunArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Backend.
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendArg,
+    #[arg(long, default_value = "auto", value_parser = named::<BackendChoice>(BackendChoice::NAMES))]
+    backend: BackendChoice,
     /// At most this many navigation-function figures (one per robot, lowest ids first).
     #[arg(long, default_value_t = 16)]
     navfn_figures: usize,
@@ -445,8 +426,8 @@ struct RunArgs {
     #[arg(long)]
     no_figures: bool,
     /// Sensing mode (default: the scenario's `search.sensing`).
-    #[arg(long, value_enum)]
-    sensing: Option<SensingArg>,
+    #[arg(long, value_parser = named::<SensingMode>(SensingMode::NAMES))]
+    sensing: Option<SensingMode>,
     /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
     /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
     #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
@@ -508,7 +489,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         targets: manifest.targets,
         ..output::run::RunOptions::new(out)
     };
-    let sum = output::run::run(&sc, make_backend(a.backend.into(), &sc)?, &opts, &manifest)?;
+    let sum = output::run::run(&sc, make_backend(a.backend, &sc)?, &opts, &manifest)?;
     report_run(&sc, &sum, &opts.out)
 }
 
@@ -552,10 +533,7 @@ fn fresh_manifest(
         scenario: abs,
         seed: a.seed,
         iterations: a.iterations,
-        sensing: a.sensing.map(|m| match m {
-            SensingArg::Swept => SensingMode::Swept,
-            SensingArg::AtGoal => SensingMode::AtGoal,
-        }),
+        sensing: a.sensing,
         failures,
         no_figures: a.no_figures,
         navfn_figures: a.navfn_figures,
@@ -637,8 +615,8 @@ struct NavfnArgs {
     #[arg(long)]
     out: PathBuf,
     /// Backend.
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendArg,
+    #[arg(long, default_value = "auto", value_parser = named::<BackendChoice>(BackendChoice::NAMES))]
+    backend: BackendChoice,
 }
 
 fn cmd_navfn(a: NavfnArgs) -> Result<()> {
@@ -674,7 +652,7 @@ fn cmd_navfn(a: NavfnArgs) -> Result<()> {
             "--goal {gc},{gr}: vertices run 0..={w}, 0..={h}"
         )));
     }
-    let (labels, _) = initial_labels(&sc, backend.into())?;
+    let (labels, _) = initial_labels(&sc, backend)?;
     if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
         return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
     }
@@ -717,7 +695,7 @@ fn real_main(cli: Cli) -> Result<()> {
         } => {
             let sc = Scenario::load(&scenario)?;
             output::check_target(&out)?;
-            let (labels, _) = initial_labels(&sc, backend.into())?;
+            let (labels, _) = initial_labels(&sc, backend)?;
             create_parent(&out)?;
             output::write_npy(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
             eprintln!("wrote {}", out.display());

@@ -62,12 +62,22 @@ pub enum SensingMode {
 }
 
 impl SensingMode {
+    /// Every mode, in [`SensingMode::NAMES`] order.
+    pub const ALL: [SensingMode; 2] = [SensingMode::Swept, SensingMode::AtGoal];
+    /// The scenario-file spellings, the one list the reader, the CLI and Python accept.
+    pub const NAMES: &'static [&'static str] = &["swept", "at_goal"];
+
     /// The scenario-file spelling (`"swept"`, `"at_goal"`).
     pub fn name(self) -> &'static str {
-        match self {
-            SensingMode::Swept => "swept",
-            SensingMode::AtGoal => "at_goal",
-        }
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::str::FromStr for SensingMode {
+    type Err = crate::error::UnknownName;
+    /// Reads a scenario-file spelling ([`SensingMode::NAMES`]).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::error::UnknownName::find("sensing mode", s, Self::NAMES).map(|i| Self::ALL[i])
     }
 }
 

@@ -36,7 +36,7 @@ fn contours_of_a_navigation_cone_lie_on_its_level_sets() {
     let pod = vec![1.0f32; w * h];
     let sc = Scenario::new(grid, pod, vec![[20.5, 20.5]], SearchParams::default());
     let mut sim = podsearch::Simulation::new(&sc).unwrap();
-    sim.stage_labels().unwrap();
+    sim.plan().unwrap();
     let labels = sim.labels().clone();
     let goal = (17usize, 23usize);
     let mut field = NavField::default();

@@ -80,11 +80,11 @@ fn observed_paths_of_an_own_controller_are_sensed_and_reported() {
             .iter()
             .zip(&goals)
             .map(|(p, g)| {
-                let t = g.map(|g| g.centre).unwrap_or([p.x, p.y]);
+                let t = g.map(|g| g.centre).unwrap_or(*p);
                 (0..=10)
                     .map(|k| {
                         let f = k as f64 / 10.0;
-                        [p.x + (t[0] - p.x) * f, p.y + (t[1] - p.y) * f]
+                        [p[0] + (t[0] - p[0]) * f, p[1] + (t[1] - p[1]) * f]
                     })
                     .collect()
             })
@@ -127,7 +127,7 @@ fn bad_observations_are_errors_and_change_nothing() {
     let mut sim = Simulation::new(&sc).unwrap();
     sim.plan().unwrap();
     let n = sim.robots().len();
-    let good: Vec<Vec<[f64; 2]>> = sim.positions().iter().map(|p| vec![[p.x, p.y]]).collect();
+    let good: Vec<Vec<[f64; 2]>> = sim.positions().iter().map(|p| vec![*p]).collect();
     let e = sim.observe(&good[..n - 1]).unwrap_err().to_string();
     assert!(e.contains("3 paths for 4"), "{e}");
     let mut off = good.clone();

@@ -304,26 +304,21 @@ impl PySimulation {
                     one_of(&names)
                 )));
             }
-            let choice = match backend {
-                "auto" => BackendChoice::Auto,
-                "cpu" => BackendChoice::Cpu,
-                "gpu" => BackendChoice::Gpu,
-                _ => {
-                    return Err(PyValueError::new_err(format!(
-                        "backend `{}`: expected \"auto\", \"cpu\" or \"gpu\"",
-                        quote(backend)
-                    )))
-                }
-            };
+            let choice: BackendChoice = backend
+                .parse()
+                .map_err(|e: ps::error::UnknownName| PyValueError::new_err(e.to_string()))?;
             let chosen: BuiltIn = strategy
                 .parse()
                 .map_err(|e: ps::strategy::UnknownStrategy| PyValueError::new_err(e.to_string()))?;
             let sc = scenario.inner.clone();
             sc.validate().map_err(err)?;
+            ps::admission::admit(&sc, &*chosen.make()).map_err(err)?;
             let (sim, logs) = py
                 .detach(|| {
                     let mut logs = Vec::new();
-                    let b = backend::create(choice, &mut |m| logs.push(m.to_string()))?;
+                    let work = backend::Workload::of(&sc);
+                    let b =
+                        backend::create_for(choice, Some(work), &mut |m| logs.push(m.to_string()))?;
                     let mut sim = ps::Simulation::with_backend(&sc, b)?;
                     sim.set_strategy(chosen)?;
                     Ok::<_, Error>((sim, logs))

@@ -1,53 +1,77 @@
-//! The keyword arguments of `Scenario(...)` and `Scenario.replace(...)`: the `[search]` table,
-//! per-robot values, failures and the name, checked as the CLI checks the TOML fields (the
-//! ranges here, the rest by `Scenario::validate`). Messages quote a caller's value cut to 100
-//! characters, control characters escaped, and numbers with bounded width.
+//! The keyword arguments of `Scenario(...)` and `Scenario.replace(...)`: the `[search]` table
+//! (names, kinds and bounds from the library's one table, [`ps::params::SEARCH_PARAMS`], set
+//! through the one override function the TOML reader and the CLI use), per-robot values,
+//! failures and the name. Messages quote a caller's value cut to 100 characters, control
+//! characters escaped, and numbers with bounded width.
 
 use crate::boundary::{invalid, shown};
 use podsearch_rs as ps;
-use ps::scenario::input::{num, quote};
-use ps::scenario::{Failure, SensingMode};
-use ps::SearchParams;
+use ps::params::{Failure, SearchParams, Value};
+use ps::scenario::input::quote;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyInt};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt};
 
-/// The most samples per robot (`search.samples`).
-const MAX_SAMPLES: i64 = 1 << 20;
+/// The keyword arguments a scenario takes besides the `[search]` parameters
+/// ([`ps::params::SEARCH_PARAMS`], the one table of names and bounds).
+const OTHER_NAMES: &[&str] = &["alpha", "confidence", "failures", "name"];
 
-/// The keyword arguments a scenario takes besides its arrays.
-const PARAM_NAMES: &[&str] = &[
-    "beta",
-    "sensing_radius",
-    "u_max",
-    "samples",
-    "alpha",
-    "confidence",
-    "iterations",
-    "seed",
-    "dt",
-    "max_control_steps",
-    "goal_tolerance",
-    "sample_attempts",
-    "candidates",
-    "sensing",
-    "failures",
-    "name",
-];
+/// Every keyword argument a scenario takes.
+fn param_names() -> Vec<&'static str> {
+    let search = ps::params::SEARCH_PARAMS.iter().map(|p| p.name);
+    search.chain(OTHER_NAMES.iter().copied()).collect()
+}
 
-/// The CLI's range check of an integer field (`int_field`), as a `ValueError`.
-fn int_param(v: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult<i64> {
-    let x: i64 = v.extract().map_err(|_| {
-        if v.is_instance_of::<PyInt>() {
-            invalid(field, format!("must be in {lo}..={hi}, got {}", shown(v)))
-        } else {
-            invalid(field, format!("must be an integer, got {}", shown(v)))
-        }
-    })?;
-    if x < lo || x > hi {
-        return Err(invalid(field, format!("must be in {lo}..={hi}, got {x}")));
+/// A `**params` value in the library's terms ([`Value`]), for [`ps::Scenario::set`], which
+/// checks it against the parameter's bounds and kind. `text` and `list` hold what the value
+/// borrows.
+fn value<'a>(
+    v: &Bound<'_, PyAny>,
+    per_robot: bool,
+    text: &'a mut String,
+    list: &'a mut Vec<f64>,
+) -> Value<'a> {
+    if v.is_instance_of::<PyBool>() {
+        // True is an int in Python, never a parameter value here
+        *text = shown(v);
+        return Value::Other(text);
     }
-    Ok(x)
+    if v.is_instance_of::<PyInt>() {
+        if let Ok(i) = v.extract::<i64>() {
+            return Value::Int(i);
+        }
+        if let Ok(u) = v.extract::<u64>() {
+            return Value::UInt(u);
+        }
+        *text = shown(v);
+        return Value::BigInt(text);
+    }
+    if v.is_instance_of::<PyFloat>() {
+        if let Ok(f) = v.extract::<f64>() {
+            return Value::Float(f);
+        }
+    }
+    if let Ok(s) = v.extract::<String>() {
+        *text = s;
+        return Value::Text(text);
+    }
+    // numpy scalars: integers through __index__, others through __float__
+    if let Ok(i) = v.extract::<i64>() {
+        return Value::Int(i);
+    }
+    if v.hasattr("__float__").unwrap_or(false) {
+        if let Ok(f) = v.extract::<f64>() {
+            return Value::Float(f);
+        }
+    }
+    if per_robot {
+        if let Ok(l) = v.extract::<Vec<f64>>() {
+            *list = l;
+            return Value::PerRobot(list);
+        }
+    }
+    *text = shown(v);
+    Value::Other(text)
 }
 
 fn float_param(v: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
@@ -55,35 +79,10 @@ fn float_param(v: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
         .map_err(|_| invalid(field, format!("must be a number, got {}", shown(v))))
 }
 
-/// A scalar (every robot) or one value per robot (a heterogeneous team).
-fn team_param(v: &Bound<'_, PyAny>, field: &str) -> PyResult<(Option<f64>, Option<Vec<f64>>)> {
-    if let Ok(x) = v.extract::<f64>() {
-        return Ok((Some(x), None));
-    }
-    let list: Vec<f64> = v.extract().map_err(|_| {
-        invalid(
-            field,
-            format!("must be a number or one number per robot, got {}", shown(v)),
-        )
-    })?;
-    Ok((None, Some(list)))
-}
-
-fn sensing(v: &Bound<'_, PyAny>) -> PyResult<SensingMode> {
-    let wrong = || {
-        invalid(
-            "search.sensing",
-            format!("`{}`: expected \"swept\" or \"at_goal\"", shown(v)),
-        )
-    };
-    match v.extract::<String>().map_err(|_| wrong())?.as_str() {
-        "swept" => Ok(SensingMode::Swept),
-        "at_goal" => Ok(SensingMode::AtGoal),
-        _ => Err(wrong()),
-    }
-}
-
-/// Applies `**params` to `sc` (the `[search]` table, per-robot arrays, failures, name).
+/// Applies `**params` to `sc`: the `[search]` parameters through [`ps::Scenario::set`] (a new
+/// `seed` redraws random robot placements, a list gives one value per robot), `alpha` and
+/// `confidence` through [`ps::params::samples_from`], `failures` added to the scenario's (as
+/// the CLI's `--fail` does), and the name.
 pub fn apply_params(
     sc: &mut ps::Scenario,
     params: Option<&Bound<'_, PyDict>>,
@@ -106,40 +105,12 @@ pub fn apply_params(
 
 /// Applies the keyword `key` (any but `alpha` and `confidence`).
 fn apply_one(sc: &mut ps::Scenario, key: &str, v: &Bound<'_, PyAny>, who: &str) -> PyResult<()> {
-    let p = &mut sc.params;
+    if let Some(p) = ps::params::param(key) {
+        let (mut text, mut list) = (String::new(), Vec::new());
+        let value = value(v, p.per_robot, &mut text, &mut list);
+        return sc.set(key, value).map_err(|e| invalid(&e.field, e.message));
+    }
     match key {
-        "beta" => match team_param(v, "search.beta")? {
-            (Some(x), _) => p.beta = x,
-            (_, list) => sc.team.beta = list,
-        },
-        "sensing_radius" => match team_param(v, "search.sensing_radius")? {
-            (Some(x), _) => p.sensing_radius = x,
-            (_, list) => sc.team.sensing_radius = list,
-        },
-        "u_max" => match team_param(v, "search.u_max")? {
-            (Some(x), _) => p.u_max = x,
-            (_, list) => sc.team.u_max = list,
-        },
-        "samples" => p.samples = int_param(v, "search.samples", 1, MAX_SAMPLES)? as usize,
-        "iterations" => p.iterations = int_param(v, "search.iterations", 0, 1 << 24)? as usize,
-        "seed" => {
-            p.seed = v.extract().map_err(|_| {
-                invalid(
-                    "search.seed",
-                    format!("must be an integer in 0..2^64, got {}", shown(v)),
-                )
-            })?
-        }
-        "dt" => p.dt = float_param(v, "search.dt")?,
-        "max_control_steps" => {
-            p.max_control_steps = int_param(v, "search.max_control_steps", 0, 1 << 16)? as u32
-        }
-        "goal_tolerance" => p.goal_tolerance = float_param(v, "search.goal_tolerance")?,
-        "sample_attempts" => {
-            p.sample_attempts = int_param(v, "search.sample_attempts", 1, 1 << 16)? as u32
-        }
-        "candidates" => p.candidates = int_param(v, "search.candidates", 1, 1024)? as usize,
-        "sensing" => p.sensing = sensing(v)?,
         "failures" => {
             let f: Vec<(u32, u32)> = v.extract().map_err(|_| {
                 invalid(
@@ -150,10 +121,10 @@ fn apply_one(sc: &mut ps::Scenario, key: &str, v: &Bound<'_, PyAny>, who: &str) 
                     ),
                 )
             })?;
-            sc.failures = f
-                .into_iter()
-                .map(|(robot, iteration)| Failure { robot, iteration })
-                .collect();
+            sc.failures.extend(
+                f.into_iter()
+                    .map(|(robot, iteration)| Failure { robot, iteration }),
+            );
         }
         "name" => {
             sc.name = v
@@ -164,7 +135,7 @@ fn apply_one(sc: &mut ps::Scenario, key: &str, v: &Bound<'_, PyAny>, who: &str) 
             return Err(PyTypeError::new_err(format!(
                 "{who} got an unexpected keyword argument '{}' (allowed: {})",
                 quote(key),
-                PARAM_NAMES.join(", ")
+                param_names().join(", ")
             )))
         }
     }
@@ -178,39 +149,17 @@ fn samples_from(
     confidence: Option<f64>,
     has_samples: bool,
 ) -> PyResult<()> {
-    let either = || {
-        invalid(
-            "search.samples",
-            "give either `samples` or both `alpha` and `confidence`".into(),
-        )
-    };
     let (a, c) = match (alpha, confidence) {
         (None, None) => return Ok(()),
         (Some(a), Some(c)) if !has_samples => (a, c),
-        _ => return Err(either()),
-    };
-    for (v, field) in [(a, "search.alpha"), (c, "search.confidence")] {
-        if !(v > 0.0 && v < 1.0) {
-            return Err(invalid(field, format!("must be in (0, 1), got {}", num(v))));
+        _ => {
+            return Err(invalid(
+                "search.samples",
+                "give either `samples` or both `alpha` and `confidence`".into(),
+            ))
         }
-    }
-    // 0 when the count overflows (alpha so small that 1 - alpha rounds to 1)
-    let n = ps::sampling::sample_count(a, c) as u64;
-    if n == 0 || n > MAX_SAMPLES as u64 {
-        let need = match n {
-            0 => "more samples than can be counted".to_string(),
-            _ => format!("{n} samples"),
-        };
-        return Err(invalid(
-            "search.samples (from alpha, confidence)",
-            format!(
-                "alpha {} with confidence {} needs {need} per robot; at most {MAX_SAMPLES} are allowed (raise alpha or lower confidence)",
-                num(a),
-                num(c)
-            ),
-        ));
-    }
-    sc.params.samples = n as usize;
+    };
+    sc.params.samples = ps::params::samples_from(a, c).map_err(|e| invalid(&e.field, e.message))?;
     Ok(())
 }
 

@@ -332,11 +332,11 @@ def test_messages_quote_bounded_input():
     msg = raises(ValueError, "strategy `\\u{0}", podsearch.Simulation, podsearch.Scenario(*grid()),
                  strategy="\x00" * 300)
     assert "\x00" not in msg and "…" in msg
-    raises(ValueError, "backend `\\u{7}`: expected \"auto\", \"cpu\" or \"gpu\"",
+    raises(ValueError, "unknown backend `\\u{7}` (one of: auto, cpu, gpu)",
            podsearch.Simulation, podsearch.Scenario(*grid()), backend="\x07")
     raises(TypeError, "Scenario() got an unexpected keyword argument '\\u{1b}'",
            podsearch.Scenario, free, pod, robots, **{"\x1b": 1})
-    raises(ValueError, "<scenario>: field `search.seed`: must be an integer in 0..2^64, got 1" + "0" * 99 + "…",
+    raises(ValueError, "<scenario>: field `search.seed`: must be in 0..=18446744073709551615, got 1" + "0" * 99 + "…",
            podsearch.Scenario, free, pod, robots, seed=10**200)
     raises(ValueError, "<scenario>: field `search.iterations`: must be in 0..=16777216, got 1" + "0" * 30,
            podsearch.Scenario, free, pod, robots, iterations=10**30)
@@ -354,8 +354,10 @@ def test_messages_print_numbers_with_bounded_width():
            podsearch.Scenario, free, np.where(free, 1e300, 0.0), robots)
     raises(ValueError, "<scenario>: field `pod`: value -0.1 at [0, 0] is negative or not finite",
            podsearch.Scenario, free, np.where(free, -0.1, 0.0).astype(np.float32), robots)
-    raises(ValueError, "<scenario>: field `search.samples (from alpha, confidence)`: alpha 1e-300 "
-           "with confidence 0.9 needs more samples than can be counted per robot; at most 1048576",
+    # the scenario file's message (one rule, crate::params::samples_from)
+    raises(ValueError, "<scenario>: field `search.alpha`: 1e-300 with confidence 0.9 needs more "
+           "than 1048576 samples (N = ceil(ln(1 - confidence) / ln(1 - alpha))); alpha must be at "
+           "least about 2.196e-6 here",
            podsearch.Scenario, free, pod, robots, alpha=1e-300, confidence=0.9)
     raises(ValueError, "<scenario>: field `search.alpha`: must be in (0, 1), got 1e300",
            podsearch.Scenario, free, pod, robots, alpha=1e300, confidence=0.9)

@@ -137,7 +137,7 @@ def test_run_with_callback(paper):
 def test_strategy_and_backend_names(paper, caplog):
     with pytest.raises(ValueError, match=r'strategy `spiral`: expected one of "voronoi-mc", "voronoi-argmax"'):
         podsearch.Simulation(paper, strategy="spiral")
-    with pytest.raises(ValueError, match=r'backend `cuda`: expected "auto", "cpu" or "gpu"'):
+    with pytest.raises(ValueError, match=r"unknown backend `cuda` \(one of: auto, cpu, gpu\)"):
         podsearch.Simulation(paper, backend="cuda")
     sim = podsearch.Simulation(paper, backend="cpu", strategy="voronoi-mc")
     assert sim.strategy == "voronoi-mc" and sim.backend == "cpu"

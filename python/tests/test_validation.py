@@ -134,3 +134,46 @@ def test_free_functions_validate():
         podsearch.navigation_function(free, bad, 0, (0, 0))
     with pytest.raises(ValueError, match="labels: shape"):
         podsearch.navigation_function(free, labels[:, :4], 0, (0, 0))
+
+
+def test_keywords_follow_the_command_lines_rules(tmp_path):
+    """One override path (podsearch::params): a new seed redraws random placements as
+    `run --seed` does, failures are added to the file's as `--fail` does, and the bounds and
+    names come from the library's one table."""
+    text = """[grid]
+width = 16
+height = 16
+[pod]
+gaussians = [{ x = 5.0, y = 5.0, sigma = 2.0, weight = 1.0 }]
+[robots]
+random = 4
+[search]
+beta = 0.2
+sensing_radius = 1.0
+u_max = 1.0
+samples = 20
+iterations = 3
+seed = SEED
+[[failures]]
+robot = 0
+iteration = 2
+"""
+    one = tmp_path / "one.toml"
+    one.write_text(text.replace("SEED", "1"))
+    nine = tmp_path / "nine.toml"
+    nine.write_text(text.replace("SEED", "9"))
+    sc = podsearch.Scenario.load(str(one)).replace(seed=9, failures=[(1, 1)])
+    np.testing.assert_array_equal(sc.robots, podsearch.Scenario.load(str(nine)).robots)
+    assert not np.array_equal(sc.robots, podsearch.Scenario.load(str(one)).robots)
+    assert sc.failures == [(0, 2), (1, 1)]
+    # every [search] key is a keyword, and nothing else is
+    assert set(sc.params) == {"beta", "sensing_radius", "u_max", "samples", "iterations",
+                              "seed", "dt", "max_control_steps", "goal_tolerance",
+                              "sample_attempts", "candidates", "sensing"}
+    with pytest.raises(ValueError, match=r"field `search.candidates`: must be in 1..=1024, got 1025"):
+        sc.replace(candidates=1025)
+    with pytest.raises(ValueError, match=r'field `search.sensing`: `sideways`: expected "swept" or "at_goal"'):
+        sc.replace(sensing="sideways")
+    with pytest.raises(ValueError, match=r"field `search.iterations`: must be an integer, got `True`"):
+        sc.replace(iterations=True)
+    assert sc.replace(iterations=np.int64(5)).params["iterations"] == 5

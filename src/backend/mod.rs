@@ -106,6 +106,27 @@ pub enum BackendChoice {
     Gpu,
 }
 
+impl BackendChoice {
+    /// Every choice, in [`BackendChoice::NAMES`] order.
+    pub const ALL: [BackendChoice; 3] =
+        [BackendChoice::Auto, BackendChoice::Cpu, BackendChoice::Gpu];
+    /// The spellings the CLI (`--backend`) and Python (`backend=`) accept.
+    pub const NAMES: &'static [&'static str] = &["auto", "cpu", "gpu"];
+
+    /// The spelling of this choice.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::str::FromStr for BackendChoice {
+    type Err = crate::error::UnknownName;
+    /// Reads `auto`, `cpu` or `gpu`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::error::UnknownName::find("backend", s, Self::NAMES).map(|i| Self::ALL[i])
+    }
+}
+
 /// What a backend must hold: the grid size, robots and samples per robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Workload {

@@ -64,122 +64,13 @@ use crate::grid::Grid;
 use crate::motion::MotionModel;
 use crate::rng::{below, stream, PhiloxRng};
 pub use crate::sensing::SensingMode;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// Smallest control step `dt` (smaller ones only multiply the steps).
-pub const MIN_DT: f64 = 1e-4;
-/// Largest control step `dt` (time stays finite).
-pub const MAX_DT: f64 = 1e4;
-/// Largest speed limit `u_max` (cells per time unit).
-pub const MAX_SPEED: f64 = 1e6;
-
-/// Most iterations a scenario (or `--iterations`) may ask for.
-pub const MAX_ITERATIONS: u64 = 1 << 24;
-/// Most Monte Carlo samples per robot.
-pub const MAX_SAMPLES: u64 = 1 << 20;
-/// Most control steps per iteration.
-pub const MAX_CONTROL_STEPS: u64 = 1 << 16;
-/// Most rejection tries per sample.
-pub const MAX_SAMPLE_ATTEMPTS: u64 = 1 << 16;
-/// Most candidates a backend returns per robot.
-pub const MAX_CANDIDATES: u64 = 1024;
-/// Most robots.
-pub const MAX_ROBOTS: u64 = 1 << 20;
-
-/// Largest total of a POD map: every partial sum of the `f32` mass reduction stays finite.
-pub const MAX_POD_MASS: f64 = 1e37;
-/// Most hidden targets a run may draw (`run --targets`, `compare --targets`).
-pub const MAX_TARGETS: usize = 1 << 20;
-/// Largest drift speed (`pod.motion.drift` components and `field` values), cells per time unit.
-pub const MAX_DRIFT_SPEED: f64 = 1e3;
-/// Largest diffusion coefficient (`pod.motion.diffusion`), cells^2 per time unit.
-pub const MAX_DIFFUSION: f64 = 1e3;
-
-/// The search parameters (the `[search]` table).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct SearchParams {
-    /// Decay factor `beta` in `(0, 1]`.
-    pub beta: f64,
-    /// Sensing radius `R` in cells.
-    pub sensing_radius: f64,
-    /// Speed limit `u_max`.
-    pub u_max: f64,
-    /// Monte Carlo samples per robot and iteration, `N`.
-    pub samples: usize,
-    /// Iterations `T_search`.
-    pub iterations: usize,
-    /// Seed of every random number.
-    pub seed: u64,
-    /// Control step.
-    pub dt: f64,
-    /// Most control steps per iteration.
-    pub max_control_steps: u32,
-    /// Arrival distance.
-    pub goal_tolerance: f64,
-    /// Rejection-sampling tries per sample.
-    pub sample_attempts: u32,
-    /// Candidates the backend returns per robot before the full list is needed.
-    pub candidates: usize,
-    /// What the robots sense from: their whole path, or the point where they stopped.
-    pub sensing: SensingMode,
-}
-
-impl Default for SearchParams {
-    /// The paper's parameters: beta 0.2, R 1, u_max 1, N 390, 75 iterations.
-    fn default() -> Self {
-        SearchParams {
-            beta: 0.2,
-            sensing_radius: 1.0,
-            u_max: 1.0,
-            samples: 390,
-            iterations: 75,
-            seed: 1,
-            dt: 0.5,
-            max_control_steps: 40,
-            goal_tolerance: 0.05,
-            sample_attempts: 64,
-            candidates: 16,
-            sensing: SensingMode::Swept,
-        }
-    }
-}
-
-/// Per-robot values that override the `[search]` scalars (the optional `[robots]` arrays of a
-/// heterogeneous team): `None` means every robot uses the `[search]` value. The partition
-/// stays the Euclidean Voronoi partition of the positions, whatever the robots' sensors and
-/// speeds.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct TeamParams {
-    /// Sensing radius per robot.
-    pub sensing_radius: Option<Vec<f64>>,
-    /// Speed limit per robot.
-    pub u_max: Option<Vec<f64>>,
-    /// Decay factor per robot.
-    pub beta: Option<Vec<f64>>,
-}
-
-/// The values one robot uses.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct RobotParams {
-    /// Decay factor `beta`.
-    pub beta: f64,
-    /// Sensing radius `R`.
-    pub sensing_radius: f64,
-    /// Speed limit `u_max`.
-    pub u_max: f64,
-}
-
-/// A robot failure: robot `robot` (its index in the scenario) stops before iteration
-/// `iteration` and takes no further part; the others partition its area from then on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Failure {
-    /// Robot index (0-based, scenario order).
-    pub robot: u32,
-    /// The first iteration (0-based) it misses.
-    pub iteration: u32,
-}
+pub use crate::params::{
+    Failure, RobotParams, SearchParams, TeamParams, MAX_CANDIDATES, MAX_CONTROL_STEPS,
+    MAX_DIFFUSION, MAX_DRIFT_SPEED, MAX_DT, MAX_ITERATIONS, MAX_POD_MASS, MAX_ROBOTS, MAX_SAMPLES,
+    MAX_SAMPLE_ATTEMPTS, MAX_SPEED, MAX_TARGETS, MIN_DT,
+};
 
 /// A complete scenario: grid, POD map, robots and parameters.
 #[derive(Clone, Debug)]
@@ -210,7 +101,7 @@ pub struct Scenario {
 }
 
 /// One Gaussian of a POD mixture: `weight * exp(-|q - (x, y)|^2 / (2 sigma^2))`.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gaussian {
     /// Centre x (column).
@@ -348,32 +239,59 @@ impl Scenario {
 
     /// The scenario with `search.seed = seed`; robots the file placed at random
     /// (`robots.random`) are drawn again from the new seed, so that every seed of a sweep
-    /// (`run --seed`, `compare --seeds`) also starts the team somewhere else.
+    /// also starts the team somewhere else ([`Scenario::set`] of `seed`).
     pub fn with_seed(mut self, seed: u64) -> Self {
-        self.params.seed = seed;
-        if let Some(n) = self.random_robots {
-            if let Some(p) = random_positions(&self.grid, n, seed) {
-                self.robots = p;
-            }
-        }
+        self.set("seed", crate::params::Value::UInt(seed))
+            .expect("every u64 is a seed");
         self
     }
 
+    /// Sets the `[search]` parameter `name` to `value` within its bounds
+    /// ([`crate::params::set`], the one override path of the scenario reader, the CLI and
+    /// Python); a per-robot list goes to [`Scenario::team`], and a new `seed` also redraws
+    /// the robots the file placed at random (`robots.random`).
+    pub fn set(
+        &mut self,
+        name: &str,
+        value: crate::params::Value,
+    ) -> std::result::Result<(), crate::params::ParamError> {
+        crate::params::set(&mut self.params, &mut self.team, name, value)?;
+        if name == "seed" {
+            if let Some(n) = self.random_robots {
+                if let Some(p) = random_positions(&self.grid, n, self.params.seed) {
+                    self.robots = p;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Blocks every cell whose centre lies inside the simple polygon `polygon` (grid
-    /// coordinates, at least three finite points) and zeroes the POD map there.
-    pub fn add_obstacle(&mut self, polygon: &[nalgebra::Point2<f64>]) -> Result<()> {
-        let pts: Vec<[f64; 2]> = polygon.iter().map(|p| [p.x, p.y]).collect();
-        if pts.len() < 3 || pts.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(Error::invalid(
-                "<scenario>",
-                "obstacle",
+    /// coordinates `(x, y)`, checked as a scenario file's `[[obstacles]]` are:
+    /// [`polygon::check_polygon`], the vertex and row-crossing caps) and zeroes the POD map
+    /// there.
+    pub fn add_obstacle(&mut self, polygon: &[[f64; 2]]) -> Result<()> {
+        let pts = polygon;
+        let bad = |field: String, m: String| Error::invalid("<scenario>", field, m);
+        polygon::check_polygon(pts).map_err(|e| match e {
+            polygon::PolygonError::Point(i, m) => bad(format!("obstacle.points[{i}]"), m),
+            polygon::PolygonError::Shape(m) => bad("obstacle.points".into(), m),
+        })?;
+        if pts.len() > polygon::MAX_POLYGON_VERTICES
+            || polygon::row_crossings(pts, self.grid.height) > polygon::MAX_ROW_CROSSINGS
+        {
+            return Err(bad(
+                "obstacle.points".into(),
                 format!(
-                    "a polygon needs at least three finite points, got {} points",
-                    pts.len()
+                    "{} points crossing {} cell-centre rows; at most {} points and {} crossings are rasterised",
+                    pts.len(),
+                    polygon::row_crossings(pts, self.grid.height),
+                    polygon::MAX_POLYGON_VERTICES,
+                    polygon::MAX_ROW_CROSSINGS
                 ),
             ));
         }
-        rasterize_polygon(&mut self.grid, &pts);
+        rasterize_polygon(&mut self.grid, pts);
         clean_pod(&self.grid, &mut self.pod);
         Ok(())
     }

@@ -11,8 +11,7 @@ use super::toml_error::toml_error;
 use super::validate::{check_diffusion, check_drift, check_field};
 use super::{
     gaussian_pod, maps, npy, polygon, random_positions, rasterize_polygon, Failure, Gaussian,
-    Scenario, SearchParams, SensingMode, TeamParams, MAX_CANDIDATES, MAX_CONTROL_STEPS,
-    MAX_ITERATIONS, MAX_ROBOTS, MAX_SAMPLES, MAX_SAMPLE_ATTEMPTS,
+    Scenario, SearchParams, TeamParams, MAX_ROBOTS,
 };
 use crate::error::{Error, Result};
 use crate::grid::Grid;
@@ -424,65 +423,42 @@ fn parse_motion(m: &FileMotion, path: &Path, dir: &Path, grid: &Grid) -> Result<
     Ok(model)
 }
 
-/// The sample count `N = ceil(ln(1 - confidence) / ln(1 - alpha))` of
-/// [`crate::sampling::sample_count`], when `alpha` and `confidence` are in `(0, 1)` and give
-/// `1..=MAX_SAMPLES` samples; errors name the field the user wrote (`search.alpha`,
-/// `search.confidence`), its value and the rule.
-fn samples_from(a: f64, c: f64, path: &Path) -> Result<usize> {
-    if !(a > 0.0 && a < 1.0) {
-        return Err(Error::invalid(
-            path,
-            "search.alpha",
-            format!("must be in (0, 1), got {}", num(a)),
-        ));
-    }
-    if !(c > 0.0 && c < 1.0) {
-        return Err(Error::invalid(
-            path,
-            "search.confidence",
-            format!("must be in (0, 1), got {}", num(c)),
-        ));
-    }
-    // the same expression as sample_count, before its cast (which saturates)
-    let n = ((1.0 - c).ln() / (1.0 - a).ln()).ceil();
-    if n > MAX_SAMPLES as f64 || (1.0 - a).ln() == 0.0 {
-        // the smallest alpha that needs at most MAX_SAMPLES samples at this confidence
-        let least = -((1.0 - c).ln() / MAX_SAMPLES as f64).exp_m1();
-        return Err(Error::invalid(
-            path,
-            "search.alpha",
-            format!(
-                "{} with confidence {} needs more than {MAX_SAMPLES} samples \
-                 (N = ceil(ln(1 - confidence) / ln(1 - alpha))); alpha must be at least about \
-                 {least:.3e} here",
-                num(a),
-                num(c),
-            ),
-        ));
-    }
-    // n is not NaN: ln(1 - alpha) < 0 here, and ln(1 - confidence) is finite and <= 0
-    if n < 1.0 {
-        return Err(Error::invalid(
-            path,
-            "search.confidence",
-            format!(
-                "{} is too small: with alpha {} it asks for no sample \
-                 (N = ceil(ln(1 - confidence) / ln(1 - alpha)) must be at least 1)",
-                num(c),
-                num(a)
-            ),
-        ));
-    }
-    Ok(crate::sampling::sample_count(a, c))
-}
-
-/// The `[search]` table.
+/// The `[search]` table: every key through [`crate::params::set`] (the bounds of
+/// [`crate::params::SEARCH_PARAMS`]), `samples` or `alpha` + `confidence`.
 fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
-    let samples = match (s.samples, s.alpha, s.confidence) {
-        (Some(n), None, None) => {
-            int_field(path, "search.samples", n, 1, MAX_SAMPLES as i64)? as usize
+    use crate::params::Value::{Float, Int, Text, UInt};
+    let (mut p, mut team) = (SearchParams::default(), TeamParams::default());
+    let mut set = |name: &str, v: crate::params::Value| {
+        crate::params::set(&mut p, &mut team, name, v).map_err(|e| e.in_file(path))
+    };
+    set("beta", Float(s.beta))?;
+    set("sensing_radius", Float(s.sensing_radius))?;
+    set("u_max", Float(s.u_max))?;
+    set("iterations", Int(s.iterations))?;
+    set("seed", UInt(s.seed))?;
+    for (name, v) in [("dt", s.dt), ("goal_tolerance", s.goal_tolerance)] {
+        if let Some(v) = v {
+            set(name, Float(v))?;
         }
-        (None, Some(a), Some(c)) => samples_from(a, c, path)?,
+    }
+    for (name, v) in [
+        ("samples", s.samples),
+        ("max_control_steps", s.max_control_steps),
+        ("sample_attempts", s.sample_attempts),
+        ("candidates", s.candidates),
+    ] {
+        if let Some(v) = v {
+            set(name, Int(v))?;
+        }
+    }
+    if let Some(m) = &s.sensing {
+        set("sensing", Text(m))?;
+    }
+    match (s.samples, s.alpha, s.confidence) {
+        (Some(_), None, None) => {}
+        (None, Some(a), Some(c)) => {
+            p.samples = crate::params::samples_from(a, c).map_err(|e| e.in_file(path))?
+        }
         _ => {
             return Err(Error::invalid(
                 path,
@@ -490,61 +466,8 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
                 "give either `samples` or both `alpha` and `confidence`",
             ))
         }
-    };
-    let d = SearchParams::default();
-    let params = SearchParams {
-        beta: s.beta,
-        sensing_radius: s.sensing_radius,
-        u_max: s.u_max,
-        samples,
-        iterations: int_field(
-            path,
-            "search.iterations",
-            s.iterations,
-            0,
-            MAX_ITERATIONS as i64,
-        )? as usize,
-        seed: s.seed,
-        dt: s.dt.unwrap_or(d.dt),
-        max_control_steps: match s.max_control_steps {
-            Some(v) => int_field(
-                path,
-                "search.max_control_steps",
-                v,
-                0,
-                MAX_CONTROL_STEPS as i64,
-            )? as u32,
-            None => d.max_control_steps,
-        },
-        goal_tolerance: s.goal_tolerance.unwrap_or(d.goal_tolerance),
-        sample_attempts: match s.sample_attempts {
-            Some(v) => int_field(
-                path,
-                "search.sample_attempts",
-                v,
-                1,
-                MAX_SAMPLE_ATTEMPTS as i64,
-            )? as u32,
-            None => d.sample_attempts,
-        },
-        candidates: match s.candidates {
-            Some(v) => int_field(path, "search.candidates", v, 1, MAX_CANDIDATES as i64)? as usize,
-            None => d.candidates,
-        },
-        sensing: match s.sensing.as_deref() {
-            None => d.sensing,
-            Some("swept") => SensingMode::Swept,
-            Some("at_goal") => SensingMode::AtGoal,
-            Some(other) => {
-                return Err(Error::invalid(
-                    path,
-                    "search.sensing",
-                    format!("`{}`: expected \"swept\" or \"at_goal\"", quote(other)),
-                ))
-            }
-        },
-    };
-    Ok(params)
+    }
+    Ok(p)
 }
 
 /// The `[robots]` table: positions (or random ones, seeded) and the per-robot values.

@@ -25,6 +25,7 @@
 //! of candidate pairs is capped ([`MAX_EDGE_PAIRS`]) so the check stays bounded too.
 
 use crate::grid::Grid;
+use nalgebra::Point2;
 
 /// Largest accepted magnitude of a polygon coordinate (`2^24` cells).
 pub const MAX_COORD: f64 = 16_777_216.0;
@@ -49,8 +50,11 @@ pub enum PolygonError {
     Shape(String),
 }
 
+/// Twice the signed area of the triangle `a b c`: the perp product of `b - a` and `c - a`
+/// (positive when `c` is to the left of `a -> b` in `(x, y)` with `y` up).
 fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    let a = Point2::from(a);
+    (Point2::from(b) - a).perp(&(Point2::from(c) - a))
 }
 
 fn sign(v: f64) -> i8 {
@@ -143,9 +147,9 @@ fn edge_conflict(points: &[[f64; 2]], i: usize, j: usize) -> Option<String> {
     let (c, d) = edge(j);
     if j == i + 1 || (i == 0 && j == n - 1) {
         let (p, shared, q) = if j == i + 1 { (a, b, d) } else { (c, a, b) };
-        let u = [p[0] - shared[0], p[1] - shared[1]];
-        let v = [q[0] - shared[0], q[1] - shared[1]];
-        if orient(p, shared, q) == 0.0 && u[0] * v[0] + u[1] * v[1] > 0.0 {
+        let shared_p = Point2::from(shared);
+        let (u, v) = (Point2::from(p) - shared_p, Point2::from(q) - shared_p);
+        if orient(p, shared, q) == 0.0 && u.dot(&v) > 0.0 {
             return Some(format!(
                 "edges {i} and {j} overlap (the outline folds back at {})",
                 fmt_pt(shared)

@@ -1,16 +1,12 @@
-//! Validation of a built [`Scenario`], one check per table (`[grid]`, `[pod]`, `[search]`,
-//! `[robots]`, `[[failures]]`, the control settings, `[pod.motion]`, the start positions), in
+//! Validation of a built [`Scenario`], one check per table (`[grid]`, `[pod]`, `[search]` with
+//! the per-robot values of `[robots]`, `[[failures]]`, `[pod.motion]`, the start positions), in
 //! the order [`Scenario::validate`] runs them. Every scenario passes here, read from a file
 //! ([`Scenario::parse`] calls it last) or built in code ([`crate::Simulation::new`] calls it):
-//! the bounds live in one place. Errors name the file (`<scenario>` for one built in code), the
+//! the bounds of the parameters live in [`crate::params`]. Errors name the file (`<scenario>` for one built in code), the
 //! field in TOML dotted form and the value.
 
 use super::input::num;
-use super::{
-    Scenario, SearchParams, MAX_CANDIDATES, MAX_CONTROL_STEPS, MAX_DIFFUSION, MAX_DRIFT_SPEED,
-    MAX_DT, MAX_ITERATIONS, MAX_POD_MASS, MAX_ROBOTS, MAX_SAMPLES, MAX_SAMPLE_ATTEMPTS, MAX_SPEED,
-    MIN_DT,
-};
+use super::{Scenario, SearchParams, MAX_DIFFUSION, MAX_DRIFT_SPEED, MAX_POD_MASS, MAX_ROBOTS};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::motion::MotionModel;
@@ -26,9 +22,7 @@ impl Scenario {
         self.validate_grid(&file)?;
         self.validate_pod(&file)?;
         self.validate_search(&file)?;
-        self.validate_team(&file)?;
         self.validate_failures(&file)?;
-        self.validate_steps(&file)?;
         if let Some(m) = &self.motion {
             check_motion(&file, m, &self.grid, &self.params)?;
         }
@@ -113,66 +107,28 @@ impl Scenario {
         Ok(())
     }
 
-    /// The counts and scalars of `[search]`, and the number of robots.
+    /// The `[search]` values and the per-robot values of `[robots]`, each in the bounds of
+    /// [`crate::params::SEARCH_PARAMS`], and the number of robots.
     fn validate_search(&self, file: &Path) -> Result<()> {
-        let p = &self.params;
-        for (field, v, hi) in [
-            ("search.iterations", p.iterations as u64, MAX_ITERATIONS),
-            ("search.samples", p.samples as u64, MAX_SAMPLES),
-            (
-                "search.max_control_steps",
-                p.max_control_steps as u64,
-                MAX_CONTROL_STEPS,
-            ),
-            ("search.candidates", p.candidates as u64, MAX_CANDIDATES),
-            (
-                "search.sample_attempts",
-                p.sample_attempts as u64,
-                MAX_SAMPLE_ATTEMPTS,
-            ),
-            ("robots", self.robots.len() as u64, MAX_ROBOTS),
-        ] {
-            if v > hi {
-                return Err(Error::invalid(
-                    file,
-                    field,
-                    format!("{v} is more than the {hi} allowed"),
-                ));
-            }
+        crate::params::check(&self.params).map_err(|e| e.in_file(file))?;
+        if self.robots.len() as u64 > MAX_ROBOTS {
+            return Err(Error::invalid(
+                file,
+                "robots",
+                format!(
+                    "{} is more than the {MAX_ROBOTS} allowed",
+                    self.robots.len()
+                ),
+            ));
         }
-        check_beta(file, "search.beta", p.beta)?;
-        check_radius(file, "search.sensing_radius", p.sensing_radius)?;
-        check_speed(file, "search.u_max", p.u_max)
-    }
-
-    /// The per-robot values of `[robots]`: one per robot, each in its range.
-    fn validate_team(&self, file: &Path) -> Result<()> {
-        let n = self.robots.len();
-        for (name, values, check) in [
-            (
-                "beta",
-                &self.team.beta,
-                check_beta as fn(&Path, &str, f64) -> Result<()>,
-            ),
-            ("sensing_radius", &self.team.sensing_radius, check_radius),
-            ("u_max", &self.team.u_max, check_speed),
-        ] {
-            let Some(v) = values else { continue };
-            if v.len() != n {
-                return Err(Error::invalid(
-                    file,
-                    format!("robots.{name}"),
-                    format!(
-                        "{} values for {n} robots: give one per robot, or one for all",
-                        v.len()
-                    ),
-                ));
-            }
-            for (i, &x) in v.iter().enumerate() {
-                check(file, &format!("robots.{name}[{i}]"), x)?;
-            }
+        if self.robots.is_empty() {
+            return Err(Error::invalid(
+                file,
+                "robots",
+                "at least one robot is needed",
+            ));
         }
-        Ok(())
+        crate::params::check_team(&self.team, self.robots.len()).map_err(|e| e.in_file(file))
     }
 
     /// The `[[failures]]`: existing robots, each failing once, and at least one left.
@@ -205,40 +161,6 @@ impl Scenario {
                 "failures",
                 format!("all {n} robots fail; at least one must keep searching"),
             ));
-        }
-        Ok(())
-    }
-
-    /// The control and sampling settings of `[search]`, and that there is a robot.
-    fn validate_steps(&self, file: &Path) -> Result<()> {
-        let p = &self.params;
-        let inv = |field: &str, msg: String| Err(Error::invalid(file, field, msg));
-        if !(p.dt >= MIN_DT && p.dt <= MAX_DT) {
-            return inv(
-                "search.dt",
-                format!("must be in [{MIN_DT:e}, {MAX_DT:e}], got {}", num(p.dt)),
-            );
-        }
-        if !(p.goal_tolerance >= 0.0 && p.goal_tolerance < 1.0) {
-            return inv(
-                "search.goal_tolerance",
-                format!(
-                    "must be in [0, 1) (the final leg to the sampled cell starts within one cell of its corner), got {}",
-                    num(p.goal_tolerance)
-                ),
-            );
-        }
-        if p.samples == 0 {
-            return inv("search.samples", "must be at least 1".into());
-        }
-        if p.sample_attempts == 0 || p.candidates == 0 {
-            return inv(
-                "search",
-                "sample_attempts and candidates must be at least 1".into(),
-            );
-        }
-        if self.robots.is_empty() {
-            return inv("robots", "at least one robot is needed".into());
         }
         Ok(())
     }
@@ -363,43 +285,6 @@ fn check_motion(file: &Path, m: &MotionModel, grid: &Grid, p: &SearchParams) -> 
         crate::motion::MotionRates::new(grid, m)
             .substeps(longest)
             .map_err(|e| Error::invalid(file, "pod.motion", e.to_string()))?;
-    }
-    Ok(())
-}
-
-fn check_beta(file: &Path, field: &str, v: f64) -> Result<()> {
-    if !(v > 0.0 && v <= 1.0) {
-        return Err(Error::invalid(
-            file,
-            field,
-            format!("must be in (0, 1], got {}", num(v)),
-        ));
-    }
-    Ok(())
-}
-
-fn check_radius(file: &Path, field: &str, v: f64) -> Result<()> {
-    if !(v > 0.0 && v <= crate::sensing::MAX_RADIUS) {
-        return Err(Error::invalid(
-            file,
-            field,
-            format!(
-                "must be in (0, {}], got {}",
-                crate::sensing::MAX_RADIUS,
-                num(v)
-            ),
-        ));
-    }
-    Ok(())
-}
-
-fn check_speed(file: &Path, field: &str, v: f64) -> Result<()> {
-    if !(v > 0.0 && v <= MAX_SPEED) {
-        return Err(Error::invalid(
-            file,
-            field,
-            format!("must be in (0, {MAX_SPEED:e}], got {}", num(v)),
-        ));
     }
     Ok(())
 }

@@ -35,7 +35,6 @@ use crate::sensing::{self, SweepList};
 use crate::strategy::{Arrival, BuiltIn, Choice, IntoStrategy, PlanContext, Strategy};
 use crate::targets::{self, HiddenTarget};
 use crate::voronoi::LabelField;
-use nalgebra::Point2;
 use std::time::Instant;
 
 /// What a simulation is given and derives once: the grid, the parameters, each robot's own.
@@ -54,10 +53,6 @@ pub(crate) struct Config {
     initial: Vec<Robot>,
     /// The motion model's rates (`[pod.motion]`), uploaded to the backend once.
     motion: Option<MotionRates>,
-    /// The scenario's file (for messages), or `<scenario>`.
-    source: std::path::PathBuf,
-    /// What the run holds, for memory admission ([`crate::backend::Workload::host_bytes`]).
-    workload: crate::backend::Workload,
 }
 
 /// What changes from iteration to iteration and a checkpoint saves.
@@ -178,13 +173,9 @@ impl Simulation {
         &self.state.robots
     }
 
-    /// The active robots' positions, in partition order.
-    pub fn positions(&self) -> Vec<Point2<f64>> {
-        self.state
-            .robots
-            .iter()
-            .map(|r| Point2::new(r.position[0], r.position[1]))
-            .collect()
+    /// The active robots' positions `(x, y)`, in partition order.
+    pub fn positions(&self) -> Vec<[f64; 2]> {
+        self.state.robots.iter().map(|r| r.position).collect()
     }
 
     /// Iterations done so far.
@@ -366,15 +357,7 @@ impl Simulation {
     /// [`BuiltIn`] strategy or any `Box<dyn Strategy>` ([`crate::strategy`]).
     pub fn set_strategy(&mut self, strategy: impl IntoStrategy) -> Result<()> {
         self.between_iterations("change the strategy")?;
-        let strategy = strategy.into_strategy();
-        let per_cell = strategy.bytes_per_cell();
-        if per_cell > 0 {
-            // strategies that hold a copy of the map and regions of their own
-            let need = self.config.workload.host_bytes(per_cell);
-            let what = format!("strategy {}", strategy.name());
-            crate::admission::check(&self.config.source, &what, need)?;
-        }
-        self.strategy = strategy;
+        self.strategy = strategy.into_strategy();
         Ok(())
     }
 
@@ -457,9 +440,9 @@ impl Simulation {
         SampleParams::new(&self.config.params, self.state.iteration)
     }
 
-    /// Runs `f` with the context the strategy plans from in the current iteration (after
-    /// [`Simulation::stage_labels`]): for timing or testing one strategy stage by hand. Nothing
-    /// is committed.
+    /// Runs `f` with the context the strategy plans from in the current iteration (the
+    /// labels of the last [`Simulation::plan`]): for timing or testing one strategy stage by
+    /// hand. Nothing is committed.
     pub fn plan_context<R>(&mut self, f: impl FnOnce(&mut PlanContext<'_>) -> R) -> R {
         let mut ctx = context(
             &self.config,
@@ -762,14 +745,9 @@ pub fn detected_fraction(mass: f64, initial: f64) -> f64 {
 }
 
 impl Config {
-    /// The configuration of `scenario` (validated), admitted against the memory available.
+    /// The configuration of `scenario` (validated; memory admission is the application's,
+    /// [`crate::admission::admit`]).
     fn of(scenario: &Scenario) -> Result<Config> {
-        let need = crate::backend::Workload::of(scenario).host_bytes(0);
-        let source = scenario
-            .source
-            .clone()
-            .unwrap_or_else(|| "<scenario>".into());
-        crate::admission::check(&source, "scenario", need)?;
         let p = scenario.params.clone();
         let n = scenario.robots.len();
         let team: Vec<RobotParams> = (0..n).map(|i| scenario.robot_params(i)).collect();
@@ -822,8 +800,6 @@ impl Config {
             failures: scenario.failures.clone(),
             initial,
             motion,
-            source,
-            workload: crate::backend::Workload::of(scenario),
         })
     }
 }

@@ -9,7 +9,6 @@ use crate::sampling::{self, SampleParams};
 use crate::scenario::SearchParams;
 use crate::strategy::{walk, Walk};
 use crate::voronoi::{self, LabelField};
-use nalgebra::Point2;
 
 /// A robot as another robot knows it: its id, position and home cell.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,7 +16,7 @@ pub struct RobotView {
     /// Robot id (the tie-break order and the random-number stream).
     pub id: u32,
     /// Position `(x, y)` in cells (`x` = column, `y` = row).
-    pub position: Point2<f64>,
+    pub position: [f64; 2],
     /// Home cell (row-major index): the cell it stands in.
     pub home: u32,
 }
@@ -26,7 +25,7 @@ impl From<&Robot> for RobotView {
     fn from(r: &Robot) -> Self {
         RobotView {
             id: r.id,
-            position: Point2::new(r.position[0], r.position[1]),
+            position: r.position,
             home: r.home,
         }
     }
@@ -65,10 +64,7 @@ pub fn plan_robot(
         .collect();
     team.push(me);
     team.sort_by_key(|r| r.id);
-    let sites: Vec<[i32; 2]> = team
-        .iter()
-        .map(|r| to_fixed([r.position.x, r.position.y]))
-        .collect();
+    let sites: Vec<[i32; 2]> = team.iter().map(|r| to_fixed(r.position)).collect();
     let homes: Vec<u32> = team.iter().map(|r| r.home).collect();
     let mut labels = LabelField::default();
     voronoi::compute_labels(grid, &sites, &homes, &mut labels);
@@ -93,7 +89,7 @@ pub fn plan_robot(
     let (goal, cell) = match walk(
         &mut field,
         grid.width,
-        [me.position.x, me.position.y],
+        me.position,
         me.home,
         cells,
         usize::MAX,

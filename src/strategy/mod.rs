@@ -343,37 +343,14 @@ impl FromStr for BuiltIn {
         BuiltIn::ALL
             .into_iter()
             .find(|x| x.name() == s.trim())
-            .ok_or_else(|| UnknownStrategy::new(s, BuiltIn::ALL.iter().map(|b| b.name())))
+            .ok_or_else(|| {
+                UnknownStrategy::new("strategy", s, BuiltIn::ALL.iter().map(|b| b.name()))
+            })
     }
 }
 
-/// A strategy name that no registry entry has.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown strategy `{given}`{hint} (one of: {})", known.join(", "))]
-pub struct UnknownStrategy {
-    /// The name given (quoted, bounded).
-    pub given: String,
-    /// The names there are.
-    pub known: Vec<String>,
-    hint: String,
-}
-
-impl UnknownStrategy {
-    fn new<'a>(given: &str, known: impl Iterator<Item = &'a str>) -> Self {
-        let known: Vec<String> = known.map(String::from).collect();
-        let g = given.trim();
-        let near = known
-            .iter()
-            .map(|k| (crate::scenario::input::edit_distance(g, k), k))
-            .min()
-            .filter(|(d, k)| *d <= 2.max(k.len() / 3));
-        UnknownStrategy {
-            given: crate::scenario::input::quote(given),
-            hint: near.map_or(String::new(), |(_, k)| format!(": did you mean `{k}`?")),
-            known,
-        }
-    }
-}
+/// A strategy name that no registry entry has ([`crate::error::UnknownName`]).
+pub type UnknownStrategy = crate::error::UnknownName;
 
 /// Checks a strategy name: 1 to 64 characters of `a-z`, `0-9`, `-` and `_`, starting with a
 /// letter or digit (names become file names of a compare's runs, so no path can hide in one).
@@ -466,7 +443,7 @@ impl Registry {
             .iter()
             .find(|e| e.0 == name.trim())
             .map(|e| (e.2)())
-            .ok_or_else(|| UnknownStrategy::new(name, self.names()))
+            .ok_or_else(|| UnknownStrategy::new("strategy", name, self.names()))
     }
 }
 

@@ -144,15 +144,19 @@ pub struct RunManifest {
 impl RunManifest {
     /// Loads the scenario file and applies the overrides (then validates).
     pub fn scenario(&self) -> Result<Scenario> {
+        use crate::params::Value::{Text, UInt};
         let mut sc = Scenario::load(&self.scenario)?;
-        if let Some(s) = self.seed {
-            sc = sc.with_seed(s);
-        }
-        if let Some(n) = self.iterations {
-            sc.params.iterations = n;
-        }
-        if let Some(m) = self.sensing {
-            sc.params.sensing = m;
+        let flags = [
+            ("seed", self.seed.map(UInt)),
+            ("iterations", self.iterations.map(|n| UInt(n as u64))),
+            ("sensing", self.sensing.map(|m| Text(m.name()))),
+        ];
+        for (name, value) in flags {
+            if let Some(v) = value {
+                sc.set(name, v).map_err(|e| {
+                    Error::Usage(format!("--{name} (`{}`): {}", e.field, e.message))
+                })?;
+            }
         }
         sc.failures.extend(self.failures.iter().copied());
         sc.validate()?;
@@ -270,6 +274,7 @@ pub fn run(
 ) -> Result<RunSummary> {
     let out = &opts.out;
     check_size(sc, opts)?;
+    crate::admission::admit(sc, &*opts.strategy.make())?;
     super::create_dir(out)?;
     let _lock = Lock::take(out)?;
     let start = Instant::now();

@@ -59,10 +59,9 @@ pub fn run_pair(
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Vec<Row>>> {
     let ctx = |e: Error| e.context(format!("strategy {}, seed {}", pair.strategy, pair.seed));
-    let strategy = registry
-        .make(&pair.strategy)
-        .map_err(|e| ctx(Error::Usage(e.to_string())))?;
+    let strategy = registry.make(&pair.strategy).map_err(|e| ctx(e.into()))?;
     let sc = scenario.clone().with_seed(pair.seed);
+    crate::admission::admit(&sc, &*strategy).map_err(ctx)?;
     let mut sim = Simulation::with_backend(&sc, backend).map_err(ctx)?;
     sim.set_strategy(strategy).map_err(ctx)?;
     sim.hide_targets(sweep.targets).map_err(ctx)?;
