@@ -2,7 +2,7 @@
 # Regenerates the strategy comparisons of EVALUATION.md: `podsearch compare` of all six
 # strategies, 16 seeds, 200 hidden targets per run, on each scenario below (CPU backend; the GPU
 # computes the same numbers), and copies each summary.csv, summary.md (the table, as EVALUATION.md
-# shows it) and compare.png into docs/evaluation/<scenario>/.
+# shows it), compare.png and, for static targets, bound.csv into docs/evaluation/<scenario>/.
 #
 #   docs/make-evaluation.sh [SCENARIO ...]     (default: all; a few minutes on 2 cores)
 set -euo pipefail
@@ -14,12 +14,15 @@ tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 scenarios=("$@")
 if [ ${#scenarios[@]} -eq 0 ]; then
-  scenarios=(paper-30x30 room-64 depot-ros drift-castaway drift-den312d)
+  scenarios=(paper-30x30 paper-30x30-random room-64 depot-ros drift-castaway drift-den312d)
 fi
 for name in "${scenarios[@]}"; do
   echo "== $name"
   "$bin" compare "large-scenarios/$name.toml" --seeds 16 --targets 200 --quiet \
     --out "$tmp/$name" | tee "$tmp/$name.txt"
   mkdir -p "docs/evaluation/$name"
+  rm -f "docs/evaluation/$name/bound.csv"
   cp "$tmp/$name/summary.csv" "$tmp/$name/summary.md" "$tmp/$name/compare.png" "docs/evaluation/$name/"
+  # the optimal-search bound (static targets only)
+  if [ -f "$tmp/$name/bound.csv" ]; then cp "$tmp/$name/bound.csv" "docs/evaluation/$name/"; fi
 done

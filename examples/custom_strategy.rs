@@ -72,7 +72,11 @@ fn main() -> Result<()> {
     opts.jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let backends = || -> Result<Box<dyn Backend>> { Ok(Box::new(CpuBackend::new())) };
     let report = run_compare(&sc, &manifest, &backends, &opts)?;
-    let table = summary_table(&manifest.sweep, report.summaries.as_deref().unwrap_or(&[]));
+    let table = summary_table(
+        &manifest.sweep,
+        report.summaries.as_deref().unwrap_or(&[]),
+        report.bound.as_ref(),
+    );
     println!("{table}");
     println!("files in {}", out.display());
     Ok(())

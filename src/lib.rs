@@ -110,6 +110,7 @@
 
 pub mod admission;
 pub mod backend;
+pub mod bound;
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod control;

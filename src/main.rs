@@ -202,7 +202,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let report = output::compare::compare(&sc, &manifest, &*backends, &opts)?;
     match &report.summaries {
         Some(sums) => {
-            let table = output::compare::summary_table(&manifest.sweep, sums);
+            let table = output::compare::summary_table(&manifest.sweep, sums, report.bound.as_ref());
             say!("{}", table.trim_end());
         }
         None => say!(
@@ -256,8 +256,9 @@ fn runs(n: usize) -> String {
 }
 
 fn cmd_merge(a: MergeArgs) -> Result<()> {
-    let (sweep, files, sums) = output::compare::merge(&a.dirs, &a.out)?;
-    let table = output::compare::summary_table(&sweep, &sums);
+    let (sweep, res) = output::compare::merge(&a.dirs, &a.out)?;
+    let (files, sums) = (res.files, res.summaries);
+    let table = output::compare::summary_table(&sweep, &sums, res.bound.as_ref());
     say!("{}", table.trim_end());
     say!(
         "merged {} into {}: {}",
@@ -559,7 +560,7 @@ fn fresh_manifest(
 fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Path) -> Result<()> {
     let m = &sum.medians;
     say!(
-        "{}: detected {:.1}% of the POD mass in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
+        "{}: POS {:.1}% (the detected fraction of the probability of containment) in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
         podsearch::scenario::input::quote(&sc.name),
         sum.detected_fraction * 100.0,
         sum.search_time,

@@ -110,7 +110,8 @@ fn run_writes_every_output() {
     // the summary: detected fraction, time and where the files are
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("detected") && stdout.contains("% of the POD mass in"),
+        stdout.contains("POS")
+            && stdout.contains("% (the detected fraction of the probability of containment) in"),
         "{stdout}"
     );
     let wrote = stdout

@@ -14,7 +14,13 @@ use std::time::{Duration, Instant};
 const STRATEGIES: &str = "voronoi-mc,greedy,lawnmower";
 
 /// The three files a whole sweep writes.
-const RESULTS: [&str; 4] = ["compare.csv", "summary.csv", "summary.md", "compare.png"];
+const RESULTS: [&str; 5] = [
+    "compare.csv",
+    "summary.csv",
+    "summary.md",
+    "compare.png",
+    "bound.csv",
+];
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_podsearch"))
@@ -100,6 +106,7 @@ struct R {
     distance: f64,
     min_sep: f64,
     found: u32,
+    looks: u64,
 }
 
 /// compare.csv's runs, keyed by (position of the strategy in STRATEGIES, seed), rows in file
@@ -108,13 +115,13 @@ fn runs(p: &Path) -> BTreeMap<(usize, u64), Vec<R>> {
     let (h, rows) = csv(p);
     assert_eq!(
         h.join(","),
-        "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found"
+        "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found,looks"
     );
     let order: Vec<&str> = STRATEGIES.split(',').collect();
     let mut out: BTreeMap<(usize, u64), Vec<R>> = BTreeMap::new();
     let mut last_key = None;
     for f in rows {
-        assert_eq!(f.len(), 8, "{f:?}");
+        assert_eq!(f.len(), 9, "{f:?}");
         let r = R {
             strategy: f[0].clone(),
             seed: f[1].parse().unwrap(),
@@ -124,6 +131,7 @@ fn runs(p: &Path) -> BTreeMap<(usize, u64), Vec<R>> {
             distance: f[5].parse().unwrap(),
             min_sep: f[6].parse().unwrap(),
             found: f[7].parse().unwrap(),
+            looks: f[8].parse().unwrap(),
         };
         let s = order.iter().position(|&x| x == r.strategy).unwrap();
         let key = (s, r.seed);
@@ -425,7 +433,7 @@ fn summary_equals_an_independent_computation_from_the_rows() {
                 .find(|x| x.time <= time)
                 .map_or(0.0, |x| f(x))
         };
-        for (pct, name) in [(0.25, "25"), (0.5, "50"), (1.0, "100")] {
+        for (pct, name) in [(0.125, "12"), (0.25, "25"), (0.5, "50"), (1.0, "100")] {
             let v: Vec<f64> = rows_in
                 .iter()
                 .map(|r| at(r, pct * t, &|x| x.fraction))
@@ -438,6 +446,60 @@ fn summary_equals_an_independent_computation_from_the_rows() {
                 );
             }
         }
+        // EDT: the integral of 1 - POS(t) over [0, T], by the midpoint rule on a fine grid
+        let edts: Vec<f64> = rows_in
+            .iter()
+            .map(|r| {
+                let n = 200_000;
+                (0..n)
+                    .map(|i| {
+                        (1.0 - at(r, (i as f64 + 0.5) * t / n as f64, &|x| x.fraction)) * t
+                            / n as f64
+                    })
+                    .sum()
+            })
+            .collect();
+        for (q, stat) in [(0.5, "median"), (0.1, "p10"), (0.9, "p90")] {
+            let want = np_percentile(&edts, q);
+            let got = num(&format!("edt_{stat}"));
+            assert!(
+                (got - want).abs() <= 1e-2 * want.max(1.0),
+                "edt_{stat}: {got} vs {want}"
+            );
+        }
+        // look efficiency: POS at T over the best allocation of the run's looks, that best
+        // allocation by brute force (the largest marginal gain, one look at a time)
+        let sc = podsearch::Scenario::load(paper()).unwrap();
+        let best = |looks: u64| -> f64 {
+            let beta = sc.params.beta;
+            let total: f64 = sc.pod.iter().map(|&v| v as f64).sum();
+            let mut heap: std::collections::BinaryHeap<(u64, usize)> = sc
+                .pod
+                .iter()
+                .enumerate()
+                .filter(|(_, &v)| v > 0.0)
+                .map(|(i, &v)| (((v as f64) * (1.0 - beta)).to_bits(), i))
+                .collect();
+            let mut got = 0.0;
+            for _ in 0..looks {
+                let Some((g, i)) = heap.pop() else { break };
+                let g = f64::from_bits(g);
+                got += g;
+                heap.push(((g * beta).to_bits(), i));
+            }
+            got / total
+        };
+        let eff: Vec<f64> = rows_in
+            .iter()
+            .map(|r| at(r, t, &|x| x.fraction) / best(at(r, t, &|x| x.looks as f64) as u64))
+            .collect();
+        let got = num("look_efficiency");
+        let want = np_percentile(&eff, 0.5);
+        assert!(
+            (got - want).abs() <= 1e-9,
+            "look efficiency {got} vs {want}"
+        );
+        assert!(got <= 1.0 + 1e-9);
         for (level, name) in [(0.5, "t50"), (0.9, "t90")] {
             let v: Vec<f64> = rows_in
                 .iter()

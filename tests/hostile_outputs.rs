@@ -595,8 +595,10 @@ fn a_sweep_with_a_million_targets_per_run_is_summarised_within_a_small_address_s
     let table = ok(&o);
     assert!(table.contains("greedy"), "{table}");
     let summary = std::fs::read_to_string(dir.path().join("c/summary.csv")).unwrap();
+    let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
     let row: Vec<&str> = summary.lines().nth(1).unwrap().split(',').collect();
-    assert_eq!(row[18], (96u64 << 20).to_string(), "targets_hidden");
+    let col = header.iter().position(|h| *h == "targets_hidden").unwrap();
+    assert_eq!(row[col], (96u64 << 20).to_string(), "targets_hidden");
     assert!(!dir.path().join("c/podsearch.lock").exists());
 }
 
@@ -704,6 +706,7 @@ fn pooled_target_times_equal_the_expanded_list() {
                             distance: 0.0,
                             min_separation: f64::INFINITY,
                             targets_found: found,
+                            looks: 0,
                         }
                     })
                     .collect()

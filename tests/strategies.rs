@@ -162,9 +162,11 @@ fn baseline_goals_are_what_their_definitions_say() {
     ] {
         let mut sim = Simulation::new(&sc).unwrap();
         sim.set_strategy(s).unwrap();
+        let radius = sc.params.sensing_radius;
         for _ in 0..4 {
             let pod = sim.pod().unwrap();
             let goals = sim.plan().unwrap();
+            let mut claimed: Vec<[f64; 2]> = Vec::new();
             for (i, g) in goals.iter().enumerate() {
                 let g = g.expect("open map: every robot has a goal");
                 let cell = g.cell as usize;
@@ -173,13 +175,39 @@ fn baseline_goals_are_what_their_definitions_say() {
                 let mine = own(&labels, me);
                 assert!(mine.contains(&cell), "{s}: goal outside the region");
                 match s {
-                    Strategy::VoronoiArgmax | Strategy::Greedy => {
+                    Strategy::VoronoiArgmax => {
                         // highest M, then lowest index
                         let best = *mine
                             .iter()
                             .max_by(|&&a, &&b| pod[a].total_cmp(&pod[b]).then(b.cmp(&a)))
                             .unwrap();
                         assert_eq!(cell, best, "{s}: not the maximum of M");
+                    }
+                    Strategy::Greedy => {
+                        // in turn: the highest M whose footprint touches none claimed before
+                        let centre = |c: usize| [(c % w) as f64 + 0.5, (c / w) as f64 + 0.5];
+                        let free = |c: usize| {
+                            claimed.iter().all(|q| {
+                                let p = centre(c);
+                                (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
+                                    > (2.0 * radius).powi(2)
+                            })
+                        };
+                        let best = *mine
+                            .iter()
+                            .filter(|&&c| free(c))
+                            .max_by(|&&a, &&b| pod[a].total_cmp(&pod[b]).then(b.cmp(&a)))
+                            .unwrap();
+                        assert_eq!(cell, best, "{s}: robot {i} not at the best unclaimed cell");
+                        for q in &claimed {
+                            let p = centre(cell);
+                            let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+                            assert!(
+                                d > 2.0 * radius,
+                                "{s}: goal footprints {d} apart share cells"
+                            );
+                        }
+                        claimed.push(centre(cell));
                     }
                     Strategy::Lloyd => {
                         let m: f64 = mine.iter().map(|&c| pod[c] as f64).sum();
@@ -218,62 +246,85 @@ fn baseline_goals_are_what_their_definitions_say() {
 }
 
 #[test]
-fn lawnmower_visits_its_lanes_in_boustrophedon_order() {
-    // one robot, open map: its region is the grid; the goals go along lane rows 2R apart,
-    // alternating direction, and the robot reaches each before the next
-    let mut sc = random_scenario(5, 20, 12, 1, 0.0);
-    sc.grid = Grid::new(20, 12);
-    sc.params.max_control_steps = 0; // until each goal is reached
-    let r = sc.robot_params(0).sensing_radius;
-    let mut sim = Simulation::new(&sc).unwrap();
-    sim.set_strategy(Strategy::Lawnmower).unwrap();
-    let mut goals = Vec::new();
-    for _ in 0..30 {
-        let g = sim.plan().unwrap()[0].unwrap();
-        goals.push(g.cell as usize);
-        let rec = sim.step().unwrap();
-        assert!(
-            rec.robots[0].reached,
-            "until-goal mode reaches every waypoint"
-        );
-    }
-    let rows: Vec<usize> = goals.iter().map(|c| c / 20).collect();
-    let cols: Vec<isize> = goals.iter().map(|c| (c % 20) as isize).collect();
-    let spacing = (2.0 * r).max(1.0);
-    let stride = spacing.floor() as isize;
-    // split into lanes (runs of equal rows): each runs the whole width, alternating direction,
-    // waypoints at most floor(2R) apart; lanes 2R apart
-    let mut lanes: Vec<(usize, Vec<isize>)> = Vec::new();
-    for (row, col) in rows.iter().zip(&cols) {
-        match lanes.last_mut() {
-            Some((r, c)) if r == row => c.push(*col),
-            _ => lanes.push((*row, vec![*col])),
+fn lawnmower_waypoints_cover_every_cell_of_the_region() {
+    // maps with obstacles: every own cell's centre lies within R of a waypoint's (the sensing
+    // test in fixed point), for each robot and radius
+    use podsearch::grid::to_fixed;
+    use podsearch::strategy::lawnmower_waypoints;
+    for (case, &radius) in [0.5, 1.0, 1.5, 2.5, 0.75, 3.2].iter().enumerate() {
+        let sc = random_scenario(40 + case as u64, 34, 26, 3, 0.2);
+        let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
+        let mut labels = podsearch::voronoi::LabelField::default();
+        podsearch::voronoi::compute_labels(&sc.grid, &sites, &sc.home_cells(), &mut labels);
+        let r2 = podsearch::sensing::radius2_fixed(radius) as i64;
+        let w = sc.grid.width;
+        for me in 0..sc.robots.len() {
+            let way = lawnmower_waypoints(&labels, me, radius, &sc.pod);
+            for (c, _) in labels
+                .label
+                .iter()
+                .enumerate()
+                .filter(|(_, &l)| l == me as i32)
+            {
+                let seen = way.iter().any(|&p| {
+                    let (dr, dc) = (
+                        (c / w) as i64 - (p as usize / w) as i64,
+                        (c % w) as i64 - (p as usize % w) as i64,
+                    );
+                    65536 * (dr * dr + dc * dc) <= r2
+                });
+                assert!(seen, "R {radius}, robot {me}: cell {c} is never sensed");
+            }
+            for &p in &way {
+                assert_eq!(
+                    labels.label[p as usize], me as i32,
+                    "a waypoint outside the region"
+                );
+            }
         }
     }
-    assert!(
-        lanes.len() >= 2,
-        "the goals cover two lanes at least: {goals:?}"
-    );
-    for (k, (row, c)) in lanes.iter().enumerate() {
-        let complete = k + 1 < lanes.len();
-        let dir = if k % 2 == 0 { 1 } else { -1 };
-        assert_eq!(
-            c[0],
-            if dir == 1 { 0 } else { 19 },
-            "lane {k} starts at its end"
-        );
-        if complete {
-            assert_eq!(*c.last().unwrap(), if dir == 1 { 19 } else { 0 });
-        }
-        for p in c.windows(2) {
-            let step = (p[1] - p[0]) * dir;
-            assert!(step >= 1 && step <= stride, "waypoints {p:?} in lane {k}");
-        }
-        if k > 0 {
-            let gap = *row as f64 - lanes[k - 1].0 as f64;
-            assert!(
-                gap >= spacing.floor() && gap <= spacing.ceil(),
-                "lanes {gap} rows apart, spacing 2R = {spacing}"
+}
+
+#[test]
+fn lawnmower_senses_every_cell_of_its_region_in_one_sweep() {
+    // open maps (every region convex, so every waypoint reachable): after as many iterations
+    // as the longest sweep has waypoints, with each goal reached, every free cell was sensed
+    use podsearch::scenario::SensingMode;
+    for (case, &radius) in [0.5, 1.0, 1.5, 2.5].iter().enumerate() {
+        for mode in [SensingMode::AtGoal, SensingMode::Swept] {
+            let mut sc = random_scenario(60 + case as u64, 22, 16, 3, 0.0);
+            sc.grid = Grid::new(22, 16);
+            sc.pod = vec![1.0; 22 * 16];
+            sc.params.sensing_radius = radius;
+            sc.params.sensing = mode;
+            sc.params.max_control_steps = 0;
+            let sites: Vec<[i32; 2]> = sc
+                .robots
+                .iter()
+                .map(|&p| podsearch::grid::to_fixed(p))
+                .collect();
+            let mut labels = podsearch::voronoi::LabelField::default();
+            podsearch::voronoi::compute_labels(&sc.grid, &sites, &sc.home_cells(), &mut labels);
+            let longest = (0..sc.robots.len())
+                .map(|me| {
+                    podsearch::strategy::lawnmower_waypoints(&labels, me, radius, &sc.pod).len()
+                })
+                .max()
+                .unwrap();
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.set_strategy(Strategy::Lawnmower).unwrap();
+            for _ in 0..longest {
+                let rec = sim.step().unwrap();
+                assert!(
+                    rec.robots.iter().all(|r| r.reached),
+                    "every waypoint reached"
+                );
+            }
+            let pod = sim.pod().unwrap();
+            let missed = pod.iter().filter(|&&v| v == 1.0).count();
+            assert_eq!(
+                missed, 0,
+                "R {radius}, {mode:?}: {missed} cells never sensed"
             );
         }
     }

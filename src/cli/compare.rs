@@ -36,6 +36,10 @@ pub const SUMMARY: &str = "summary.csv";
 pub const SUMMARY_MD: &str = "summary.md";
 /// The figure.
 pub const FIGURE: &str = "compare.png";
+/// The optimal-search bound against time ([`crate::bound`]), for static targets.
+pub const BOUND: &str = "bound.csv";
+/// Times in [`BOUND`] (and points of the dashed ceiling in the figure).
+pub const BOUND_POINTS: usize = 400;
 /// The folder of the finished pairs' rows.
 pub const RUNS: &str = "runs";
 
@@ -138,8 +142,21 @@ pub struct CompareReport {
     pub reused: usize,
     /// The statistics (a whole sweep only; a shard's are `merge`'s).
     pub summaries: Option<Vec<StrategySummary>>,
+    /// The optimal-search bound at the budget (a whole sweep with static targets).
+    pub bound: Option<compare::BoundSummary>,
     /// The files written.
     pub files: Vec<PathBuf>,
+}
+
+/// What [`write_results`] wrote and computed.
+#[derive(Clone, Debug)]
+pub struct Results {
+    /// The files written.
+    pub files: Vec<PathBuf>,
+    /// Per strategy.
+    pub summaries: Vec<StrategySummary>,
+    /// The bound at the budget, with static targets.
+    pub bound: Option<compare::BoundSummary>,
 }
 
 /// The file of `pair`'s rows in `dir`.
@@ -302,12 +319,15 @@ pub fn compare(
         ran: r.finished,
         reused,
         summaries: None,
+        bound: None,
         files: Vec::new(),
     };
     if manifest.shard == Shard::ALL {
-        let (files, summaries) = write_results(out, sweep, rows)?;
-        report.files = files;
-        report.summaries = Some(summaries);
+        let bound = crate::bound::SearchBound::of(scenario);
+        let res = write_results(out, sweep, rows, bound.as_ref())?;
+        report.files = res.files;
+        report.summaries = Some(res.summaries);
+        report.bound = res.bound;
     } else {
         let text = compare::rows_csv(&rows);
         write_atomic(&out.join(ROWS), text.as_bytes())?;
@@ -319,7 +339,7 @@ pub fn compare(
         };
         write_json(&out.join(SHARD_MANIFEST), &done)?;
         // a whole sweep's results from an earlier invocation would not be this shard's
-        for f in [SUMMARY, FIGURE] {
+        for f in [SUMMARY, SUMMARY_MD, FIGURE, BOUND] {
             let p = out.join(f);
             if p.exists() {
                 std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
@@ -335,32 +355,78 @@ pub fn write_rows(path: &Path, rows: &[Row]) -> Result<()> {
     write_atomic(path, compare::rows_csv(rows).as_bytes())
 }
 
-/// Writes a whole sweep's `compare.csv`, `summary.csv`, `summary.md` and `compare.png` into `dir` from its
-/// rows (in any order: written in canonical order, [`compare::sort_rows`]); returns the files
-/// and the statistics.
+/// Writes a whole sweep's `compare.csv`, `summary.csv`, `summary.md`, `compare.png` and, with
+/// a `bound` (static targets), `bound.csv` into `dir` from its rows (in any order: written in
+/// canonical order, [`compare::sort_rows`]); returns the files and the statistics.
 pub fn write_results(
     dir: &Path,
     sweep: &Sweep,
     mut rows: Vec<Row>,
-) -> Result<(Vec<PathBuf>, Vec<StrategySummary>)> {
+    bound: Option<&crate::bound::SearchBound>,
+) -> Result<Results> {
     compare::sort_rows(sweep, &mut rows);
     let rows_path = dir.join(ROWS);
     let runs = compare::group_runs(sweep, &rows).map_err(|e| Error::format(&rows_path, e))?;
     write_rows(&rows_path, &rows)?;
     drop(rows);
-    let summaries = compare::summarize_runs(sweep, &runs);
+    let summaries = compare::summarize_runs(sweep, &runs, bound);
+    let ceiling = bound.map(|b| b.curve(sweep.time_budget, BOUND_POINTS));
+    let mut files = vec![rows_path];
+    let bound_path = dir.join(BOUND);
+    match (&ceiling, bound) {
+        (Some(curve), Some(b)) => {
+            write_atomic(&bound_path, bound_csv(curve, b).as_bytes())?;
+            files.push(bound_path);
+        }
+        _ if bound_path.exists() => {
+            std::fs::remove_file(&bound_path).map_err(|e| Error::io(&bound_path, e))?
+        }
+        _ => {}
+    }
+    let edge = bound.map(|b| compare::BoundSummary::of(b, sweep.time_budget));
     let summary = dir.join(SUMMARY);
     write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
     let md = dir.join(SUMMARY_MD);
-    write_atomic(&md, summary_markdown(sweep, &summaries).as_bytes())?;
+    write_atomic(
+        &md,
+        summary_markdown(sweep, &summaries, edge.as_ref()).as_bytes(),
+    )?;
     let fig = dir.join(FIGURE);
-    super::with_atomic_path(&fig, |p| figure(p, sweep, &runs))?;
-    Ok((vec![rows_path, summary, md, fig], summaries))
+    super::with_atomic_path(&fig, |p| figure(p, sweep, &runs, ceiling.as_deref()))?;
+    files.extend([summary, md, fig]);
+    Ok(Results {
+        files,
+        summaries,
+        bound: edge,
+    })
+}
+
+/// `bound.csv`'s text: `time,looks,detected_bound`, one line per time of `curve`, after a
+/// comment line on how it was derived.
+fn bound_csv(curve: &[(f64, u64, f64)], b: &crate::bound::SearchBound) -> String {
+    let mut s = format!(
+        "# optimal-search bound (podsearch::bound): looks(t) <= {} t + {} floor(t / {}), best allocation with beta {}\n",
+        b.looks.per_time, b.looks.per_iteration, b.looks.dt, b.beta
+    );
+    s.push_str("time,looks,detected_bound\n");
+    for (t, l, d) in curve {
+        s.push_str(&format!("{t},{l},{d}\n"));
+    }
+    s
+}
+
+/// The bound of the scenario a merge's shards ran, when its file is still where the shards
+/// say and unchanged (same SHA-256); else `None`, and the bound's columns stay empty.
+fn merge_bound(manifest: &ShardManifest) -> Option<crate::bound::SearchBound> {
+    let (sc, digest) = Scenario::load_with_digest(&manifest.scenario).ok()?;
+    (digest == manifest.sweep.scenario_sha256)
+        .then(|| crate::bound::SearchBound::of(&sc))
+        .flatten()
 }
 
 /// Reads the shard directories `dirs`, checks that they are exactly the shards of one sweep
 /// ([`compare::merge`]) and writes the whole sweep's results into `out` ([`write_results`]).
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<StrategySummary>)> {
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Results)> {
     let canon = |p: &Path| std::fs::canonicalize(p).ok();
     let out_c = canon(out);
     if out_c.is_some() && dirs.iter().any(|d| canon(d) == out_c) {
@@ -377,7 +443,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
     }
     if out.is_dir() {
         // a merge writes only the results: another directory's files would mix with them
-        let results = [ROWS, SUMMARY, SUMMARY_MD, FIGURE];
+        let results = [ROWS, SUMMARY, SUMMARY_MD, FIGURE, BOUND];
         let other = std::fs::read_dir(out)
             .map_err(|e| Error::io(out, e))?
             .filter_map(|e| e.ok())
@@ -398,6 +464,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
     let tables: Vec<PathBuf> = dirs.iter().map(|d| d.join(ROWS)).collect();
     admit_tables(&tables)?;
     let mut shards = Vec::with_capacity(dirs.len());
+    let mut bound = None;
     for d in dirs {
         if !d.join(SHARD_MANIFEST).exists() {
             return Err(Error::Usage(format!(
@@ -415,6 +482,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
             )));
         }
         let (rows, rows_sha256) = read_rows_digest(&csv)?;
+        if bound.is_none() {
+            bound = Some(merge_bound(&manifest));
+        }
         shards.push(ShardInput {
             dir: d.clone(),
             rows,
@@ -425,8 +495,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Sweep, Vec<PathBuf>, Vec<S
     let (sweep, rows) = compare::merge(&shards)?;
     drop(shards);
     super::create_dir(out)?;
-    let (files, summaries) = write_results(out, &sweep, rows)?;
-    Ok((sweep, files, summaries))
+    let bound = bound.flatten();
+    let res = write_results(out, &sweep, rows, bound.as_ref())?;
+    Ok((sweep, res))
 }
 
 fn progress_bar(total: u64, done: u64, show: bool) -> indicatif::ProgressBar {
@@ -472,16 +543,32 @@ fn time_cell(t: f64) -> String {
 }
 
 /// The legend of the table's columns.
-const LEGEND: &str = "detected % of the POD mass at 25/50/100 % of T: median [10th-90th percentile] over seeds;\n\
-     T50/T90: median time to 50/90 % (runs that reached it within T; inf: at most half did);\n\
-     dist/mass: team distance at T per detected fraction (cells); target t: median detection time of\n\
-     all runs' hidden targets (detected/hidden); min sep: median of the runs' closest robot-robot\n\
-     distance (cells); close: iterations with two robots under CLOSE cell apart (all runs)\n";
+const LEGEND: &str = "EDT: expected detection time, the integral over [0, T] of 1 - POS(t) (POS, the probability\n\
+     of success: the detected fraction of the probability of containment), median [10th-90th\n\
+     percentile] over seeds; x ceil: the median EDT over the ceiling's (the optimal-search bound,\n\
+     bound.csv; 1.00 would be optimal); p: paired Wilcoxon signed-rank p-value of the EDT against the\n\
+     first strategy, seeds paired; T/8, T/4, T: POS (%) at those times, median [10th-90th];\n\
+     % ceil: median POS at T as a percentage of the ceiling's; look eff: median POS at T over the\n\
+     best allocation of the run's own looks (1: every look where it detects most); T50: median\n\
+     time to 50 % (runs that got there); target t: median detection time of all runs' hidden\n\
+     targets (detected/hidden); min sep: median closest robot-robot distance (cells); close:\n\
+     iterations with two robots under CLOSE cell apart (all runs)\n";
 
-/// The table's heading line: scenario, strategies, seeds, time budget, targets.
-fn table_heading(sweep: &Sweep) -> String {
+/// The table's heading: scenario, strategies, seeds, time budget, targets, and the ceiling.
+fn table_heading(sweep: &Sweep, bound: Option<&compare::BoundSummary>) -> String {
+    let ceiling = match bound {
+        Some(b) => format!(
+            "ceiling (optimal-search bound): EDT {}, POS {:.1} % at T/8 and {:.1} % at T",
+            time_cell(b.edt),
+            b.fraction[0] * 100.0,
+            b.fraction[3] * 100.0
+        ),
+        None => {
+            "no ceiling: the targets move ([pod.motion]), so no optimal-search bound holds".into()
+        }
+    };
     format!(
-        "{}: {} x {} ({}), time budget T = {}, {} per run",
+        "{}: {} x {} ({}), time budget T = {}, {} per run\n{ceiling}",
         sweep.scenario_name,
         plural(sweep.strategies.len(), "strategy", "strategies"),
         plural(sweep.seeds as usize, "seed", "seeds"),
@@ -498,9 +585,13 @@ fn legend() -> String {
 
 /// The statistics as a Markdown table (the cells of [`summary_table`]), with its heading and
 /// legend: what `summary.md` holds.
-pub fn summary_markdown(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
+pub fn summary_markdown(
+    sweep: &Sweep,
+    summaries: &[StrategySummary],
+    bound: Option<&compare::BoundSummary>,
+) -> String {
     let rows = table_cells(sweep, summaries);
-    let mut s = format!("{}\n\n", table_heading(sweep));
+    let mut s = format!("{}\n\n", table_heading(sweep, bound).replace('\n', "\n\n"));
     let line = |r: &[String]| format!("| {} |\n", r.join(" | "));
     s.push_str(&line(&rows[0]));
     s.push_str(&line(&vec!["---".to_string(); rows[0].len()]));
@@ -515,14 +606,18 @@ pub fn summary_markdown(sweep: &Sweep, summaries: &[StrategySummary]) -> String 
     s
 }
 
-/// The statistics as a table for a terminal: a heading line, one line per strategy, and a
-/// legend of the columns.
-pub fn summary_table(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
+/// The statistics as a table for a terminal: a heading, one line per strategy, and a legend
+/// of the columns.
+pub fn summary_table(
+    sweep: &Sweep,
+    summaries: &[StrategySummary],
+    bound: Option<&compare::BoundSummary>,
+) -> String {
     let rows = table_cells(sweep, summaries);
     let widths: Vec<usize> = (0..rows[0].len())
         .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
         .collect();
-    let mut s = format!("{}\n", table_heading(sweep));
+    let mut s = format!("{}\n", table_heading(sweep, bound));
     for r in &rows {
         let cells: Vec<String> = r
             .iter()
@@ -543,30 +638,55 @@ pub fn summary_table(sweep: &Sweep, summaries: &[StrategySummary]) -> String {
     s
 }
 
+/// A p-value for the table: three significant digits, `<1e-4` below that, `-` for none.
+fn p_cell(p: Option<f64>) -> String {
+    match p {
+        None => "-".into(),
+        Some(p) if p < 1e-4 => "<1e-4".into(),
+        Some(p) => format!("{p:.3}"),
+    }
+}
+
 /// The table's cells: a header row, then one row per strategy.
 fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>> {
     let pct = |v: f64| format!("{:.1}", v * 100.0);
+    let spread = |f: &compare::Spread| format!("{} [{}-{}]", pct(f.median), pct(f.p10), pct(f.p90));
     let k = sweep.seeds;
-    let mut rows: Vec<Vec<String>> = vec![vec![
-        "strategy".into(),
-        "25% of T".into(),
-        "50% of T".into(),
-        "100% of T".into(),
-        "T50 (runs)".into(),
-        "T90 (runs)".into(),
-        "dist/mass".into(),
-        "target t (found)".into(),
-        "min sep".into(),
-        "close".into(),
-    ]];
+    let header = [
+        "strategy",
+        "EDT",
+        "x ceil",
+        "p",
+        "T/8",
+        "T/4",
+        "T",
+        "% ceil",
+        "look eff",
+        "T50 (runs)",
+        "target t (found)",
+        "min sep",
+        "close",
+    ];
+    let mut rows: Vec<Vec<String>> = vec![header.iter().map(|h| h.to_string()).collect()];
     for m in summaries {
         let mut line = vec![m.strategy.to_string()];
-        for f in &m.fraction {
-            line.push(format!("{} [{}-{}]", pct(f.median), pct(f.p10), pct(f.p90)));
+        line.push(format!(
+            "{} [{}-{}]",
+            time_cell(m.edt.median),
+            time_cell(m.edt.p10),
+            time_cell(m.edt.p90)
+        ));
+        line.push(m.edt_of_bound.map_or("-".into(), |r| format!("{r:.2}")));
+        line.push(p_cell(m.p_value_edt));
+        for f in [&m.fraction[0], &m.fraction[1], &m.fraction[3]] {
+            line.push(spread(f));
         }
+        line.push(
+            m.fraction_of_bound
+                .map_or("-".into(), |r| format!("{:.1}", r * 100.0)),
+        );
+        line.push(m.look_efficiency.map_or("-".into(), |r| format!("{r:.2}")));
         line.push(format!("{} ({}/{k})", time_cell(m.t50), m.t50_reached));
-        line.push(format!("{} ({}/{k})", time_cell(m.t90), m.t90_reached));
-        line.push(time_cell(m.distance_per_mass));
         line.push(match m.target_time {
             Some(t) => format!(
                 "{} ({}/{})",
@@ -593,7 +713,12 @@ pub const GRID_POINTS: usize = 400;
 /// `compare.png`: the detected fraction against search time up to the budget, per strategy
 /// the median over the seeds (line) and the 10-90 % band (shaded), on a common time grid of
 /// [`GRID_POINTS`] + 1 times (each run's value at `t`: [`compare::value_at`]).
-pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
+pub fn figure(
+    path: &Path,
+    sweep: &Sweep,
+    runs: &[Vec<Row>],
+    ceiling: Option<&[(f64, u64, f64)]>,
+) -> Result<()> {
     figures::register_font();
     let e =
         |e: &dyn std::fmt::Display| Error::format(path, format!("drawing the figure failed: {e}"));
@@ -602,7 +727,7 @@ pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
     let t_end = sweep.time_budget;
     let k = sweep.seeds as usize;
     let title = format!(
-        "{}: detected fraction, {} {}: median and 10-90 % band",
+        "{}: probability of success, {} {}: median and 10-90 % band",
         sweep.scenario_name,
         if k == 1 { "seed" } else { "seeds" },
         seed_range(sweep)
@@ -618,7 +743,7 @@ pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
     chart
         .configure_mesh()
         .x_desc("search time (cells / u_max)")
-        .y_desc("detected fraction of the POD mass")
+        .y_desc("POS: detected fraction of the probability of containment")
         .x_label_formatter(&|v| figures::tick(*v))
         .y_label_formatter(&|v| format!("{:.0}%", v * 100.0))
         .label_style(("sans-serif", 13))
@@ -677,9 +802,28 @@ pub fn figure(path: &Path, sweep: &Sweep, runs: &[Vec<Row>]) -> Result<()> {
                     + PathElement::new(vec![(0, 0), (20, 0)], c.stroke_width(2))
             });
     }
+    if let Some(c) = ceiling {
+        // the ceiling as a step function (its value holds from each time to the next)
+        let steps: Vec<(f64, f64)> = c
+            .windows(2)
+            .flat_map(|w| [(w[0].0, w[0].2), (w[1].0, w[0].2)])
+            .chain(c.last().map(|p| (p.0, p.2)))
+            .map(|(t, v)| (t.min(t_end), v.min(1.0)))
+            .collect();
+        let grey = RGBColor(60, 60, 60);
+        chart
+            .draw_series(DashedLineSeries::new(steps, 9, 6, grey.stroke_width(2)))
+            .map_err(|x| e(&x))?
+            .label("ceiling (optimal-search bound)")
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], grey.stroke_width(2))
+                    + PathElement::new(vec![(12, 0), (20, 0)], grey.stroke_width(2))
+            });
+    }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(SeriesLabelPosition::LowerRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))

@@ -51,6 +51,8 @@ pub(crate) struct Config {
     failures: Vec<Failure>,
     /// Every robot as it started, by id.
     initial: Vec<Robot>,
+    /// The map at the start of the search (the prior; a resumed search's too).
+    prior: Vec<f32>,
     /// The motion model's rates (`[pod.motion]`), uploaded to the backend once.
     motion: Option<MotionRates>,
 }
@@ -63,6 +65,8 @@ pub(crate) struct State {
     initial_mass: f64,
     mass: f64,
     hidden: Vec<HiddenTarget>,
+    /// Looks so far ([`IterationRecord::looks`]).
+    looks: u64,
     history: Vec<IterationRecord>,
     keep_history: Option<usize>,
 }
@@ -92,6 +96,10 @@ pub(crate) struct Workspace {
     homes: Vec<u32>,
     /// The map read back for strategies that read it whole.
     map: Vec<f32>,
+    /// Looks of this iteration ([`IterationRecord::looks`]), and the scratch that counts them.
+    looks: u64,
+    seen: Vec<bool>,
+    seen_cells: Vec<u32>,
 }
 
 /// What [`Simulation::plan`] leaves for the rest of the iteration.
@@ -140,6 +148,7 @@ impl Simulation {
             initial_mass: mass,
             mass,
             hidden: Vec::new(),
+            looks: 0,
             history: Vec::new(),
             keep_history: None,
         };
@@ -272,6 +281,7 @@ impl Simulation {
             strategy: self.strategy.name().into(),
             targets: self.state.hidden.clone(),
             progress: self.strategy.progress(),
+            looks: self.state.looks,
         })
     }
 
@@ -336,6 +346,7 @@ impl Simulation {
         let mut sc = scenario.clone();
         sc.pod.clone_from(&checkpoint.pod);
         let mut sim = Simulation::with_backend(&sc, backend)?;
+        sim.config.prior.clone_from(&scenario.pod);
         sim.set_strategy(strategy)?;
         sim.strategy.restore(&checkpoint.progress);
         let s = &mut sim.state;
@@ -344,6 +355,7 @@ impl Simulation {
         s.initial_mass = checkpoint.initial_mass;
         s.robots.clone_from(&checkpoint.robots);
         s.hidden.clone_from(&checkpoint.targets);
+        s.looks = checkpoint.looks;
         Ok(sim)
     }
 
@@ -593,7 +605,8 @@ impl Simulation {
             .map(|o| o.steps)
             .max()
             .unwrap_or(1);
-        let elapsed = most_steps as f64 * self.config.params.dt;
+        // an iteration lasts at least one control step: sensing takes time (crate::bound)
+        let elapsed = most_steps.max(1) as f64 * self.config.params.dt;
         self.work.flags.clear();
         let n = self.state.robots.len();
         self.work.flags.resize(n, PathFlags::default());
@@ -642,12 +655,14 @@ impl Simulation {
         let plan = self.planned.take().expect("planned");
         let s = &mut self.state;
         s.time += elapsed;
+        s.looks += self.work.looks;
         for t in &mut s.hidden {
             if t.iteration == Some(s.iteration) {
                 t.detected = Some(s.time);
             }
         }
         let targets_found = s.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
+        let cumulative_looks = s.looks;
         let arrivals: Vec<Arrival> = s
             .robots
             .iter()
@@ -667,6 +682,8 @@ impl Simulation {
             detected_fraction: detected_fraction(s.mass, s.initial_mass),
             robots: self.robot_records(),
             targets_found,
+            looks: self.work.looks,
+            cumulative_looks,
             seconds,
         };
         self.state.iteration += 1;
@@ -724,6 +741,7 @@ fn context<'a>(
         team: &config.team,
         robots: &state.robots,
         initial: &config.initial,
+        prior: &config.prior,
         partition: &work.labels,
         iteration: state.iteration,
         fields: &mut work.fields,
@@ -799,6 +817,7 @@ impl Config {
             group_beta,
             failures: scenario.failures.clone(),
             initial,
+            prior: scenario.pod.clone(),
             motion,
         })
     }

@@ -101,7 +101,8 @@ impl Simulation {
             });
             work.next_homes[i] = home_cell(grid, labels, me as i32, end, r.home);
         }
-        elapsed
+        // at least one control step, as an iteration the simulation drives (crate::bound)
+        elapsed.max(self.config.params.dt)
     }
 }
 

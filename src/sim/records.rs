@@ -83,13 +83,15 @@ pub struct Goal {
 pub struct IterationRecord {
     /// Iteration number (0-based).
     pub iteration: u32,
-    /// Duration of the iteration: the most control steps any robot took, times `dt`.
+    /// Duration of the iteration: the most control steps any robot took (at least one), times
+    /// `dt`.
     pub time: f64,
     /// Time since the start of the search, this iteration included.
     pub cumulative_time: f64,
     /// Robots (ids) that failed before this iteration.
     pub failed: Vec<u32>,
-    /// POD mass left after the iteration's sensing.
+    /// Mass of the map left after the iteration's sensing: the probability of containment
+    /// times what is still undetected (the POD map of the scenario file, decayed).
     pub mass: f64,
     /// `max(0, 1 - mass / initial mass)` (motion may add an f32 rounding of mass).
     pub detected_fraction: f64,
@@ -98,6 +100,13 @@ pub struct IterationRecord {
     /// Hidden targets ([`Simulation::hide_targets`]) detected so far, this iteration included.
     #[serde(default)]
     pub targets_found: u32,
+    /// Looks of this iteration: (robot, free cell) pairs sensed, a cell counted once per robot
+    /// ([`crate::bound`]).
+    #[serde(default)]
+    pub looks: u64,
+    /// Looks since the start of the search, this iteration included.
+    #[serde(default)]
+    pub cumulative_looks: u64,
     /// Per stage.
     pub seconds: StageSeconds,
 }
@@ -121,6 +130,9 @@ pub struct Checkpoint {
     /// The hidden targets ([`Simulation::hide_targets`]).
     #[serde(default)]
     pub targets: Vec<HiddenTarget>,
+    /// Looks so far ([`IterationRecord::cumulative_looks`]).
+    #[serde(default)]
+    pub looks: u64,
     /// Per robot id: the strategy's own progress (the lawnmower's next waypoint;
     /// [`crate::strategy::Strategy::progress`]).
     #[serde(default)]

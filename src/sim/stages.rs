@@ -95,6 +95,7 @@ impl Simulation {
     #[doc(hidden)]
     pub fn stage_sensing(&mut self) -> Result<()> {
         let (w, h) = (self.config.grid.width, self.config.grid.height);
+        self.work.looks = 0;
         for g in 0..self.config.group_beta.len() {
             let beta = self.config.group_beta[g];
             let work = &mut self.work;
@@ -117,6 +118,7 @@ impl Simulation {
             }
             if !work.sweeps.is_empty() {
                 self.backend.sense(&work.sweeps, beta)?;
+                self.count_looks();
                 self.detect_targets(g);
             }
         }
@@ -134,6 +136,28 @@ impl Simulation {
         self.backend.mass_blocks(&mut self.work.blocks)?;
         self.state.mass = sensing::total_mass(&self.work.blocks);
         Ok(())
+    }
+
+    /// Adds the looks of the sweeps just sensed: the free cells each sweep saw, once per sweep
+    /// ([`sensing::sweep_cells`], the cells the backends decayed).
+    fn count_looks(&mut self) {
+        let w = self.config.grid.width;
+        let blocked = &self.config.grid.blocked;
+        let work = &mut self.work;
+        for s in &work.sweeps.sweeps {
+            sensing::sweep_cells(
+                w,
+                s,
+                &work.sweeps.points,
+                &mut work.seen,
+                &mut work.seen_cells,
+            );
+            work.looks += work
+                .seen_cells
+                .iter()
+                .filter(|&&c| !blocked[c as usize])
+                .count() as u64;
+        }
     }
 
     /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot of the group,

@@ -1,5 +1,5 @@
 //! [`Lawnmower`]: an exhaustive sweep; each robot mows its own initial Voronoi cell along
-//! boustrophedon lanes.
+//! boustrophedon strips that cover every free cell of it, the strips of most prior mass first.
 
 use super::{Arrival, Choice, PlanContext, Strategy};
 use crate::error::Result;
@@ -38,13 +38,14 @@ impl Strategy for Lawnmower {
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
         let (grid, initial, team) = (ctx.grid, ctx.initial, ctx.team);
+        let pod = ctx.prior;
         let (labels, lanes) = &*self.fixed.get_or_insert_with(|| {
             let sites: Vec<[i32; 2]> = initial.iter().map(|r| to_fixed(r.position)).collect();
             let homes: Vec<u32> = initial.iter().map(|r| r.home).collect();
             let mut labels = LabelField::default();
             voronoi::compute_labels(grid, &sites, &homes, &mut labels);
             let lanes = (0..sites.len())
-                .map(|id| lawnmower_waypoints(&labels, id, team[id].sensing_radius))
+                .map(|id| lawnmower_waypoints(&labels, id, team[id].sensing_radius, pod))
                 .collect();
             (labels, lanes)
         });
@@ -103,66 +104,121 @@ impl Strategy for Lawnmower {
     }
 }
 
-/// [`Lawnmower`]: the boustrophedon waypoints of `D_me` for a sensor of radius
-/// `radius`: lanes are rows `2R` apart (at least one row) starting `R` below the top of the
-/// region's box, the last row added when the lanes would leave it unswept; lanes alternate
-/// direction (left to right first) and along each lane every run of consecutive own cells
-/// gives waypoints `max(1, floor(2R))` cells apart from its first cell to its last (so that a
-/// robot that senses only where it stops, [`crate::sensing::SensingMode::AtGoal`], still
-/// covers the lane).
-pub fn lawnmower_waypoints(labels: &LabelField, me: usize, radius: f64) -> Vec<u32> {
+/// The half-sizes `(rows, cols)` of the largest block of cells a sensor of radius `radius`
+/// at a cell centre covers whole: the cells `(dr, dc)` with `|dr| <= a`, `|dc| <= b` all lie
+/// within the radius (the sensing test, in fixed point: `256^2 (dr^2 + dc^2) <=
+/// radius2_fixed(R)`), of most cells, then fewer rows.
+fn block(radius: f64) -> (usize, usize) {
+    let r2 = crate::sensing::radius2_fixed(radius) as u64;
+    let within = |dr: usize, dc: usize| 65536 * (dr * dr + dc * dc) as u64 <= r2;
+    let mut best = (0, 0);
+    let lim = radius.max(0.0).ceil() as usize + 1;
+    for a in 0..=lim {
+        for b in 0..=lim {
+            let area = (2 * a + 1) * (2 * b + 1);
+            let best_area = (2 * best.0 + 1) * (2 * best.1 + 1);
+            if within(a, b) && (area > best_area || (area == best_area && a < best.0)) {
+                best = (a, b);
+            }
+        }
+    }
+    best
+}
+
+/// [`Lawnmower`]: the waypoints (cells) of `D_me` for a sensor of radius `radius` that sense
+/// every cell of `D_me` when the robot stops at each ([`crate::sensing::SensingMode::AtGoal`];
+/// a swept path through them senses more). The region's box is cut into strips of `2a + 1`
+/// rows, `(a, b)` the largest block a sensor covers whole ([`block`]); in each strip's middle
+/// row every run of own cells gets waypoints `2b + 1` cells apart, from its first cell to its
+/// last. Cells that no waypoint covers (beside obstacles and the region's border) become
+/// waypoints themselves, in their strip. Strips are visited in decreasing prior mass `pod`
+/// (ties: top first), alternating direction (left to right first).
+pub fn lawnmower_waypoints(labels: &LabelField, me: usize, radius: f64, pod: &[f32]) -> Vec<u32> {
     let bx = labels.boxes[me];
-    let mut out = Vec::new();
     if bx.is_empty() {
-        return out;
+        return Vec::new();
     }
     let w = labels.width;
-    let spacing = (2.0 * radius).max(1.0);
-    let stride = spacing.floor() as usize;
-    let mut rows = Vec::new();
-    let height = (bx.r1 - bx.r0 + 1) as f64;
-    let mut y = radius.min(height - 0.5).max(0.5);
-    while y < height {
-        let r = bx.r0 as usize + y.floor() as usize;
-        if rows.last() != Some(&r) {
-            rows.push(r);
+    let (a, b) = block(radius);
+    let (rows, step) = (2 * a + 1, 2 * b + 1);
+    let (r0, r1, c0, c1) = (
+        bx.r0 as usize,
+        bx.r1 as usize,
+        bx.c0 as usize,
+        bx.c1 as usize,
+    );
+    let own = |r: usize, c: usize| labels.label[r * w + c] == me as i32;
+    let strips = (r1 - r0) / rows + 1;
+    // per strip: its waypoints (row, col)
+    let mut points: Vec<Vec<(usize, usize)>> = vec![Vec::new(); strips];
+    for (k, strip) in points.iter_mut().enumerate() {
+        let r = (r0 + k * rows + a).min(r1);
+        let mut c = c0;
+        while c <= c1 {
+            if !own(r, c) {
+                c += 1;
+                continue;
+            }
+            let start = c;
+            while c <= c1 && own(r, c) {
+                c += 1;
+            }
+            let end = c - 1;
+            let mut cols: Vec<usize> = (start..=end).step_by(step).collect();
+            if cols.last() != Some(&end) {
+                cols.push(end);
+            }
+            strip.extend(cols.into_iter().map(|col| (r, col)));
         }
-        y += spacing;
     }
-    let last = bx.r1 as usize;
-    if (rows.last().copied().unwrap_or(0) as f64 + 0.5 + radius) < (last + 1) as f64
-        && rows.last() != Some(&last)
-    {
-        rows.push(last);
-    }
-    for (k, &r) in rows.iter().enumerate() {
-        let mut runs: Vec<(usize, usize)> = Vec::new();
-        let mut start: Option<usize> = None;
-        for c in bx.c0 as usize..=bx.c1 as usize + 1 {
-            let own = c <= bx.c1 as usize && labels.label[r * w + c] == me as i32;
-            match (own, start) {
-                (true, None) => start = Some(c),
-                (false, Some(s)) => {
-                    runs.push((s, c - 1));
-                    start = None;
+    // the cells no waypoint covers become waypoints (row-major: each then covers what it can)
+    let r2 = crate::sensing::radius2_fixed(radius) as i64;
+    let reach = radius.max(0.0).ceil() as i64;
+    let (bw, bh) = (c1 - c0 + 1, r1 - r0 + 1);
+    let mut covered = vec![false; bw * bh];
+    let cover = |covered: &mut Vec<bool>, (r, c): (usize, usize)| {
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                if rr < r0 as i64 || rr > r1 as i64 || cc < c0 as i64 || cc > c1 as i64 {
+                    continue;
                 }
-                _ => {}
+                if 65536 * (dr * dr + dc * dc) <= r2 {
+                    covered[(rr as usize - r0) * bw + (cc as usize - c0)] = true;
+                }
             }
         }
-        let reverse = k % 2 == 1;
-        if reverse {
-            runs.reverse();
-        }
-        for (a, b) in runs {
-            let mut cols: Vec<usize> = (a..=b).step_by(stride).collect();
-            if cols.last() != Some(&b) {
-                cols.push(b);
+    };
+    for p in points.iter().flatten() {
+        cover(&mut covered, *p);
+    }
+    for r in r0..=r1 {
+        for c in c0..=c1 {
+            if own(r, c) && !covered[(r - r0) * bw + (c - c0)] {
+                cover(&mut covered, (r, c));
+                points[(r - r0) / rows].push((r, c));
             }
-            if reverse {
-                cols.reverse();
-            }
-            out.extend(cols.into_iter().map(|c| (r * w + c) as u32));
         }
+    }
+    // strips by decreasing prior mass, alternating direction
+    let mass = |k: usize| -> f64 {
+        let (ra, rb) = (r0 + k * rows, (r0 + (k + 1) * rows - 1).min(r1));
+        (ra..=rb)
+            .flat_map(|r| (c0..=c1).map(move |c| (r, c)))
+            .filter(|&(r, c)| own(r, c))
+            .map(|(r, c)| pod.get(r * w + c).copied().unwrap_or(0.0) as f64)
+            .sum()
+    };
+    let mut order: Vec<(usize, f64)> = (0..strips).map(|k| (k, mass(k))).collect();
+    order.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    let mut out = Vec::new();
+    for (n, &(k, _)) in order.iter().enumerate() {
+        let strip = &mut points[k];
+        strip.sort_by_key(|&(r, c)| (c, r));
+        if n % 2 == 1 {
+            strip.reverse();
+        }
+        out.extend(strip.iter().map(|&(r, c)| (r * w + c) as u32));
     }
     out
 }

@@ -138,6 +138,8 @@ pub struct PlanContext<'a> {
     pub robots: &'a [Robot],
     /// Every robot of the scenario as it started, by id.
     pub initial: &'a [Robot],
+    /// The map at the start of the search (the prior), row-major; the same after a resume.
+    pub prior: &'a [f32],
     /// The Voronoi partition of the current positions (active robot `i` owns label `i`).
     pub partition: &'a LabelField,
     /// The iteration (0-based).
@@ -305,9 +307,9 @@ impl BuiltIn {
         match self {
             BuiltIn::VoronoiMc => ("voronoi-mc", "the paper: the best reachable Monte Carlo sample of the map in the robot's Voronoi cell"),
             BuiltIn::VoronoiArgmax => ("voronoi-argmax", "the exact maximum of the map in the robot's Voronoi cell"),
-            BuiltIn::Lawnmower => ("lawnmower", "a boustrophedon sweep of the robot's initial Voronoi cell, lanes 2R apart"),
+            BuiltIn::Lawnmower => ("lawnmower", "a boustrophedon sweep that senses every cell of the robot's initial Voronoi cell, strips of most prior mass first"),
             BuiltIn::Lloyd => ("lloyd", "the free cell of the Voronoi cell nearest its map-weighted centroid (coverage)"),
-            BuiltIn::Greedy => ("greedy", "the reachable cell of highest map value in the whole free space"),
+            BuiltIn::Greedy => ("greedy", "in turn, the reachable cell of highest map value in the free space whose footprint no earlier robot claimed"),
             BuiltIn::Random => ("random", "a uniformly random reachable free cell"),
         }
     }

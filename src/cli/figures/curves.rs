@@ -61,7 +61,7 @@ pub fn detected_fraction(
     chart
         .configure_mesh()
         .x_desc("search time (cells / u_max); dots = ends of iterations")
-        .y_desc("detected fraction of the POD mass")
+        .y_desc("POS: detected fraction of the probability of containment")
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| format!("{:.0}%", v * 100.0))
         .label_style(("sans-serif", 13))

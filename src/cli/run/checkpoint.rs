@@ -48,6 +48,9 @@ pub(super) struct CheckpointHeader {
     /// Per robot id: the strategy's own progress.
     #[serde(default)]
     progress: Vec<u32>,
+    /// Looks so far.
+    #[serde(default)]
+    looks: u64,
 }
 
 /// A hidden target in `checkpoint.bin` (its detection time as bits).
@@ -133,6 +136,7 @@ pub(super) fn write_checkpoint(
             })
             .collect(),
         progress: ck.progress.clone(),
+        looks: ck.looks,
     };
     let json = serde_json::to_vec(&head).expect("serialisable");
     let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
@@ -275,6 +279,7 @@ fn restore(head: &CheckpointHeader, floats: Vec<f32>, cells: usize) -> (Checkpoi
             })
             .collect(),
         progress: head.progress.clone(),
+        looks: head.looks,
     };
     (ck, mid)
 }

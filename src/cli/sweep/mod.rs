@@ -46,6 +46,7 @@ mod rows;
 mod runs;
 mod shards;
 mod stats;
+mod wilcoxon;
 
 pub use rows::{check_row, check_run, parse_rows, rows_csv, Row, CSV_HEADER, FRACTION_SLACK};
 pub use runs::{min_separation, run_pair, run_pairs, RunsDone};
@@ -54,12 +55,14 @@ pub use stats::{
     detection_times, group_runs, median, percentile, sort_rows, summarize, summarize_runs,
     summary_csv, time_to, value_at, Counted, Spread, StrategySummary, SUMMARY_HEADER,
 };
+pub use stats::{edt, BoundSummary};
+pub use wilcoxon::signed_rank_p;
 
 use crate::error::{Error, Result};
 use std::str::FromStr;
 
 /// The fractions of the time budget at which [`summarize`] reports the detected fraction.
-pub const BUDGET_FRACTIONS: [f64; 3] = [0.25, 0.5, 1.0];
+pub const BUDGET_FRACTIONS: [f64; 4] = [0.125, 0.25, 0.5, 1.0];
 
 /// A robot-robot distance below this (in cells) is a close encounter.
 pub const CLOSE_ENCOUNTER: f64 = 1.0;
@@ -384,11 +387,12 @@ mod tests {
             distance: 1e-300,
             min_separation: f64::INFINITY,
             targets_found: 3,
+            looks: 12,
         };
         let back = Row::parse(&r.csv_line()).unwrap();
         assert_eq!(back, r);
         assert_eq!(back.time.to_bits(), r.time.to_bits());
-        assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0").is_err());
+        assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0,0").is_err());
         let text = rows_csv(&[r.clone(), r.clone()]);
         assert_eq!(
             parse_rows(&text, Path::new("t.csv")).unwrap(),

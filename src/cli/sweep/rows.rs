@@ -28,18 +28,20 @@ pub struct Row {
     pub min_separation: f64,
     /// Hidden targets detected so far.
     pub targets_found: u32,
+    /// Looks made so far ([`crate::sim::IterationRecord::cumulative_looks`]).
+    pub looks: u64,
 }
 
 /// The header of `compare.csv` (and of every pair's file).
 pub const CSV_HEADER: &str =
-    "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found";
+    "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found,looks";
 
 impl Row {
     /// The row as a CSV line (no newline); floating-point values in Rust's shortest form
     /// that parses back to the same bits (`inf` for infinity).
     pub fn csv_line(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{}",
             self.strategy,
             self.seed,
             self.iteration,
@@ -47,15 +49,16 @@ impl Row {
             self.detected_fraction,
             self.distance,
             self.min_separation,
-            self.targets_found
+            self.targets_found,
+            self.looks
         )
     }
 
     /// Parses [`Row::csv_line`]'s form.
     pub fn parse(line: &str) -> std::result::Result<Row, String> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 8 {
-            return Err(format!("{} fields, expected 8 ({CSV_HEADER})", f.len()));
+        if f.len() != 9 {
+            return Err(format!("{} fields, expected 9 ({CSV_HEADER})", f.len()));
         }
         let num = |i: usize, name: &str| -> std::result::Result<f64, String> {
             let v: f64 = f[i]
@@ -84,6 +87,9 @@ impl Row {
             targets_found: f[7]
                 .parse()
                 .map_err(|_| format!("targets_found `{}` is not an unsigned integer", f[7]))?,
+            looks: f[8]
+                .parse()
+                .map_err(|_| format!("looks `{}` is not an unsigned integer", f[8]))?,
         })
     }
 
@@ -138,7 +144,7 @@ pub const FRACTION_SLACK: f64 = 1e-6;
 /// driven or found; times finite and non-decreasing; the detected fraction in `[0, 1]` and
 /// non-decreasing (up to [`FRACTION_SLACK`]); the distance finite, `>= 0` and non-decreasing;
 /// the closest separation `>= 0` (or `inf`); targets found at most `targets` and
-/// non-decreasing.
+/// non-decreasing; looks non-decreasing.
 pub fn check_row(r: &Row, prev: Option<&Row>, targets: usize) -> std::result::Result<(), String> {
     use crate::scenario::input::num;
     let at = || format!("{}: iteration {}", r.pair().stem(), r.iteration);
@@ -171,11 +177,15 @@ pub fn check_row(r: &Row, prev: Option<&Row>, targets: usize) -> std::result::Re
             num(r.detected_fraction),
             num(r.distance)
         )),
-        None if r.targets_found != 0 => {
-            bad(format!("{} targets found at the start", r.targets_found))
-        }
-        Some(p) if r.time < p.time || r.targets_found < p.targets_found => {
-            Err(format!("{}: goes back in time or in targets found", at()))
+        None if r.targets_found != 0 || r.looks != 0 => bad(format!(
+            "{} targets found and {} looks at the start",
+            r.targets_found, r.looks
+        )),
+        Some(p) if r.time < p.time || r.targets_found < p.targets_found || r.looks < p.looks => {
+            Err(format!(
+                "{}: goes back in time, targets found or looks",
+                at()
+            ))
         }
         Some(p) if r.distance < p.distance => bad(format!(
             "distance {} after {}",

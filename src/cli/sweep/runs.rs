@@ -76,6 +76,7 @@ pub fn run_pair(
         distance: 0.0,
         min_separation: min_separation(&start),
         targets_found: 0,
+        looks: 0,
     }];
     let mut distance = 0.0;
     for _ in 0..iteration_cap(sweep.time_budget, sc.params.dt) {
@@ -87,11 +88,12 @@ pub fn run_pair(
         }
         let rec = sim.step().map_err(ctx)?;
         distance += rec.robots.iter().map(|r| r.distance).sum::<f64>();
-        let (iteration, time, fraction, found) = (
+        let (iteration, time, fraction, found, looks) = (
             rec.iteration,
             rec.cumulative_time,
             rec.detected_fraction,
             rec.targets_found,
+            rec.cumulative_looks,
         );
         rows.push(Row {
             strategy: pair.strategy.clone(),
@@ -102,6 +104,7 @@ pub fn run_pair(
             distance,
             min_separation: min_separation(sim.paths()),
             targets_found: found,
+            looks,
         });
     }
     Ok(Some(rows))

@@ -156,6 +156,48 @@ pub fn value_at(rows: &[Row], t: f64, get: impl Fn(&Row) -> f64) -> f64 {
     }
 }
 
+/// A run's expected detection time up to `budget`: `integral over [0, budget] of (1 - P(t))
+/// dt`, `P(t)` the detected fraction at `t` as [`value_at`] reads it (the last row with
+/// `time <= t`).
+pub fn edt(rows: &[Row], budget: f64) -> f64 {
+    let (mut e, mut prev_t, mut prev_p) = (0.0, 0.0, 0.0);
+    for r in rows {
+        let t = r.time.min(budget);
+        if t > prev_t {
+            e += (1.0 - prev_p) * (t - prev_t);
+            prev_t = t;
+        }
+        if r.time > budget {
+            break;
+        }
+        prev_p = r.detected_fraction;
+    }
+    if budget > prev_t {
+        e += (1.0 - prev_p) * (budget - prev_t);
+    }
+    e
+}
+
+/// The optimal-search bound of a sweep's scenario ([`crate::bound::SearchBound`]) at the
+/// budget: what `summary.csv` compares every strategy with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundSummary {
+    /// The bound's expected detection time up to the budget (no strategy's is lower).
+    pub edt: f64,
+    /// The bound's detected fraction at the [`BUDGET_FRACTIONS`] of the budget.
+    pub fraction: [f64; 4],
+}
+
+impl BoundSummary {
+    /// The summary of `bound` for time budget `budget`.
+    pub fn of(bound: &crate::bound::SearchBound, budget: f64) -> BoundSummary {
+        BoundSummary {
+            edt: bound.edt(budget),
+            fraction: BUDGET_FRACTIONS.map(|f| bound.at(f * budget).1),
+        }
+    }
+}
+
 /// The time of a run's first row up to `budget` whose detected fraction reaches `level`
 /// (`inf` when none does).
 pub fn time_to(rows: &[Row], level: f64, budget: f64) -> f64 {
@@ -172,8 +214,23 @@ pub struct StrategySummary {
     pub strategy: String,
     /// Runs (seeds).
     pub n_seeds: usize,
-    /// Detected fraction at 25 %, 50 % and 100 % of the time budget ([`BUDGET_FRACTIONS`]).
-    pub fraction: [Spread; 3],
+    /// Detected fraction at 12.5 %, 25 %, 50 % and 100 % of the time budget
+    /// ([`BUDGET_FRACTIONS`]).
+    pub fraction: [Spread; 4],
+    /// Expected detection time up to the budget ([`edt`]).
+    pub edt: Spread,
+    /// The paired Wilcoxon signed-rank p-value of the runs' EDT against the first strategy's,
+    /// seeds paired ([`super::signed_rank_p`]); `None` for the first strategy and where every
+    /// pair is equal.
+    pub p_value_edt: Option<f64>,
+    /// Median over the runs of the detected fraction at the budget divided by the best
+    /// allocation of the looks the run made ([`crate::bound::SearchBound::detected`]): below 1
+    /// a strategy looked in the wrong places. `None` without a bound (a motion model).
+    pub look_efficiency: Option<f64>,
+    /// The median EDT divided by the bound's (at least 1). `None` without a bound.
+    pub edt_of_bound: Option<f64>,
+    /// The median fraction at the budget divided by the bound's there (at most 1).
+    pub fraction_of_bound: Option<f64>,
     /// Median time to 50 % of the mass (`inf` when at most half of the runs got there).
     pub t50: f64,
     /// Runs that reached 50 % within the budget.
@@ -223,20 +280,46 @@ pub fn sort_rows(sweep: &Sweep, rows: &mut [Row]) {
 
 /// The statistics of every strategy of `sweep` (in its order) from the rows of all its pairs
 /// (see the module documentation for the definitions).
-pub fn summarize(sweep: &Sweep, rows: &[Row]) -> std::result::Result<Vec<StrategySummary>, String> {
-    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?))
+pub fn summarize(
+    sweep: &Sweep,
+    rows: &[Row],
+    bound: Option<&crate::bound::SearchBound>,
+) -> std::result::Result<Vec<StrategySummary>, String> {
+    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?, bound))
 }
 
 /// [`summarize`] of the runs [`group_runs`] made (checked, in [`Sweep::pairs`] order).
-pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> {
+pub fn summarize_runs(
+    sweep: &Sweep,
+    runs: &[Vec<Row>],
+    bound: Option<&crate::bound::SearchBound>,
+) -> Vec<StrategySummary> {
     let t = sweep.time_budget;
     let k = sweep.seeds as usize;
+    let edts: Vec<f64> = runs.iter().map(|r| edt(r, t)).collect();
+    let ceiling = bound.map(|b| BoundSummary::of(b, t));
     sweep
         .strategies
         .iter()
         .enumerate()
         .map(|(s, strategy)| {
             let runs = &runs[s * k..(s + 1) * k];
+            let own_edt = &edts[s * k..(s + 1) * k];
+            let edt = Spread::of(own_edt);
+            let p_value_edt = (s > 0)
+                .then(|| super::signed_rank_p(own_edt, &edts[..k]))
+                .flatten();
+            let efficiency: Vec<f64> = bound
+                .map(|b| {
+                    runs.iter()
+                        .filter_map(|r| {
+                            let best = b.detected(value_at(r, t, |x| x.looks as f64) as u64);
+                            let got = value_at(r, t, |x| x.detected_fraction);
+                            (best > 0.0).then(|| got / best)
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
             let fraction = BUDGET_FRACTIONS.map(|f| {
                 let v: Vec<f64> = runs
                     .iter()
@@ -281,7 +364,12 @@ pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> 
             StrategySummary {
                 strategy: strategy.clone(),
                 n_seeds: runs.len(),
+                edt_of_bound: ceiling.as_ref().map(|c| edt.median / c.edt),
+                fraction_of_bound: ceiling.as_ref().map(|c| fraction[3].median / c.fraction[3]),
                 fraction,
+                edt,
+                p_value_edt,
+                look_efficiency: median(&efficiency),
                 t50,
                 t50_reached,
                 t90,
@@ -299,6 +387,8 @@ pub fn summarize_runs(sweep: &Sweep, runs: &[Vec<Row>]) -> Vec<StrategySummary> 
 
 /// The header of `summary.csv`.
 pub const SUMMARY_HEADER: &str = "strategy,n_seeds,\
+edt_median,edt_p10,edt_p90,p_value_edt,edt_of_bound,fraction_100_of_bound,look_efficiency,\
+fraction_12_median,fraction_12_p10,fraction_12_p90,\
 fraction_25_median,fraction_25_p10,fraction_25_p90,\
 fraction_50_median,fraction_50_p10,fraction_50_p90,\
 fraction_100_median,fraction_100_p10,fraction_100_p90,\
@@ -306,13 +396,27 @@ t50_median,t50_reached,t90_median,t90_reached,distance_per_mass_median,\
 target_time_median,targets_detected,targets_hidden,min_separation_median,close_encounters";
 
 /// `summary.csv`'s text: [`SUMMARY_HEADER`], then one line per strategy (floating-point
-/// values as in [`Row::csv_line`]; `target_time_median` empty without hidden targets).
+/// values as in [`Row::csv_line`]; `target_time_median` empty without hidden targets;
+/// `p_value_edt` empty for the first strategy, the bound's columns without a bound).
 pub fn summary_csv(summaries: &[StrategySummary]) -> String {
     let mut s = String::new();
     s.push_str(SUMMARY_HEADER);
     s.push('\n');
     for m in summaries {
-        let _ = write!(s, "{},{}", m.strategy, m.n_seeds);
+        let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+        let _ = write!(
+            s,
+            "{},{},{},{},{},{},{},{},{}",
+            m.strategy,
+            m.n_seeds,
+            m.edt.median,
+            m.edt.p10,
+            m.edt.p90,
+            opt(m.p_value_edt),
+            opt(m.edt_of_bound),
+            opt(m.fraction_of_bound),
+            opt(m.look_efficiency)
+        );
         for f in &m.fraction {
             let _ = write!(s, ",{},{},{}", f.median, f.p10, f.p90);
         }
