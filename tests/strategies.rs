@@ -464,3 +464,54 @@ fn the_readme_table_lists_the_registry_in_order() {
         assert!(!summary.is_empty(), "{name}: a summary");
     }
 }
+
+#[test]
+fn ergodic_time_share_near_two_hot_spots_follows_their_mass() {
+    // beta = 1: sensing detects nothing, the map stays the prior, and spectral multiscale
+    // coverage should spend time near each hot spot in proportion to its mass (2 : 1)
+    use podsearch::scenario::{gaussian_pod, Gaussian};
+    let grid = Grid::new(40, 24);
+    let spots = [
+        Gaussian {
+            x: 10.0,
+            y: 12.0,
+            sigma: 2.5,
+            weight: 2.0,
+        },
+        Gaussian {
+            x: 30.0,
+            y: 12.0,
+            sigma: 2.5,
+            weight: 1.0,
+        },
+    ];
+    let pod = gaussian_pod(&grid, &spots, 0.0);
+    let mut params = podsearch::SearchParams {
+        beta: 1.0,
+        ..Default::default()
+    };
+    params.samples = 10;
+    let sc = Scenario::new(grid, pod, vec![[19.5, 3.5], [20.5, 20.5]], params);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.set_strategy(Strategy::Ergodic).unwrap();
+    let (mut near, mut steps) = ([0.0f64; 2], 0usize);
+    for _ in 0..600 {
+        let rec = sim.step().unwrap().clone();
+        for r in &rec.robots {
+            for (k, s) in spots.iter().enumerate() {
+                let d = ((r.end[0] - s.x).powi(2) + (r.end[1] - s.y).powi(2)).sqrt();
+                if d <= 6.0 {
+                    near[k] += rec.time;
+                }
+            }
+            steps += 1;
+        }
+    }
+    let share = near[0] / (near[0] + near[1]);
+    eprintln!("ergodic: {share:.3} of the time near either hot spot is near the heavier one");
+    assert!(near[0] + near[1] > 0.0 && steps > 0);
+    assert!(
+        (0.55..=0.8).contains(&share),
+        "time near the heavier spot {share:.3} of the time near either (mass share 2/3)"
+    );
+}

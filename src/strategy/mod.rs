@@ -10,10 +10,11 @@
 //! |---|---|---|
 //! | [`VoronoiMc`] (`voronoi-mc`) | the best reachable Monte Carlo sample of `M` over `D_i` (paper) | `D_i` |
 //! | [`VoronoiArgmax`] (`voronoi-argmax`) | the exact maximum of `M` over `D_i` (ties: lowest cell index) | `D_i` |
-//! | [`Lawnmower`] (`lawnmower`) | the next waypoint (`2R` apart) of a boustrophedon sweep, lanes `2R` apart, of its initial cell | its initial `D_i` |
+//! | [`Lawnmower`] (`lawnmower`) | the next waypoint of a boustrophedon sweep of its initial cell that senses every cell of it ([`lawnmower_waypoints`]), strips of most prior mass first | its initial `D_i` |
 //! | [`Lloyd`] (`lloyd`) | the free cell of `D_i` nearest the `M`-weighted centroid of `D_i` | `D_i` |
-//! | [`Greedy`] (`greedy`) | the reachable cell of highest `M` in the whole free space | free space |
+//! | [`Greedy`] (`greedy`) | in turn, the reachable cell of highest `M` in the free space whose footprint touches none claimed before | free space |
 //! | [`Random`] (`random`) | a uniformly random reachable free cell | free space |
+//! | [`Ergodic`] (`ergodic`) | the reachable cell one iteration's travel along the spectral multiscale coverage feedback (Mathew and Mezic 2011) over the current map | free space |
 //!
 //! # Writing a strategy
 //! [`Strategy::plan`] gets a [`PlanContext`]: the grid, the parameters, the active robots, the
@@ -24,6 +25,7 @@
 //! cells, senses and records; it never asks which strategy it runs.
 
 mod cells;
+mod ergodic;
 mod greedy;
 mod lawnmower;
 mod lloyd;
@@ -32,6 +34,7 @@ mod voronoi_argmax;
 mod voronoi_mc;
 
 pub use cells::{free_cells, free_space_labels};
+pub use ergodic::{Ergodic, ERGODIC_HOP_STEPS, ERGODIC_MODES};
 pub use greedy::{greedy_order, Greedy};
 pub use lawnmower::{lawnmower_waypoints, Lawnmower};
 pub use lloyd::{centroid_order, weighted_centroid, Lloyd};
@@ -280,17 +283,20 @@ pub enum BuiltIn {
     Greedy,
     /// No partition: random reachable goals in free space.
     Random,
+    /// No partition: spectral multiscale (ergodic) coverage of the current map.
+    Ergodic,
 }
 
 impl BuiltIn {
     /// Every built-in strategy, in the order `compare` lists them.
-    pub const ALL: [BuiltIn; 6] = [
+    pub const ALL: [BuiltIn; 7] = [
         BuiltIn::VoronoiMc,
         BuiltIn::VoronoiArgmax,
         BuiltIn::Lawnmower,
         BuiltIn::Lloyd,
         BuiltIn::Greedy,
         BuiltIn::Random,
+        BuiltIn::Ergodic,
     ];
 
     /// The name (`voronoi-mc`, ...).
@@ -311,6 +317,7 @@ impl BuiltIn {
             BuiltIn::Lloyd => ("lloyd", "the free cell of the Voronoi cell nearest its map-weighted centroid (coverage)"),
             BuiltIn::Greedy => ("greedy", "in turn, the reachable cell of highest map value in the free space whose footprint no earlier robot claimed"),
             BuiltIn::Random => ("random", "a uniformly random reachable free cell"),
+            BuiltIn::Ergodic => ("ergodic", "spectral multiscale coverage (Mathew and Mezic 2011): time spent in proportion to the map's mass"),
         }
     }
 
@@ -328,6 +335,7 @@ impl BuiltIn {
             BuiltIn::Lloyd => Box::new(Lloyd),
             BuiltIn::Greedy => Box::new(Greedy::default()),
             BuiltIn::Random => Box::new(Random::default()),
+            BuiltIn::Ergodic => Box::new(Ergodic::default()),
         }
     }
 }
