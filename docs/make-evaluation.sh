@@ -26,3 +26,21 @@ for name in "${scenarios[@]}"; do
   # the optimal-search bound (static targets only)
   if [ -f "$tmp/$name/bound.csv" ]; then cp "$tmp/$name/bound.csv" "docs/evaluation/$name/"; fi
 done
+
+# Sensitivity (compare --sweep): the EDT of four strategies against beta, the sensing radius and
+# the team size on two maps, 8 seeds each, into docs/evaluation/sensitivity/<map>/<key>/.
+if [ $# -eq 0 ]; then
+  for name in paper-30x30-random room-64; do
+    for sweep in search.beta=0.05,0.2,0.5,0.8 search.sensing_radius=0.5,1,1.5,2.5 robots.random=2,4,8,16; do
+      key="${sweep%%=*}"
+      echo "== sensitivity: $name $key"
+      "$bin" compare "large-scenarios/$name.toml" --seeds 8 --quiet \
+        --strategies voronoi-mc,lawnmower,greedy,ergodic --sweep "$sweep" \
+        --out "$tmp/sens-$name-$key" | tail -n 1
+      dest="docs/evaluation/sensitivity/$name/$key"
+      rm -rf "$dest"
+      mkdir -p "$dest"
+      cp "$tmp/sens-$name-$key/sweep.csv" "$tmp/sens-$name-$key/sweep.png" "$dest/"
+    done
+  done
+fi

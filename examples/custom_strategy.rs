@@ -63,6 +63,7 @@ fn main() -> Result<()> {
         seeds: 4,
         targets: 50,
         time_budget: sweep::time_budget(&sc.params, Some(375.0))?,
+        overrides: Vec::new(),
     };
     let manifest = ShardManifest::new(path, sweep, "cpu".into(), Shard::ALL);
     let out = std::env::temp_dir().join("podsearch-custom-strategy");

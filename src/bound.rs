@@ -141,9 +141,13 @@ impl Allocation {
             hi = lo;
             lo = top - 2.0 * (top - lo);
         }
+        // once the bracket is narrower than one look's factor (ln(1/beta)), it holds at most
+        // one gain of each cell: the `looks - count(hi)` largest next gains are in it, and
+        // `mass` takes exactly those
+        let step = -self.beta.ln();
         for _ in 0..200 {
             let mid = 0.5 * (lo + hi);
-            if mid <= lo || mid >= hi {
+            if mid <= lo || mid >= hi || hi - lo < 0.5 * step {
                 break;
             }
             if self.count(mid, cells) <= looks {
@@ -228,6 +232,8 @@ pub struct LookBound {
     pub dt: f64,
     /// Per robot: its radius (with the rounding allowance) and speed limit.
     pub(crate) reach: Vec<(f64, f64)>,
+    /// Per robot: `(s, F(R + s/2))` for the piece lengths [`LookBound::distinct`] tries.
+    pieces: Vec<Vec<(f64, f64)>>,
     /// Free cells of the grid (no team looks at more).
     free: u64,
 }
@@ -262,11 +268,24 @@ impl LookBound {
                 }
             }
         }
+        let pieces = reach
+            .iter()
+            .map(|&(r, _)| {
+                [0.5, 1.0, 2.0, 4.0, 8.0, 16.0]
+                    .iter()
+                    .map(|&k| {
+                        let s = k * r.max(0.25);
+                        (s, disc_capacity(r + s / 2.0) as f64)
+                    })
+                    .collect()
+            })
+            .collect();
         LookBound {
             per_time,
             per_iteration,
             dt,
             reach,
+            pieces,
             free: scenario.grid.free_cells() as u64,
         }
     }
@@ -277,15 +296,11 @@ impl LookBound {
     /// any `s > 0` (the best of a few), summed over the robots, at most the free cells.
     pub fn distinct(&self, t: f64) -> u64 {
         let mut total = 0u64;
-        for &(r, u) in &self.reach {
+        for (&(_, u), pieces) in self.reach.iter().zip(&self.pieces) {
             let length = u * t.max(0.0);
-            let best = [0.5, 1.0, 2.0, 4.0, 8.0, 16.0]
+            let best = pieces
                 .iter()
-                .map(|&k| {
-                    let s = k * r.max(0.25);
-                    let pieces = (length / s).ceil().max(1.0);
-                    disc_capacity(r + s / 2.0) as f64 * pieces
-                })
+                .map(|&(s, f)| f * (length / s).ceil().max(1.0))
                 .fold(f64::INFINITY, f64::min);
             total = total.saturating_add(best as u64);
         }
@@ -298,6 +313,9 @@ impl LookBound {
         (self.per_time * t + self.per_iteration * iterations).floor() as u64
     }
 }
+
+/// Times on the bound curve that `compare` writes (`bound.csv`) and integrates (its EDT).
+pub const CURVE_POINTS: usize = 400;
 
 /// The optimal-search bound of a scenario: looks and detected fraction against time.
 #[derive(Clone, Debug)]
@@ -425,11 +443,16 @@ impl SearchBound {
     /// The expected detection time of the bound up to `budget`: `integral (1 - P(t)) dt` with
     /// `P` taken at the end of each step of the curve (so no strategy's EDT is below it).
     pub fn edt(&self, budget: f64) -> f64 {
-        let c = self.curve(budget, 400);
-        c.windows(2)
-            .map(|w| (1.0 - w[1].2) * (w[1].0 - w[0].0))
-            .sum()
+        curve_edt(&self.curve(budget, CURVE_POINTS))
     }
+}
+
+/// The EDT of a bound curve ([`SearchBound::curve`]): `sum (1 - P(t_{k+1})) (t_{k+1} - t_k)`.
+pub fn curve_edt(curve: &[(f64, u64, f64)]) -> f64 {
+    curve
+        .windows(2)
+        .map(|w| (1.0 - w[1].2) * (w[1].0 - w[0].0))
+        .sum()
 }
 
 #[cfg(test)]

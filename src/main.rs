@@ -128,6 +128,11 @@ struct CompareArgs {
     /// No progress bar and no notes on stderr (the table still goes to stdout).
     #[arg(long)]
     quiet: bool,
+    /// A sensitivity study: the compare once per value of KEY (`search.NAME` or
+    /// `robots.random`), each in OUT/KEY=V/, then OUT/sweep.csv and OUT/sweep.png (EDT
+    /// against the value per strategy).
+    #[arg(long, value_name = "KEY=V1,V2,...")]
+    sweep: Option<String>,
 }
 
 /// The arguments of `podsearch merge`.
@@ -154,72 +159,81 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
 /// `podsearch compare`: the sweep from the options and the scenario, its shard run
 /// ([`output::compare::compare`]), then the table (a whole sweep) or a note (a shard).
 fn cmd_compare(a: CompareArgs) -> Result<()> {
-    let CompareArgs {
-        scenario,
-        strategies,
-        seeds,
-        targets,
-        time_budget,
-        out,
-        shard,
-        backend,
-        jobs,
-        quiet,
-    } = a;
-    let strategies = strategy_names(strategies.as_deref())?;
-    let shard = match &shard {
+    use podsearch::cli::sensitivity;
+    let shard = match &a.shard {
         None => podsearch::cli::sweep::Shard::ALL,
         Some(s) => s.parse().map_err(Error::Usage)?,
     };
-    if jobs == Some(0) {
+    if a.jobs == Some(0) {
         return Err(Error::Usage("--jobs 0: must be at least 1".into()));
     }
-    let (sc, digest) = Scenario::load_with_digest(&scenario)?;
-    let budget = podsearch::cli::sweep::time_budget(&sc.params, time_budget)?;
-    let abs = std::fs::canonicalize(&scenario).map_err(|e| Error::io(&scenario, e))?;
-    let sweep = podsearch::cli::sweep::Sweep {
-        scenario_name: sc.name.clone(),
-        scenario_sha256: digest,
-        strategies,
-        base_seed: sc.params.seed,
-        seeds,
-        targets,
-        time_budget: budget,
-    };
-    sweep.validate()?;
-    let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
-    podsearch::cli::sweep::check_shard(shard, pairs).map_err(|e| Error::Usage(format!("--{e}")))?;
-    let (kind, backends) = output::compare::backends(backend, &sc, quiet)?;
-    let jobs = jobs.unwrap_or_else(|| output::compare::default_jobs(&sc, &kind));
-    let manifest = podsearch::cli::sweep::ShardManifest::new(abs, sweep, kind, shard);
-    let opts = output::compare::CompareOptions {
-        registry: Arc::new(Registry::builtin()),
-        out,
-        jobs,
-        progress: !quiet,
-        stop: stop_on_signals()?,
-    };
-    let report = output::compare::compare(&sc, &manifest, &*backends, &opts)?;
-    match &report.summaries {
-        Some(sums) => {
-            let table = output::compare::summary_table(&manifest.sweep, sums, report.bound.as_ref());
-            say!("{}", table.trim_end());
+    let strategies = strategy_names(a.strategies.as_deref())?;
+    let (sc, digest) = Scenario::load_with_digest(&a.scenario)?;
+    let abs = std::fs::canonicalize(&a.scenario).map_err(|e| Error::io(&a.scenario, e))?;
+    // one compare of the file as it is, or one per value of --sweep (every value checked first)
+    let mut plan = Vec::new();
+    let study = a
+        .sweep
+        .as_deref()
+        .map(str::parse::<sensitivity::ParamSweep>)
+        .transpose()?;
+    match &study {
+        None => plan.push((sc.clone(), Vec::new(), a.out.clone())),
+        Some(ps) => {
+            for v in &ps.values {
+                let scv = sensitivity::apply(&sc, &ps.key, v)?;
+                let dir = sensitivity::value_dir(&a.out, &ps.key, v);
+                plan.push((scv, vec![format!("{}={v}", ps.key)], dir));
+            }
         }
-        None => say!(
-            "shard {}: {} (strategy x seed) done; combine all {} shards with `podsearch merge DIR... --out OUT`",
-            manifest.shard,
-            runs(report.pairs),
-            manifest.shard.count
-        ),
     }
-    say!(
-        "wrote into {}: {} ({} now, {} from before in {}/)",
-        opts.out.display(),
-        file_names(&report.files),
-        runs(report.ran),
-        runs(report.reused),
-        output::compare::RUNS
-    );
+    let stop = stop_on_signals()?;
+    let mut results = Vec::new();
+    for (scv, overrides, out) in plan {
+        let budget = podsearch::cli::sweep::time_budget(&scv.params, a.time_budget)?;
+        let sweep = podsearch::cli::sweep::Sweep {
+            scenario_name: sc.name.clone(),
+            scenario_sha256: digest.clone(),
+            strategies: strategies.clone(),
+            base_seed: scv.params.seed,
+            seeds: a.seeds,
+            targets: a.targets,
+            time_budget: budget,
+            overrides: overrides.clone(),
+        };
+        sweep.validate()?;
+        let pairs = sweep.strategies.len() as u64 * sweep.seeds as u64;
+        podsearch::cli::sweep::check_shard(shard, pairs)
+            .map_err(|e| Error::Usage(format!("--{e}")))?;
+        let (kind, backends) = output::compare::backends(a.backend, &scv, a.quiet)?;
+        let jobs = a
+            .jobs
+            .unwrap_or_else(|| output::compare::default_jobs(&scv, &kind));
+        let manifest = podsearch::cli::sweep::ShardManifest::new(abs.clone(), sweep, kind, shard);
+        let opts = output::compare::CompareOptions {
+            registry: Arc::new(Registry::builtin()),
+            out,
+            jobs,
+            progress: !a.quiet,
+            stop: Arc::clone(&stop),
+        };
+        let report = output::compare::compare(&scv, &manifest, &*backends, &opts)?;
+        say!(
+            "{}",
+            output::compare::report_text(&manifest, &report, &opts.out)
+        );
+        if let (Some(sums), Some(o)) = (report.summaries, overrides.first()) {
+            results.push((o.split_once('=').map_or("", |x| x.1).to_string(), sums));
+        }
+    }
+    if let (Some(ps), true) = (&study, shard == podsearch::cli::sweep::Shard::ALL) {
+        let files = sensitivity::write(&a.out, &ps.key, &results)?;
+        say!(
+            "sensitivity of the EDT to {}: wrote {}",
+            ps.key,
+            file_names(&files)
+        );
+    }
     Ok(())
 }
 
@@ -248,11 +262,6 @@ fn file_names(files: &[PathBuf]) -> String {
         .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
     names.join(", ")
-}
-
-/// `n run(s)`.
-fn runs(n: usize) -> String {
-    output::compare::plural(n, "run", "runs")
 }
 
 fn cmd_merge(a: MergeArgs) -> Result<()> {

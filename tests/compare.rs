@@ -489,17 +489,18 @@ fn summary_equals_an_independent_computation_from_the_rows() {
             }
             got / total
         };
-        let eff: Vec<f64> = rows_in
-            .iter()
-            .map(|r| at(r, t, &|x| x.fraction) / best(at(r, t, &|x| x.looks as f64) as u64))
-            .collect();
-        let got = num("look_efficiency");
-        let want = np_percentile(&eff, 0.5);
-        assert!(
-            (got - want).abs() <= 1e-9,
-            "look efficiency {got} vs {want}"
-        );
-        assert!(got <= 1.0 + 1e-9);
+        for (name, when) in [("look_efficiency", t), ("look_efficiency_12", t / 8.0)] {
+            let eff: Vec<f64> = rows_in
+                .iter()
+                .map(|r| {
+                    at(r, when, &|x| x.fraction) / best(at(r, when, &|x| x.looks as f64) as u64)
+                })
+                .collect();
+            let got = num(name);
+            let want = np_percentile(&eff, 0.5);
+            assert!((got - want).abs() <= 1e-9, "{name} {got} vs {want}");
+            assert!(got <= 1.0 + 1e-9);
+        }
         for (level, name) in [(0.5, "t50"), (0.9, "t90")] {
             let v: Vec<f64> = rows_in
                 .iter()
@@ -966,4 +967,73 @@ fn a_sweep_is_recognised_by_what_its_scenario_loads_not_only_its_file() {
     assert_eq!(podsearch::Scenario::file_digest(&sc).unwrap(), digest);
     let again = ok(&compare(&sc, &out, &args));
     assert!(again.contains("0 runs now, 1 run from before"), "{again}");
+}
+
+#[test]
+fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let args = [
+        "--seeds",
+        "2",
+        "--time-budget",
+        "120",
+        "--strategies",
+        "voronoi-mc,greedy",
+        "--sweep",
+        "search.beta=0.1,0.6",
+    ];
+    ok(&compare(&paper(), &out, &args));
+    let (h, rows) = csv(&out.join("sweep.csv"));
+    assert_eq!(
+        h.join(","),
+        "key,value,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,edt_of_bound"
+    );
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        // each line is its value's own compare: the same EDT as that directory's summary
+        let (sh, sums) = csv(&out
+            .join(format!("search.beta={}", r[1]))
+            .join("summary.csv"));
+        let col = |n: &str| sh.iter().position(|x| x == n).unwrap();
+        let s = sums.iter().find(|s| s[col("strategy")] == r[2]).unwrap();
+        assert_eq!(s[col("edt_median")], r[3]);
+        let manifest: serde_json::Value = serde_json::from_slice(&file(
+            &out.join(format!("search.beta={}", r[1])).join("shard.json"),
+        ))
+        .unwrap();
+        assert_eq!(manifest["overrides"][0], format!("search.beta={}", r[1]));
+    }
+    // a more effective sensor finds sooner: beta 0.1 beats 0.6 for both strategies
+    for s in ["voronoi-mc", "greedy"] {
+        let edt = |v: &str| -> f64 {
+            rows.iter().find(|r| r[1] == v && r[2] == s).unwrap()[3]
+                .parse()
+                .unwrap()
+        };
+        assert!(edt("0.1") < edt("0.6"), "{s}");
+    }
+    assert!(out.join("sweep.png").is_file());
+    // bad keys and values are refused before anything runs, naming them
+    for (sweep, says) in [
+        ("search.betta=0.1", "unknown key `search.betta`"),
+        (
+            "search.beta=0.1,1.5",
+            "search.beta=1.5: must be in (0, 1], got 1.5",
+        ),
+        ("robots.random=0", "robots.random=0: must be in 1..="),
+        (
+            "search.samples=2.5",
+            "search.samples=2.5: must be an integer",
+        ),
+    ] {
+        let fresh = dir.path().join("bad");
+        let e = fails(&compare(
+            &paper(),
+            &fresh,
+            &["--seeds", "1", "--sweep", sweep],
+        ));
+        assert!(e.contains(says), "{sweep}: {e}");
+        assert!(!fresh.exists(), "{sweep}: nothing is written");
+    }
 }

@@ -49,6 +49,7 @@ fn an_outside_strategy_runs_through_compare_like_a_built_in_one() {
         seeds: 3,
         targets: 20,
         time_budget: sweep::time_budget(&sc.params, Some(80.0)).unwrap(),
+        overrides: Vec::new(),
     };
     let manifest = ShardManifest::new(path.clone(), sweep, "cpu".into(), Shard::ALL);
     let dir = tempfile::tempdir().unwrap();

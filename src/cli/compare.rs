@@ -38,8 +38,7 @@ pub const SUMMARY_MD: &str = "summary.md";
 pub const FIGURE: &str = "compare.png";
 /// The optimal-search bound against time ([`crate::bound`]), for static targets.
 pub const BOUND: &str = "bound.csv";
-/// Times in [`BOUND`] (and points of the dashed ceiling in the figure).
-pub const BOUND_POINTS: usize = 400;
+
 /// The folder of the finished pairs' rows.
 pub const RUNS: &str = "runs";
 
@@ -370,7 +369,7 @@ pub fn write_results(
     write_rows(&rows_path, &rows)?;
     drop(rows);
     let summaries = compare::summarize_runs(sweep, &runs, bound);
-    let ceiling = bound.map(|b| b.curve(sweep.time_budget, BOUND_POINTS));
+    let ceiling = bound.map(|b| b.curve(sweep.time_budget, crate::bound::CURVE_POINTS));
     let mut files = vec![rows_path];
     let bound_path = dir.join(BOUND);
     match (&ceiling, bound) {
@@ -383,7 +382,9 @@ pub fn write_results(
         }
         _ => {}
     }
-    let edge = bound.map(|b| compare::BoundSummary::of(b, sweep.time_budget));
+    let edge = bound
+        .zip(ceiling.as_ref())
+        .map(|(b, c)| compare::BoundSummary::of(b, sweep.time_budget, c));
     let summary = dir.join(SUMMARY);
     write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
     let md = dir.join(SUMMARY_MD);
@@ -418,10 +419,15 @@ fn bound_csv(curve: &[(f64, u64, f64)], b: &crate::bound::SearchBound) -> String
 /// The bound of the scenario a merge's shards ran, when its file is still where the shards
 /// say and unchanged (same SHA-256); else `None`, and the bound's columns stay empty.
 fn merge_bound(manifest: &ShardManifest) -> Option<crate::bound::SearchBound> {
-    let (sc, digest) = Scenario::load_with_digest(&manifest.scenario).ok()?;
-    (digest == manifest.sweep.scenario_sha256)
-        .then(|| crate::bound::SearchBound::of(&sc))
-        .flatten()
+    let (mut sc, digest) = Scenario::load_with_digest(&manifest.scenario).ok()?;
+    if digest != manifest.sweep.scenario_sha256 {
+        return None;
+    }
+    for o in &manifest.sweep.overrides {
+        let (key, value) = o.split_once('=')?;
+        sc = super::sensitivity::apply(&sc, key, value).ok()?;
+    }
+    crate::bound::SearchBound::of(&sc)
 }
 
 /// Reads the shard directories `dirs`, checks that they are exactly the shards of one sweep
@@ -518,6 +524,34 @@ fn progress_bar(total: u64, done: u64, show: bool) -> indicatif::ProgressBar {
     bar
 }
 
+/// What `podsearch compare` prints for `report`: the table (a whole sweep) or a note (a
+/// shard), then the files written into `out` (no newline at the end).
+pub fn report_text(manifest: &ShardManifest, report: &CompareReport, out: &Path) -> String {
+    let head = match &report.summaries {
+        Some(sums) => summary_table(&manifest.sweep, sums, report.bound.as_ref())
+            .trim_end()
+            .to_string(),
+        None => format!(
+            "shard {}: {} (strategy x seed) done; combine all {} shards with `podsearch merge DIR... --out OUT`",
+            manifest.shard,
+            plural(report.pairs, "run", "runs"),
+            manifest.shard.count
+        ),
+    };
+    let names: Vec<String> = report
+        .files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    format!(
+        "{head}\nwrote into {}: {} ({} now, {} from before in {RUNS}/)",
+        out.display(),
+        names.join(", "),
+        plural(report.ran, "run", "runs"),
+        plural(report.reused, "run", "runs"),
+    )
+}
+
 /// `n` and the noun for it.
 pub fn plural(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
@@ -548,8 +582,8 @@ const LEGEND: &str = "EDT: expected detection time, the integral over [0, T] of 
      percentile] over seeds; x ceil: the median EDT over the ceiling's (the optimal-search bound,\n\
      bound.csv; 1.00 would be optimal); p: paired Wilcoxon signed-rank p-value of the EDT against the\n\
      first strategy, seeds paired; T/8, T/4, T: POS (%) at those times, median [10th-90th];\n\
-     % ceil: median POS at T as a percentage of the ceiling's; look eff: median POS at T over the\n\
-     best allocation of the run's own looks (1: every look where it detects most); T50: median\n\
+     % ceil: median POS at T as a percentage of the ceiling's; look eff T/8: median POS at T/8 over\n\
+     the best allocation of the run's own looks by then (1: every look where it detects most); T50: median\n\
      time to 50 % (runs that got there); target t: median detection time of all runs' hidden\n\
      targets (detected/hidden); min sep: median closest robot-robot distance (cells); close:\n\
      iterations with two robots under CLOSE cell apart (all runs)\n";
@@ -661,7 +695,7 @@ fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>>
         "T/4",
         "T",
         "% ceil",
-        "look eff",
+        "look eff T/8",
         "T50 (runs)",
         "target t (found)",
         "min sep",
@@ -685,7 +719,10 @@ fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>>
             m.fraction_of_bound
                 .map_or("-".into(), |r| format!("{:.1}", r * 100.0)),
         );
-        line.push(m.look_efficiency.map_or("-".into(), |r| format!("{r:.2}")));
+        line.push(
+            m.look_efficiency_12
+                .map_or("-".into(), |r| format!("{r:.2}")),
+        );
         line.push(format!("{} ({}/{k})", time_cell(m.t50), m.t50_reached));
         line.push(match m.target_time {
             Some(t) => format!(

@@ -28,6 +28,7 @@ pub mod anim;
 pub mod compare;
 pub mod figures;
 pub mod run;
+pub mod sensitivity;
 pub mod sweep;
 
 use crate::backend::BackendInfo;

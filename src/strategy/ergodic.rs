@@ -88,26 +88,42 @@ fn weight(k1: usize, k2: usize) -> f64 {
 }
 
 impl Ergodic {
-    /// The map's coefficients `mu_k` (normalised to unit mass; zero without mass).
+    /// The map's coefficients `mu_k` (normalised to unit mass; zero without mass), by
+    /// separation: per row the sums `sum_col M cos(k1 pi x / W)`, then over the rows with
+    /// `cos(k2 pi y / H)` (`O(cells K + H K^2)`).
     fn map_coefficients(basis: &Basis, w: usize, map: &[f32], free: &[u32]) -> Vec<f64> {
         let k = ERGODIC_MODES;
+        let h = map.len() / w.max(1);
         let total: f64 = free.iter().map(|&c| map[c as usize].max(0.0) as f64).sum();
         let mut mu = vec![0.0; k * k];
         if total <= 0.0 {
             return mu;
         }
-        // separable: per column the cosines in x, per row in y
         let (ax, ay) = (PI / basis.w, PI / basis.h);
-        for &c in free {
-            let m = map[c as usize].max(0.0) as f64 / total;
-            if m == 0.0 {
+        let cos_x: Vec<f64> = (0..w)
+            .flat_map(|col| (0..k).map(move |k1| (k1 as f64 * ax * (col as f64 + 0.5)).cos()))
+            .collect();
+        let mut row_sums = vec![0.0f64; k];
+        for row in 0..h {
+            row_sums.iter_mut().for_each(|v| *v = 0.0);
+            let mut any = false;
+            for col in 0..w {
+                let m = map[row * w + col].max(0.0) as f64;
+                if m == 0.0 {
+                    continue;
+                }
+                any = true;
+                for (k1, v) in row_sums.iter_mut().enumerate() {
+                    *v += m * cos_x[col * k + k1];
+                }
+            }
+            if !any {
                 continue;
             }
-            let (x, y) = ((c as usize % w) as f64 + 0.5, (c as usize / w) as f64 + 0.5);
             for k2 in 0..k {
-                let cy = (k2 as f64 * ay * y).cos();
+                let cy = (k2 as f64 * ay * (row as f64 + 0.5)).cos();
                 for k1 in 0..k {
-                    mu[k2 * k + k1] += m * (k1 as f64 * ax * x).cos() * cy / basis.norm(k1, k2);
+                    mu[k2 * k + k1] += cy * row_sums[k1] / (total * basis.norm(k1, k2));
                 }
             }
         }

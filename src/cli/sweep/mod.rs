@@ -87,6 +87,10 @@ pub struct Sweep {
     pub targets: usize,
     /// The time budget `T` every run searches for (time units: cells / `u_max`).
     pub time_budget: f64,
+    /// Parameters set on the scenario file's values, `KEY=VALUE` (`compare --sweep`,
+    /// [`crate::cli::sensitivity`]); empty for the file as it is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub overrides: Vec<String>,
 }
 
 /// One (strategy, seed) run of a sweep.
@@ -201,6 +205,11 @@ impl Sweep {
                 "time_budget",
                 crate::scenario::input::num(self.time_budget),
                 crate::scenario::input::num(other.time_budget),
+            ),
+            (
+                "overrides",
+                self.overrides.join(" "),
+                other.overrides.join(" "),
             ),
         ];
         fields.into_iter().find(|(_, a, b)| a != b)
@@ -357,6 +366,7 @@ mod tests {
             seeds: 3,
             targets: 0,
             time_budget: 1.0,
+            overrides: Vec::new(),
         };
         let pairs = sweep.pairs();
         assert_eq!(pairs[0].seed, u64::MAX);

@@ -189,10 +189,15 @@ pub struct BoundSummary {
 }
 
 impl BoundSummary {
-    /// The summary of `bound` for time budget `budget`.
-    pub fn of(bound: &crate::bound::SearchBound, budget: f64) -> BoundSummary {
+    /// The summary of `bound` for time budget `budget`, its EDT from `curve` (the bound's
+    /// [`crate::bound::SearchBound::curve`] up to `budget`).
+    pub fn of(
+        bound: &crate::bound::SearchBound,
+        budget: f64,
+        curve: &[(f64, u64, f64)],
+    ) -> BoundSummary {
         BoundSummary {
-            edt: bound.edt(budget),
+            edt: crate::bound::curve_edt(curve),
             fraction: BUDGET_FRACTIONS.map(|f| bound.at(f * budget).1),
         }
     }
@@ -227,6 +232,9 @@ pub struct StrategySummary {
     /// allocation of the looks the run made ([`crate::bound::SearchBound::detected`]): below 1
     /// a strategy looked in the wrong places. `None` without a bound (a motion model).
     pub look_efficiency: Option<f64>,
+    /// The same at an eighth of the budget, where the looks are still few and their placement
+    /// tells most.
+    pub look_efficiency_12: Option<f64>,
     /// The median EDT divided by the bound's (at least 1). `None` without a bound.
     pub edt_of_bound: Option<f64>,
     /// The median fraction at the budget divided by the bound's there (at most 1).
@@ -297,7 +305,7 @@ pub fn summarize_runs(
     let t = sweep.time_budget;
     let k = sweep.seeds as usize;
     let edts: Vec<f64> = runs.iter().map(|r| edt(r, t)).collect();
-    let ceiling = bound.map(|b| BoundSummary::of(b, t));
+    let ceiling = bound.map(|b| BoundSummary::of(b, t, &b.curve(t, crate::bound::CURVE_POINTS)));
     sweep
         .strategies
         .iter()
@@ -309,17 +317,19 @@ pub fn summarize_runs(
             let p_value_edt = (s > 0)
                 .then(|| super::signed_rank_p(own_edt, &edts[..k]))
                 .flatten();
-            let efficiency: Vec<f64> = bound
-                .map(|b| {
-                    runs.iter()
-                        .filter_map(|r| {
-                            let best = b.detected(value_at(r, t, |x| x.looks as f64) as u64);
-                            let got = value_at(r, t, |x| x.detected_fraction);
-                            (best > 0.0).then(|| got / best)
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
+            let efficiency = |at: f64| -> Vec<f64> {
+                bound
+                    .map(|b| {
+                        runs.iter()
+                            .filter_map(|r| {
+                                let best = b.detected(value_at(r, at, |x| x.looks as f64) as u64);
+                                let got = value_at(r, at, |x| x.detected_fraction);
+                                (best > 0.0).then(|| got / best)
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            };
             let fraction = BUDGET_FRACTIONS.map(|f| {
                 let v: Vec<f64> = runs
                     .iter()
@@ -369,7 +379,8 @@ pub fn summarize_runs(
                 fraction,
                 edt,
                 p_value_edt,
-                look_efficiency: median(&efficiency),
+                look_efficiency: median(&efficiency(t)),
+                look_efficiency_12: median(&efficiency(BUDGET_FRACTIONS[0] * t)),
                 t50,
                 t50_reached,
                 t90,
@@ -387,7 +398,7 @@ pub fn summarize_runs(
 
 /// The header of `summary.csv`.
 pub const SUMMARY_HEADER: &str = "strategy,n_seeds,\
-edt_median,edt_p10,edt_p90,p_value_edt,edt_of_bound,fraction_100_of_bound,look_efficiency,\
+edt_median,edt_p10,edt_p90,p_value_edt,edt_of_bound,fraction_100_of_bound,look_efficiency,look_efficiency_12,\
 fraction_12_median,fraction_12_p10,fraction_12_p90,\
 fraction_25_median,fraction_25_p10,fraction_25_p90,\
 fraction_50_median,fraction_50_p10,fraction_50_p90,\
@@ -406,7 +417,7 @@ pub fn summary_csv(summaries: &[StrategySummary]) -> String {
         let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
         let _ = write!(
             s,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{}",
             m.strategy,
             m.n_seeds,
             m.edt.median,
@@ -415,7 +426,8 @@ pub fn summary_csv(summaries: &[StrategySummary]) -> String {
             opt(m.p_value_edt),
             opt(m.edt_of_bound),
             opt(m.fraction_of_bound),
-            opt(m.look_efficiency)
+            opt(m.look_efficiency),
+            opt(m.look_efficiency_12)
         );
         for f in &m.fraction {
             let _ = write!(s, ",{},{},{}", f.median, f.p10, f.p90);
