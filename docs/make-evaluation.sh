@@ -44,3 +44,6 @@ if [ $# -eq 0 ]; then
     done
   done
 fi
+
+# the tables of EVALUATION.md from the files just written (prose is written by hand)
+if [ $# -eq 0 ]; then python3 docs/evaluation-page.py; fi

@@ -35,7 +35,8 @@
 //! How each robot picks its goal is a [`Strategy`] (a trait; [`strategy`] lists the built-in
 //! ones by name: the paper's [`strategy::VoronoiMc`], [`strategy::VoronoiArgmax`] (exact
 //! maximum over `D_i`), [`strategy::Lawnmower`] (boustrophedon sweep), [`strategy::Lloyd`]
-//! (weighted-centroid coverage), [`strategy::Greedy`] and [`strategy::Random`] (no partition));
+//! (weighted-centroid coverage), [`strategy::Greedy`], [`strategy::Random`] and
+//! [`strategy::Ergodic`] (spectral multiscale coverage; no partition));
 //! chosen with [`Simulation::set_strategy`], all share the control law, navigation function and
 //! sensing, and a planner can add its own ([`strategy::Registry`]). [`targets`] hides targets
 //! drawn from the prior and detects each sensing of one with probability `1 - beta`
@@ -64,10 +65,12 @@
 //! src/sim/              Simulation: configuration, state and workspace apart; stages.rs
 //!                       (labels, control, sensing, motion), paths.rs (observed paths),
 //!                       records.rs, onboard.rs (plan_robot)
+//! src/bound.rs          the optimal-search bound (looks a team can make, their best
+//!                       allocation): the ceiling `compare` draws
 //! src/admission.rs      memory estimates and the host's limits
 //! src/cli/              the application side (feature `cli`): run directories (run/),
-//!                       sweeps, rows, statistics and shards (sweep/) and their files
-//!                       (compare.rs), figures (figures/), animation, the one atomic writer and
+//!                       sweeps, rows, statistics (EDT, Wilcoxon) and shards (sweep/), their
+//!                       files (compare.rs), parameter sweeps (sensitivity.rs), figures (figures/), animation, the one atomic writer and
 //!                       output guard (mod.rs)
 //! src/main.rs           the `podsearch` command line (feature `cli`)
 //! ```

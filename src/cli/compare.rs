@@ -744,6 +744,36 @@ fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>>
     rows
 }
 
+/// Per strategy of `sweep`, the spread over its runs of the detected fraction at each time of
+/// `grid` ([`compare::value_at`]).
+fn spreads(sweep: &Sweep, runs: &[Vec<Row>], grid: &[f64]) -> Vec<Vec<compare::Spread>> {
+    let k = sweep.seeds as usize;
+    (0..sweep.strategies.len())
+        .map(|s| {
+            grid.iter()
+                .map(|&t| {
+                    let v: Vec<f64> = runs[s * k..(s + 1) * k]
+                        .iter()
+                        .map(|r| compare::value_at(r, t, |x| x.detected_fraction))
+                        .collect();
+                    compare::Spread::of(&v)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The bound curve as a step function up to `t_end` (its value holds from each time to the
+/// next), as points of a line.
+fn steps(curve: &[(f64, u64, f64)], t_end: f64) -> Vec<(f64, f64)> {
+    curve
+        .windows(2)
+        .flat_map(|w| [(w[0].0, w[0].2), (w[1].0, w[0].2)])
+        .chain(curve.last().map(|p| (p.0, p.2)))
+        .map(|(t, v)| (t.min(t_end), v.min(1.0)))
+        .collect()
+}
+
 /// Intervals of the common time grid of [`figure`] (it evaluates `GRID_POINTS + 1` times).
 pub const GRID_POINTS: usize = 400;
 
@@ -792,19 +822,7 @@ pub fn figure(
     let grid: Vec<f64> = (0..=GRID_POINTS)
         .map(|g| t_end * g as f64 / GRID_POINTS as f64)
         .collect();
-    let curves: Vec<Vec<compare::Spread>> = (0..sweep.strategies.len())
-        .map(|s| {
-            grid.iter()
-                .map(|&t| {
-                    let v: Vec<f64> = runs[s * k..(s + 1) * k]
-                        .iter()
-                        .map(|r| compare::value_at(r, t, |x| x.detected_fraction))
-                        .collect();
-                    compare::Spread::of(&v)
-                })
-                .collect()
-        })
-        .collect();
+    let curves = spreads(sweep, runs, &grid);
     let colour = |s: usize| {
         let c = PALETTE[s % PALETTE.len()];
         RGBColor(c[0], c[1], c[2])
@@ -840,13 +858,7 @@ pub fn figure(
             });
     }
     if let Some(c) = ceiling {
-        // the ceiling as a step function (its value holds from each time to the next)
-        let steps: Vec<(f64, f64)> = c
-            .windows(2)
-            .flat_map(|w| [(w[0].0, w[0].2), (w[1].0, w[0].2)])
-            .chain(c.last().map(|p| (p.0, p.2)))
-            .map(|(t, v)| (t.min(t_end), v.min(1.0)))
-            .collect();
+        let steps = steps(c, t_end);
         let grey = RGBColor(60, 60, 60);
         chart
             .draw_series(DashedLineSeries::new(steps, 9, 6, grey.stroke_width(2)))

@@ -234,7 +234,7 @@ fn figure(path: &Path, key: &str, results: &[(String, Vec<StrategySummary>)]) ->
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
