@@ -189,8 +189,10 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     }
     let stop = stop_on_signals()?;
     let mut results = Vec::new();
+    // one time budget for every value (the file's, or --time-budget), so EDTs compare
+    let budget = podsearch::cli::sweep::time_budget(&sc.params, a.time_budget)?;
     for (scv, overrides, out) in plan {
-        let budget = podsearch::cli::sweep::time_budget(&scv.params, a.time_budget)?;
+        let budget = podsearch::cli::sweep::time_budget(&scv.params, Some(budget))?;
         let sweep = podsearch::cli::sweep::Sweep {
             scenario_name: sc.name.clone(),
             scenario_sha256: digest.clone(),
@@ -227,7 +229,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         }
     }
     if let (Some(ps), true) = (&study, shard == podsearch::cli::sweep::Shard::ALL) {
-        let files = sensitivity::write(&a.out, &ps.key, &results)?;
+        let files = sensitivity::write(&a.out, &sc.name, &ps.key, budget, &results)?;
         say!(
             "sensitivity of the EDT to {}: wrote {}",
             ps.key,
@@ -265,6 +267,15 @@ fn file_names(files: &[PathBuf]) -> String {
 }
 
 fn cmd_merge(a: MergeArgs) -> Result<()> {
+    if let Some((key, values)) = podsearch::cli::sensitivity::merge_values(&a.dirs, &a.out)? {
+        say!(
+            "merged {} of {} values of {key} into {}: each value's compare directory, sweep.csv, sweep.png",
+            output::compare::plural(a.dirs.len(), "shard", "shards"),
+            values.len(),
+            a.out.display()
+        );
+        return Ok(());
+    }
     let (sweep, res) = output::compare::merge(&a.dirs, &a.out)?;
     let (files, sums) = (res.files, res.summaries);
     let table = output::compare::summary_table(&sweep, &sums, res.bound.as_ref());

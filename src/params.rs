@@ -482,7 +482,8 @@ pub fn set(
         let slot = match name {
             "beta" => &mut team.beta,
             "sensing_radius" => &mut team.sensing_radius,
-            _ => &mut team.u_max,
+            "u_max" => &mut team.u_max,
+            other => unreachable!("a per-robot parameter without a team field: {other}"),
         };
         *slot = Some(list.to_vec());
         return Ok(());

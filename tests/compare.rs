@@ -987,7 +987,7 @@ fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
     let (h, rows) = csv(&out.join("sweep.csv"));
     assert_eq!(
         h.join(","),
-        "key,value,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,edt_of_bound"
+        "key,value,time_budget,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,edt_of_bound"
     );
     assert_eq!(rows.len(), 4);
     for r in &rows {
@@ -996,8 +996,9 @@ fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
             .join(format!("search.beta={}", r[1]))
             .join("summary.csv"));
         let col = |n: &str| sh.iter().position(|x| x == n).unwrap();
-        let s = sums.iter().find(|s| s[col("strategy")] == r[2]).unwrap();
-        assert_eq!(s[col("edt_median")], r[3]);
+        let s = sums.iter().find(|s| s[col("strategy")] == r[3]).unwrap();
+        assert_eq!(s[col("edt_median")], r[4]);
+        assert_eq!(r[2], "120", "one time budget for every value");
         let manifest: serde_json::Value = serde_json::from_slice(&file(
             &out.join(format!("search.beta={}", r[1])).join("shard.json"),
         ))
@@ -1007,13 +1008,35 @@ fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
     // a more effective sensor finds sooner: beta 0.1 beats 0.6 for both strategies
     for s in ["voronoi-mc", "greedy"] {
         let edt = |v: &str| -> f64 {
-            rows.iter().find(|r| r[1] == v && r[2] == s).unwrap()[3]
+            rows.iter().find(|r| r[1] == v && r[3] == s).unwrap()[4]
                 .parse()
                 .unwrap()
         };
         assert!(edt("0.1") < edt("0.6"), "{s}");
     }
     assert!(out.join("sweep.png").is_file());
+    // sharded: each value's directory is the shard; merging the shards' OUTs gives the same
+    let shards: Vec<PathBuf> = (0..2)
+        .map(|i| dir.path().join(format!("part{i}")))
+        .collect();
+    for (i, s) in shards.iter().enumerate() {
+        ok(&compare(
+            &paper(),
+            s,
+            &[&args[..], &["--shard", &format!("{i}/2")]].concat(),
+        ));
+        assert!(!s.join("sweep.csv").exists(), "a shard writes no sweep.csv");
+    }
+    let m = dir.path().join("merged");
+    ok(&merge(&[&shards[1], &shards[0]], &m));
+    assert!(
+        file(&m.join("sweep.csv")) == file(&out.join("sweep.csv")),
+        "merged sweep.csv"
+    );
+    for v in ["0.1", "0.6"] {
+        let d = format!("search.beta={v}");
+        assert!(file(&m.join(&d).join("summary.csv")) == file(&out.join(&d).join("summary.csv")));
+    }
     // bad keys and values are refused before anything runs, naming them
     for (sweep, says) in [
         ("search.betta=0.1", "unknown key `search.betta`"),

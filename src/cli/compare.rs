@@ -672,11 +672,13 @@ pub fn summary_table(
     s
 }
 
-/// A p-value for the table: three significant digits, `<1e-4` below that, `-` for none.
+/// A p-value for the table: three decimals from 0.001 on, one significant digit below
+/// (`3e-4`), `<1e-4` below that, `-` for none.
 fn p_cell(p: Option<f64>) -> String {
     match p {
         None => "-".into(),
         Some(p) if p < 1e-4 => "<1e-4".into(),
+        Some(p) if p < 1e-3 => format!("{p:.0e}"),
         Some(p) => format!("{p:.3}"),
     }
 }
@@ -872,7 +874,7 @@ pub fn figure(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(SeriesLabelPosition::MiddleRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))

@@ -2,7 +2,9 @@
 //! (a sensitivity study), each in its own directory `OUT/KEY=V/` (a whole compare directory:
 //! `shard.json` records the value, so a rerun continues it and `merge` combines its shards),
 //! then `OUT/sweep.csv` and `OUT/sweep.png`: per strategy the median EDT (and its 10-90 %
-//! band) and the median POS at `T` against the value.
+//! band) and the median POS at `T` against the value. With `--shard I/N` every value's
+//! directory is that shard; `podsearch merge` of the shards' `OUT`s merges every value and
+//! writes the same `sweep.csv` and `sweep.png` ([`merge_values`]).
 //!
 //! `KEY` is `search.NAME` for any `[search]` parameter ([`crate::params::SEARCH_PARAMS`],
 //! set through the one override path, [`crate::Scenario::set`]) or `robots.random` (that many
@@ -114,16 +116,17 @@ pub fn value_dir(out: &Path, key: &str, value: &str) -> PathBuf {
     out.join(format!("{key}={value}"))
 }
 
-/// `sweep.csv`'s text: `key,value,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,
-/// edt_of_bound`, one line per value and strategy.
-pub fn sweep_csv(key: &str, results: &[(String, Vec<StrategySummary>)]) -> String {
+/// `sweep.csv`'s text: `key,value,time_budget,strategy,edt_median,edt_p10,edt_p90,
+/// fraction_100_median,edt_of_bound`, one line per value and strategy (every value has the
+/// same time budget: the scenario file's, or `--time-budget`).
+pub fn sweep_csv(key: &str, budget: f64, results: &[(String, Vec<StrategySummary>)]) -> String {
     let mut s = String::from(
-        "key,value,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,edt_of_bound\n",
+        "key,value,time_budget,strategy,edt_median,edt_p10,edt_p90,fraction_100_median,edt_of_bound\n",
     );
     for (value, sums) in results {
         for m in sums {
             s.push_str(&format!(
-                "{key},{value},{},{},{},{},{},{}\n",
+                "{key},{value},{budget},{},{},{},{},{},{}\n",
                 m.strategy,
                 m.edt.median,
                 m.edt.p10,
@@ -139,19 +142,26 @@ pub fn sweep_csv(key: &str, results: &[(String, Vec<StrategySummary>)]) -> Strin
 /// Writes `sweep.csv` and `sweep.png` into `out`; returns their paths.
 pub fn write(
     out: &Path,
+    name: &str,
     key: &str,
+    budget: f64,
     results: &[(String, Vec<StrategySummary>)],
 ) -> Result<Vec<PathBuf>> {
     let csv = out.join("sweep.csv");
-    write_atomic(&csv, sweep_csv(key, results).as_bytes())?;
+    write_atomic(&csv, sweep_csv(key, budget, results).as_bytes())?;
     let png = out.join("sweep.png");
-    super::with_atomic_path(&png, |p| figure(p, key, results))?;
+    super::with_atomic_path(&png, |p| figure(p, name, key, results))?;
     Ok(vec![csv, png])
 }
 
 /// `sweep.png`: the median EDT against the value per strategy, its 10-90 % band as bars; the
 /// values equally spaced in the order given (numbers or words alike).
-fn figure(path: &Path, key: &str, results: &[(String, Vec<StrategySummary>)]) -> Result<()> {
+fn figure(
+    path: &Path,
+    name: &str,
+    key: &str,
+    results: &[(String, Vec<StrategySummary>)],
+) -> Result<()> {
     figures::register_font();
     let e =
         |e: &dyn std::fmt::Display| Error::format(path, format!("drawing the figure failed: {e}"));
@@ -163,12 +173,12 @@ fn figure(path: &Path, key: &str, results: &[(String, Vec<StrategySummary>)]) ->
         .flat_map(|(_, s)| s.iter().map(|m| m.edt.p90))
         .filter(|v| v.is_finite())
         .fold(1.0f64, f64::max)
-        * 1.08;
+        * 1.35; // headroom: the legend sits above the data
     let labels: Vec<String> = results.iter().map(|(v, _)| v.clone()).collect();
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("expected detection time against {key} (median, 10-90 % band)"),
-            ("sans-serif", 17),
+            format!("{name}: expected detection time against {key} (median, 10-90 % band)"),
+            ("sans-serif", 16),
         )
         .margin(14)
         .margin_right(24)
@@ -234,11 +244,82 @@ fn figure(path: &Path, key: &str, results: &[(String, Vec<StrategySummary>)]) ->
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()
         .map_err(|x| e(&x))?;
     root.present().map_err(|x| e(&x))
+}
+
+/// `podsearch merge` of the shards of a `compare --sweep` (`dirs` are the `--out` of each
+/// `--shard I/N`, each holding one `KEY=V/` compare directory per value): merges each value's
+/// shards into `out/KEY=V/` ([`super::compare::merge`]) and writes `out/sweep.csv` and
+/// `out/sweep.png`. `None` when `dirs` are plain compare directories (no sweep). Values in
+/// ascending order (numbers by value).
+pub fn merge_values(
+    dirs: &[PathBuf],
+    out: &Path,
+) -> Result<Option<(String, Vec<(String, super::compare::Results)>)>> {
+    let manifest = super::compare::SHARD_MANIFEST;
+    if dirs.is_empty() || dirs[0].join(manifest).exists() {
+        return Ok(None);
+    }
+    let values_in = |d: &Path| -> Result<Vec<String>> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .map_err(|e| Error::io(d, e))?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().join(manifest).is_file())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains('='))
+            .collect();
+        v.sort();
+        Ok(v)
+    };
+    let names = values_in(&dirs[0])?;
+    if names.is_empty() {
+        return Ok(None);
+    }
+    for d in &dirs[1..] {
+        if values_in(d)? != names {
+            return Err(Error::Usage(format!(
+                "merge: {} and {} hold different values of the sweep ({})",
+                dirs[0].display(),
+                d.display(),
+                names.join(", ")
+            )));
+        }
+    }
+    let key = names[0].split_once('=').map_or("", |x| x.0).to_string();
+    if names.iter().any(|n| !n.starts_with(&format!("{key}="))) {
+        return Err(Error::Usage(format!(
+            "merge: {} holds the values of more than one key ({})",
+            dirs[0].display(),
+            names.join(", ")
+        )));
+    }
+    let mut ordered: Vec<(String, String)> = names
+        .iter()
+        .map(|n| (n.clone(), n[key.len() + 1..].to_string()))
+        .collect();
+    ordered.sort_by(|a, b| match (a.1.parse::<f64>(), b.1.parse::<f64>()) {
+        (Ok(x), Ok(y)) => x.total_cmp(&y),
+        _ => a.1.cmp(&b.1),
+    });
+    super::create_dir(out)?;
+    let mut results = Vec::new();
+    for (name, value) in ordered {
+        let shards: Vec<PathBuf> = dirs.iter().map(|d| d.join(&name)).collect();
+        let (_, res) = super::compare::merge(&shards, &out.join(&name))?;
+        results.push((value, res));
+    }
+    let sums: Vec<(String, Vec<StrategySummary>)> = results
+        .iter()
+        .map(|(v, r)| (v.clone(), r.summaries.clone()))
+        .collect();
+    let first = super::compare::read_manifest(&dirs[0].join(&names[0]))?;
+    let sweep = &first.sweep;
+    write(out, &sweep.scenario_name, &key, sweep.time_budget, &sums)?;
+    Ok(Some((key, results)))
 }

@@ -7,9 +7,13 @@
 //! y / H) / h_k` (`k1, k2 = 0..K-1`, `K =` [`ERGODIC_MODES`], `h_k` making each `f_k` of unit
 //! norm), the map's coefficients `mu_k = sum_c M_c f_k(centre_c) / sum_c M_c` and the team's
 //! `s_k = sum over robots j and iterations so far of f_k(x_j)` (each robot's position at the
-//! start of every iteration: the time average of the paper, sampled once per iteration) give
-//! `S_k = s_k - n mu_k` (`n`: the samples so far) and, with `Lambda_k = (1 + |k|^2)^(-3/2)`,
-//! the feedback direction `B_j = sum_k Lambda_k S_k grad f_k(x_j)`; the paper's control is
+//! start of every iteration: the time average of the paper, sampled once per iteration and not
+//! weighted by the iteration's length; the hops are short and nearly equal) give
+//! `S_k = s_k - n mu_k` (`n`: the samples so far) and, with `Lambda_k = (1 + |k|^2)^(-3/2)`
+//! of the integer mode indices `k` (the paper writes the weights of the wavenumbers `k_i pi /
+//! L_i`; on a map measured in cells those weigh every mode up to `K` nearly alike, on the unit
+//! square they fall off faster; the indices are in between, and the feedback is the paper's
+//! otherwise), the feedback direction `B_j = sum_k Lambda_k S_k grad f_k(x_j)`; the paper's control is
 //! `u_j = -u_max B_j / |B_j|`.
 //!
 //! Here the control law, navigation function and sensing are the project's: each iteration

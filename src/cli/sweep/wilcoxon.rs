@@ -2,14 +2,17 @@
 //! default: zero differences dropped (Wilcoxon's method), ranks of `|d|` with ties averaged,
 //! the statistic `W = min(W+, W-)`; the p-value exact (the distribution of `W+` over all
 //! `2^n` sign patterns, counted by dynamic programming) when `n <= 50` and no `|d|` are tied
-//! (scipy's `method="exact"`), else the normal approximation with the tie-corrected variance
-//! and no continuity correction (scipy's `method="approx"`; scipy's default would still count
-//! tied ranks exactly for `n <= 50`, which is not exact with ties).
+//! and no difference is zero (scipy's `method="exact"`; scipy too leaves the exact test when
+//! there are zeros), else the normal approximation with the tie-corrected variance and no
+//! continuity correction (scipy's `method="approx"`; scipy's default would still count tied
+//! ranks exactly for `n <= 50`, which is not exact with ties). Ties are equal `f64`
+//! differences.
 
 /// The two-sided p-value of the paired differences `x[i] - y[i]` (equal lengths; `inf`
 /// values allowed where both are equal or one is finite: an infinite difference ranks
 /// highest). `None` when no difference is non-zero (every pair equal: nothing to test).
 pub fn signed_rank_p(x: &[f64], y: &[f64]) -> Option<f64> {
+    let zeros = x.iter().zip(y).any(|(a, b)| a == b);
     let mut d: Vec<f64> = x
         .iter()
         .zip(y)
@@ -55,7 +58,7 @@ pub fn signed_rank_p(x: &[f64], y: &[f64]) -> Option<f64> {
         .map(|(_, r)| r)
         .sum();
     let total = (n * (n + 1)) as f64 / 2.0;
-    if n <= 50 && ties.is_empty() {
+    if n <= 50 && ties.is_empty() && !zeros {
         return Some(exact(n, w_plus.round() as usize));
     }
     let w = w_plus.min(total - w_plus);
