@@ -253,15 +253,15 @@ fn figure(
     root.present().map_err(|x| e(&x))
 }
 
+/// What [`merge_values`] merged: the key, and per value (ascending) its results.
+pub type MergedSweep = (String, Vec<(String, super::compare::Results)>);
+
 /// `podsearch merge` of the shards of a `compare --sweep` (`dirs` are the `--out` of each
 /// `--shard I/N`, each holding one `KEY=V/` compare directory per value): merges each value's
 /// shards into `out/KEY=V/` ([`super::compare::merge`]) and writes `out/sweep.csv` and
 /// `out/sweep.png`. `None` when `dirs` are plain compare directories (no sweep). Values in
 /// ascending order (numbers by value).
-pub fn merge_values(
-    dirs: &[PathBuf],
-    out: &Path,
-) -> Result<Option<(String, Vec<(String, super::compare::Results)>)>> {
+pub fn merge_values(dirs: &[PathBuf], out: &Path) -> Result<Option<MergedSweep>> {
     let manifest = super::compare::SHARD_MANIFEST;
     if dirs.is_empty() || dirs[0].join(manifest).exists() {
         return Ok(None);
