@@ -233,7 +233,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         say!(
             "sensitivity of the EDT to {}: wrote {}",
             ps.key,
-            file_names(&files)
+            output::compare::file_names(&files)
         );
     }
     Ok(())
@@ -257,15 +257,6 @@ fn strategy_names(list: Option<&str>) -> Result<Vec<String>> {
     }
 }
 
-/// The names of `files`, comma-separated.
-fn file_names(files: &[PathBuf]) -> String {
-    let names: Vec<String> = files
-        .iter()
-        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
-    names.join(", ")
-}
-
 fn cmd_merge(a: MergeArgs) -> Result<()> {
     if let Some((key, values)) = podsearch::cli::sensitivity::merge_values(&a.dirs, &a.out)? {
         say!(
@@ -284,7 +275,7 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         "merged {} into {}: {}",
         output::compare::plural(a.dirs.len(), "shard", "shards"),
         a.out.display(),
-        file_names(&files)
+        output::compare::file_names(&files)
     );
     Ok(())
 }
@@ -617,7 +608,11 @@ fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Pat
             sum.hidden_targets.len()
         );
     }
-    say!("wrote into {}: {}", out.display(), file_names(&sum.files));
+    say!(
+        "wrote into {}: {}",
+        out.display(),
+        output::compare::file_names(&sum.files)
+    );
     Ok(())
 }
 

@@ -368,8 +368,11 @@ pub fn write_results(
     let runs = compare::group_runs(sweep, &rows).map_err(|e| Error::format(&rows_path, e))?;
     write_rows(&rows_path, &rows)?;
     drop(rows);
-    let summaries = compare::summarize_runs(sweep, &runs, bound);
     let ceiling = bound.map(|b| b.curve(sweep.time_budget, crate::bound::CURVE_POINTS));
+    let edge = bound
+        .zip(ceiling.as_ref())
+        .map(|(b, c)| compare::BoundSummary::of(b, sweep.time_budget, c));
+    let summaries = compare::summarize_runs(sweep, &runs, bound.zip(edge.as_ref()));
     let mut files = vec![rows_path];
     let bound_path = dir.join(BOUND);
     match (&ceiling, bound) {
@@ -382,9 +385,6 @@ pub fn write_results(
         }
         _ => {}
     }
-    let edge = bound
-        .zip(ceiling.as_ref())
-        .map(|(b, c)| compare::BoundSummary::of(b, sweep.time_budget, c));
     let summary = dir.join(SUMMARY);
     write_atomic(&summary, compare::summary_csv(&summaries).as_bytes())?;
     let md = dir.join(SUMMARY_MD);
@@ -538,18 +538,22 @@ pub fn report_text(manifest: &ShardManifest, report: &CompareReport, out: &Path)
             manifest.shard.count
         ),
     };
-    let names: Vec<String> = report
-        .files
-        .iter()
-        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
     format!(
         "{head}\nwrote into {}: {} ({} now, {} from before in {RUNS}/)",
         out.display(),
-        names.join(", "),
+        file_names(&report.files),
         plural(report.ran, "run", "runs"),
         plural(report.reused, "run", "runs"),
     )
+}
+
+/// The names of `files`, comma-separated (what the commands say they wrote).
+pub fn file_names(files: &[PathBuf]) -> String {
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    names.join(", ")
 }
 
 /// `n` and the noun for it.

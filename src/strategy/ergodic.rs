@@ -165,11 +165,19 @@ impl Strategy for Ergodic {
         let (labels, cells) = self.free.get(grid);
         let map = ctx.map()?.to_vec();
         let mu = Ergodic::map_coefficients(&basis, w, &map, cells);
-        // the team's positions now join the time average
-        let mut f = Vec::with_capacity(kk);
-        for r in ctx.robots {
-            basis.eval(r.position, &mut f);
-            for (v, (fk, _)) in self.visits.iter_mut().zip(&f) {
+        // the basis at each robot, once: its values join the time average, its gradients
+        // give the feedback
+        let at: Vec<Vec<(f64, [f64; 2])>> = ctx
+            .robots
+            .iter()
+            .map(|r| {
+                let mut f = Vec::with_capacity(kk);
+                basis.eval(r.position, &mut f);
+                f
+            })
+            .collect();
+        for f in &at {
+            for (v, (fk, _)) in self.visits.iter_mut().zip(f) {
                 *v += fk;
             }
             self.samples += 1;
@@ -181,9 +189,8 @@ impl Strategy for Ergodic {
         let goals: Vec<Vec<u32>> = ctx
             .robots
             .iter()
-            .map(|r| {
-                let mut f = Vec::with_capacity(kk);
-                basis.eval(r.position, &mut f);
+            .zip(&at)
+            .map(|(r, f)| {
                 let mut b = [0.0f64; 2];
                 for (k, (_, g)) in f.iter().enumerate() {
                     let c = weight(k % ERGODIC_MODES, k / ERGODIC_MODES) * s[k];

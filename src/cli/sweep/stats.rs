@@ -293,19 +293,29 @@ pub fn summarize(
     rows: &[Row],
     bound: Option<&crate::bound::SearchBound>,
 ) -> std::result::Result<Vec<StrategySummary>, String> {
-    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?, bound))
+    let t = sweep.time_budget;
+    let ceiling = bound.map(|b| {
+        (
+            b,
+            BoundSummary::of(b, t, &b.curve(t, crate::bound::CURVE_POINTS)),
+        )
+    });
+    let ceiling = ceiling.as_ref().map(|(b, s)| (*b, s));
+    Ok(summarize_runs(sweep, &group_runs(sweep, rows)?, ceiling))
 }
 
-/// [`summarize`] of the runs [`group_runs`] made (checked, in [`Sweep::pairs`] order).
+/// [`summarize`] of the runs [`group_runs`] made (checked, in [`Sweep::pairs`] order), with the
+/// bound and its [`BoundSummary`] at the sweep's budget when there is one (computed once by
+/// the caller, who also writes them).
 pub fn summarize_runs(
     sweep: &Sweep,
     runs: &[Vec<Row>],
-    bound: Option<&crate::bound::SearchBound>,
+    ceiling: Option<(&crate::bound::SearchBound, &BoundSummary)>,
 ) -> Vec<StrategySummary> {
     let t = sweep.time_budget;
     let k = sweep.seeds as usize;
     let edts: Vec<f64> = runs.iter().map(|r| edt(r, t)).collect();
-    let ceiling = bound.map(|b| BoundSummary::of(b, t, &b.curve(t, crate::bound::CURVE_POINTS)));
+    let (bound, ceiling) = (ceiling.map(|c| c.0), ceiling.map(|c| c.1));
     sweep
         .strategies
         .iter()
