@@ -368,6 +368,21 @@ pub fn drive(
     steps: &mut Vec<[f64; 2]>,
     track: &mut Vec<[f64; 2]>,
 ) -> DriveOutcome {
+    drive_marked(field, start, target, params, steps, track, None)
+}
+
+/// [`drive`], also appending to `marks` the length of `track` after each control step (so
+/// that `track[..marks[k]]` is the trajectory up to the end of step `k`, the step's end
+/// being `track[marks[k] - 1]`): for asynchronous execution, which stops a hop between steps.
+pub fn drive_marked(
+    field: &NavField,
+    start: [f64; 2],
+    target: [f64; 2],
+    params: &ControlParams,
+    steps: &mut Vec<[f64; 2]>,
+    track: &mut Vec<[f64; 2]>,
+    mut marks: Option<&mut Vec<u32>>,
+) -> DriveOutcome {
     let (ox, oy) = (field.c0 as f64, field.r0 as f64);
     let goal = [field.goal.0 as f64 - ox, field.goal.1 as f64 - oy];
     let target = [target[0] - ox, target[1] - oy];
@@ -417,6 +432,9 @@ pub fn drive(
                 }
             }
             steps.push([p[0] + ox, p[1] + oy]);
+            if let Some(m) = marks.as_deref_mut() {
+                m.push(track.len() as u32);
+            }
             if leg.is_empty() {
                 reached = true;
                 break;
@@ -424,6 +442,9 @@ pub fn drive(
         } else {
             p = step(field, p, goal, params, track);
             steps.push([p[0] + ox, p[1] + oy]);
+            if let Some(m) = marks.as_deref_mut() {
+                m.push(track.len() as u32);
+            }
         }
     }
     for v in &mut track[t0..] {

@@ -133,6 +133,7 @@ pub mod targets;
 pub mod voronoi;
 
 pub use error::{Error, Result};
+pub use params::{Execution, Partition};
 pub use scenario::{Scenario, SearchParams};
 pub use sim::{plan_robot, Simulation};
 pub use strategy::Strategy;
@@ -141,6 +142,7 @@ pub use strategy::Strategy;
 pub mod prelude {
     pub use crate::backend::{Backend, BackendChoice, CpuBackend};
     pub use crate::grid::Grid;
+    pub use crate::params::{Execution, Partition};
     pub use crate::scenario::{Scenario, SearchParams, SensingMode};
     pub use crate::sim::{Goal, IterationRecord, Robot, Simulation};
     pub use crate::strategy::{BuiltIn, Choice, PlanContext, Registry, Strategy};

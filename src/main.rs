@@ -5,6 +5,7 @@ use clap::{CommandFactory, Parser, Subcommand};
 use podsearch::backend::{self, BackendChoice};
 use podsearch::cli as output;
 use podsearch::navfn::{NavField, Stop};
+use podsearch::params::{Execution, Partition};
 use podsearch::scenario::SensingMode;
 use podsearch::strategy::{BuiltIn, Registry};
 use podsearch::{Error, Result, Scenario};
@@ -133,6 +134,14 @@ struct CompareArgs {
     /// against the value per strategy).
     #[arg(long, value_name = "KEY=V1,V2,...")]
     sweep: Option<String>,
+    /// When robots replan, for every strategy without its own `@sync`/`@async` (default: the
+    /// scenario's `search.execution`).
+    #[arg(long, value_parser = named::<Execution>(Execution::NAMES))]
+    execution: Option<Execution>,
+    /// The regions' partition, for every strategy without its own `@euclidean`/`@geodesic`
+    /// (default: the scenario's `search.partition`).
+    #[arg(long, value_parser = named::<Partition>(Partition::NAMES))]
+    partition: Option<Partition>,
 }
 
 /// The arguments of `podsearch merge`.
@@ -168,7 +177,18 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         return Err(Error::Usage("--jobs 0: must be at least 1".into()));
     }
     let strategies = strategy_names(a.strategies.as_deref())?;
-    let (sc, digest) = Scenario::load_with_digest(&a.scenario)?;
+    let (mut sc, digest) = Scenario::load_with_digest(&a.scenario)?;
+    // --execution and --partition: overrides of the file, recorded as such
+    let mut fixed = Vec::new();
+    for (key, v) in [
+        ("search.execution", a.execution.map(Execution::name)),
+        ("search.partition", a.partition.map(Partition::name)),
+    ] {
+        if let Some(v) = v {
+            sc = sensitivity::apply(&sc, key, v)?;
+            fixed.push(format!("{key}={v}"));
+        }
+    }
     let abs = std::fs::canonicalize(&a.scenario).map_err(|e| Error::io(&a.scenario, e))?;
     // one compare of the file as it is, or one per value of --sweep (every value checked first)
     let mut plan = Vec::new();
@@ -178,12 +198,14 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         .map(str::parse::<sensitivity::ParamSweep>)
         .transpose()?;
     match &study {
-        None => plan.push((sc.clone(), Vec::new(), a.out.clone())),
+        None => plan.push((sc.clone(), fixed.clone(), a.out.clone())),
         Some(ps) => {
             for v in &ps.values {
                 let scv = sensitivity::apply(&sc, &ps.key, v)?;
                 let dir = sensitivity::value_dir(&a.out, &ps.key, v);
-                plan.push((scv, vec![format!("{}={v}", ps.key)], dir));
+                let mut o = vec![format!("{}={v}", ps.key)];
+                o.extend(fixed.iter().cloned());
+                plan.push((scv, o, dir));
             }
         }
     }
@@ -251,7 +273,10 @@ fn strategy_names(list: Option<&str>) -> Result<Vec<String>> {
                         "--strategies `{list}`: an empty name; give names separated by commas, e.g. voronoi-mc,greedy"
                     )));
                 }
-                parse_strategy("--strategies", s).map(|b| b.name().to_string())
+                let v = podsearch::cli::sweep::Variant::parse(s.trim())
+                    .map_err(|e| Error::Usage(format!("--strategies: {e}")))?;
+                parse_strategy("--strategies", v.strategy)?;
+                Ok(s.trim().to_string())
             })
             .collect::<Result<Vec<_>>>(),
     }
@@ -409,7 +434,7 @@ struct RunArgs {
         long,
         value_name = "DIR",
         conflicts_with_all = [
-            "out", "iterations", "seed", "navfn_figures", "no_figures", "sensing", "fail",
+            "out", "iterations", "seed", "navfn_figures", "no_figures", "sensing", "execution", "partition", "fail",
             "fig1_iteration", "animate", "no_animate", "log_scale", "linear_scale",
         ]
     )]
@@ -440,6 +465,12 @@ struct RunArgs {
     /// Sensing mode (default: the scenario's `search.sensing`).
     #[arg(long, value_parser = named::<SensingMode>(SensingMode::NAMES))]
     sensing: Option<SensingMode>,
+    /// When robots replan (default: the scenario's `search.execution`).
+    #[arg(long, value_parser = named::<Execution>(Execution::NAMES))]
+    execution: Option<Execution>,
+    /// The regions' partition (default: the scenario's `search.partition`).
+    #[arg(long, value_parser = named::<Partition>(Partition::NAMES))]
+    partition: Option<Partition>,
     /// A robot failure `ROBOT@ITERATION`: robot ROBOT (0-based, scenario order) stops before
     /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
     #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
@@ -546,6 +577,8 @@ fn fresh_manifest(
         seed: a.seed,
         iterations: a.iterations,
         sensing: a.sensing,
+        execution: a.execution,
+        partition: a.partition,
         failures,
         no_figures: a.no_figures,
         navfn_figures: a.navfn_figures,
@@ -595,6 +628,13 @@ fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Pat
         m.control * 1e3,
         m.sensing * 1e3,
         m.total * 1e3
+    );
+    say!(
+        "{} execution: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max",
+        sc.params.execution.name(),
+        sum.utilisation * 100.0,
+        sum.goal_overhead_median
+            .map_or("-".into(), |o| format!("{o:.2}"))
     );
     if !sum.hidden_targets.is_empty() || sum.strategy != BuiltIn::VoronoiMc.name() {
         let found = sum
@@ -670,7 +710,11 @@ fn cmd_navfn(a: NavfnArgs) -> Result<()> {
     }
     let (labels, _) = initial_labels(&sc, backend)?;
     if !podsearch::navfn::is_region_corner(&labels, robot, (gc, gr)) {
-        return Err(Error::Usage(goal_hint(&labels, robot, (gc, gr))));
+        return Err(Error::Usage(output::figures::goal_hint(
+            &labels,
+            robot,
+            (gc, gr),
+        )));
     }
     let mut field = NavField::default();
     field.prepare(&labels, robot, labels.boxes[robot]);
@@ -791,55 +835,6 @@ fn create_parent(out: &std::path::Path) -> Result<()> {
         }
         _ => Ok(()),
     }
-}
-
-/// Why `--goal` is not valid for `robot`, and which goals are: the region's extent, its
-/// number of corner vertices and the ones nearest the given vertex.
-fn goal_hint(
-    labels: &podsearch::voronoi::LabelField,
-    robot: usize,
-    goal: (usize, usize),
-) -> String {
-    let (w, h) = (labels.width, labels.height);
-    let mut valid = Vec::new();
-    for r in 0..=h {
-        for c in 0..=w {
-            if podsearch::navfn::is_region_corner(labels, robot, (c, r)) {
-                valid.push((c, r));
-            }
-        }
-    }
-    let mut msg = format!(
-        "--goal {},{}: not a corner of any cell of robot {robot}'s region D_{robot}",
-        goal.0, goal.1
-    );
-    if valid.is_empty() {
-        msg.push_str(&format!(" (robot {robot} owns no cells)"));
-        return msg;
-    }
-    let (c0, c1) = (
-        valid.iter().map(|v| v.0).min().unwrap_or(0),
-        valid.iter().map(|v| v.0).max().unwrap_or(0),
-    );
-    let (r0, r1) = (
-        valid.iter().map(|v| v.1).min().unwrap_or(0),
-        valid.iter().map(|v| v.1).max().unwrap_or(0),
-    );
-    let d = |v: &(usize, usize)| {
-        (v.0 as i64 - goal.0 as i64).pow(2) + (v.1 as i64 - goal.1 as i64).pow(2)
-    };
-    valid.sort_by_key(|v| (d(v), v.1, v.0));
-    let near: Vec<String> = valid
-        .iter()
-        .take(4)
-        .map(|v| format!("{},{}", v.0, v.1))
-        .collect();
-    msg.push_str(&format!(
-        "; its {} corner vertices lie in columns {c0}..={c1}, rows {r0}..={r1}; the nearest: {}",
-        valid.len(),
-        near.join(" ")
-    ));
-    msg
 }
 
 /// Parses a strategy name given to `option`; an unknown one lists the valid names.

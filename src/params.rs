@@ -70,7 +70,62 @@ pub struct SearchParams {
     pub candidates: usize,
     /// What the robots sense from: their whole path, or the point where they stopped.
     pub sensing: SensingMode,
+    /// When the robots replan: together, once the slowest arrives (the paper), or each the
+    /// moment it arrives ([`Execution`]).
+    pub execution: Execution,
+    /// The regions the robots search in ([`Partition`]).
+    pub partition: Partition,
 }
+
+/// When robots replan (`search.execution`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Execution {
+    /// The paper's iteration: every robot plans, drives and senses; the iteration lasts as
+    /// long as its slowest robot, the others wait at their goals.
+    #[default]
+    Sync,
+    /// Each robot replans the moment it reaches its goal (or runs out of control steps); an
+    /// iteration ends at the next such event ([`crate::sim`], "Asynchronous execution").
+    Async,
+}
+
+/// The partition the robots' regions come from (`search.partition`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Partition {
+    /// The paper's: every cell to the robot nearest in straight-line distance
+    /// ([`crate::voronoi`]); a region may hold pockets behind walls the robot cannot reach.
+    #[default]
+    Euclidean,
+    /// Every free cell to the robot fewest 4-connected steps away over free cells
+    /// ([`crate::geodesic`]): every cell of a region is reachable by its robot.
+    Geodesic,
+}
+
+/// The spelling, the list and `FromStr` of a choice parameter, from one name list.
+macro_rules! choice {
+    ($t:ident, $what:literal, [$($v:ident => $n:literal),+]) => {
+        impl $t {
+            /// Every value, in the order of `NAMES`.
+            pub const ALL: &'static [$t] = &[$($t::$v),+];
+            /// The spellings the scenario file, the CLI and Python accept.
+            pub const NAMES: &'static [&'static str] = &[$($n),+];
+            /// The spelling of this value.
+            pub fn name(self) -> &'static str {
+                Self::NAMES[self as usize]
+            }
+        }
+        impl std::str::FromStr for $t {
+            type Err = crate::error::UnknownName;
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                crate::error::UnknownName::find($what, s, Self::NAMES).map(|i| Self::ALL[i])
+            }
+        }
+    };
+}
+choice!(Execution, "execution", [Sync => "sync", Async => "async"]);
+choice!(Partition, "partition", [Euclidean => "euclidean", Geodesic => "geodesic"]);
 
 impl Default for SearchParams {
     /// The paper's parameters: beta 0.2, R 1, u_max 1, N 390, 75 iterations.
@@ -88,6 +143,8 @@ impl Default for SearchParams {
             sample_attempts: 64,
             candidates: 16,
             sensing: SensingMode::Swept,
+            execution: Execution::Sync,
+            partition: Partition::Euclidean,
         }
     }
 }
@@ -265,6 +322,18 @@ pub const SEARCH_PARAMS: &[Param] = &[
         bounds: Bounds::Choice(SensingMode::NAMES),
         per_robot: false,
         doc: "what the robots sense from: their whole path or where they stopped",
+    },
+    Param {
+        name: "execution",
+        bounds: Bounds::Choice(Execution::NAMES),
+        per_robot: false,
+        doc: "when robots replan: together (sync, the paper) or each on arrival (async)",
+    },
+    Param {
+        name: "partition",
+        bounds: Bounds::Choice(Partition::NAMES),
+        per_robot: false,
+        doc: "the regions' partition: straight-line (euclidean) or along free cells (geodesic)",
     },
 ];
 
@@ -501,16 +570,21 @@ pub fn set(
         "sample_attempts" => params.sample_attempts = p.integer(value)? as u32,
         "candidates" => params.candidates = p.integer(value)? as usize,
         _ => {
-            // sensing, the one choice
+            // the choices
             let wrong = || {
                 ParamError::new(
                     p.field(),
                     format!("{}: expected {}", shown(value), p.range()),
                 )
             };
-            params.sensing = match value {
-                Value::Text(t) => t.parse().map_err(|_| wrong())?,
-                _ => return Err(wrong()),
+            let Value::Text(t) = value else {
+                return Err(wrong());
+            };
+            match name {
+                "sensing" => params.sensing = t.parse().map_err(|_| wrong())?,
+                "execution" => params.execution = t.parse().map_err(|_| wrong())?,
+                "partition" => params.partition = t.parse().map_err(|_| wrong())?,
+                other => unreachable!("a parameter without a field: {other}"),
             }
         }
     }

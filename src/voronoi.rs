@@ -28,6 +28,8 @@ use rayon::prelude::*;
 
 /// Label of an obstacle cell.
 pub const OBSTACLE: i32 = -1;
+/// Label of a free cell no robot owns now.
+pub const NOBODY: i32 = -2;
 /// Tile side (cells) of the exact tiled search; also the GPU workgroup is TILE x TILE.
 pub const TILE: usize = 16;
 /// Super-tile side of the CPU's first pruning pass.

@@ -178,5 +178,7 @@ pub fn params_dict<'py>(py: Python<'py>, p: &SearchParams) -> PyResult<Bound<'py
     d.set_item("sample_attempts", p.sample_attempts)?;
     d.set_item("candidates", p.candidates)?;
     d.set_item("sensing", p.sensing.name())?;
+    d.set_item("execution", p.execution.name())?;
+    d.set_item("partition", p.partition.name())?;
     Ok(d)
 }

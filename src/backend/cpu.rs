@@ -87,6 +87,10 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
+    fn set_labels(&mut self, _labels: &LabelField) -> Result<()> {
+        Ok(())
+    }
+
     fn candidates(
         &mut self,
         labels: &LabelField,

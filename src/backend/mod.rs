@@ -51,6 +51,10 @@ pub trait Backend: Send {
     /// ([`crate::voronoi`]). Fills `out` (the CPU needs the labels for the navigation function).
     fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()>;
 
+    /// Uploads `labels` as the resident partition (the caller changed some labels, e.g. to
+    /// NOBODY), so later kernels (sampling, rate_goals) read these.
+    fn set_labels(&mut self, labels: &LabelField) -> Result<()>;
+
     /// Stage 2: the best `k` candidates of every robot ([`crate::sampling`]), from the labels
     /// of the last [`Backend::labels`] call (passed again as `labels` for backends that do not
     /// keep them) and the current map. `ids` are the robots' stable ids (counter words).

@@ -590,7 +590,8 @@ const LEGEND: &str = "EDT: expected detection time, the integral over [0, T] of 
      the best allocation of the run's own looks by then (1: every look where it detects most); T50: median\n\
      time to 50 % (runs that got there); target t: median detection time of all runs' hidden\n\
      targets (detected/hidden); min sep: median closest robot-robot distance (cells); close:\n\
-     iterations with two robots under CLOSE cell apart (all runs)\n";
+     iterations with two robots under CLOSE cell apart (all runs); busy: median share of robot-time\n\
+     spent driving towards a goal (%)\n";
 
 /// The table's heading: scenario, strategies, seeds, time budget, targets, and the ceiling.
 fn table_heading(sweep: &Sweep, bound: Option<&compare::BoundSummary>) -> String {
@@ -706,6 +707,7 @@ fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>>
         "target t (found)",
         "min sep",
         "close",
+        "busy",
     ];
     let mut rows: Vec<Vec<String>> = vec![header.iter().map(|h| h.to_string()).collect()];
     for m in summaries {
@@ -745,6 +747,7 @@ fn table_cells(sweep: &Sweep, summaries: &[StrategySummary]) -> Vec<Vec<String>>
             "-".into()
         });
         line.push(m.close_encounters.to_string());
+        line.push(format!("{:.0}", m.utilisation * 100.0));
         rows.push(line);
     }
     rows

@@ -111,6 +111,10 @@ pub struct Metrics<'a> {
     /// The hidden targets (`--targets`): cell, and the search time and iteration that
     /// detected each (`null`: not detected).
     pub hidden_targets: &'a [crate::targets::HiddenTarget],
+    /// The share of robot-time spent driving towards a goal.
+    pub utilisation: f64,
+    /// The median overhead of a drive to a goal (time beyond its length at full speed).
+    pub goal_overhead_median: Option<f64>,
 }
 
 /// What a file that is not a regular file is, in words.

@@ -22,7 +22,8 @@
 //! samples = 390             # or: alpha = 0.01 and confidence = 0.98
 //! iterations = 75
 //! seed = 1
-//! # optional: sensing = "swept" (or "at_goal"), dt = 0.5, max_control_steps = 40
+//! # optional: sensing = "swept" (or "at_goal"), execution = "sync" (or "async"),
+//! #           partition = "euclidean" (or "geodesic"), dt = 0.5, max_control_steps = 40
 //! #           (0: until every robot reaches its goal), goal_tolerance = 0.05,
 //! #           sample_attempts = 64, candidates = 16
 //! [[failures]]              # optional, any number: robot 2 stops before iteration 30

@@ -166,6 +166,8 @@ struct FileSearch {
     sample_attempts: Option<i64>,
     candidates: Option<i64>,
     sensing: Option<String>,
+    execution: Option<String>,
+    partition: Option<String>,
 }
 fn int_field(file: &Path, field: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
     if v < lo || v > hi {
@@ -451,8 +453,14 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
             set(name, Int(v))?;
         }
     }
-    if let Some(m) = &s.sensing {
-        set("sensing", Text(m))?;
+    for (name, v) in [
+        ("sensing", &s.sensing),
+        ("execution", &s.execution),
+        ("partition", &s.partition),
+    ] {
+        if let Some(m) = v {
+            set(name, Text(m))?;
+        }
     }
     match (s.samples, s.alpha, s.confidence) {
         (Some(_), None, None) => {}

@@ -14,6 +14,7 @@
 //! per-iteration workspace (labels, navigation fields, paths: rebuilt every iteration), the
 //! backend and the strategy, each in its own struct.
 
+mod events;
 mod onboard;
 mod paths;
 mod records;
@@ -21,7 +22,7 @@ mod stages;
 
 pub use onboard::{plan_robot, RobotPlan, RobotView};
 pub use paths::path_length;
-pub use records::{Checkpoint, Goal, IterationRecord, Robot, RobotRecord, StageSeconds};
+pub use records::{Checkpoint, Goal, Hop, IterationRecord, Robot, RobotRecord, StageSeconds};
 
 use crate::backend::{Backend, BackendInfo, CpuBackend};
 use crate::control::{self, ControlParams};
@@ -29,6 +30,7 @@ use crate::error::{Error, Result};
 use crate::grid::{cell_centre, Grid};
 use crate::motion::MotionRates;
 use crate::navfn::{NavField, Stop};
+use crate::params::Execution;
 use crate::sampling::SampleParams;
 use crate::scenario::{Failure, RobotParams, Scenario, SearchParams};
 use crate::sensing::{self, SweepList};
@@ -69,6 +71,8 @@ pub(crate) struct State {
     looks: u64,
     history: Vec<IterationRecord>,
     keep_history: Option<usize>,
+    /// Asynchronous execution: each active robot's hop in progress (`None`: it plans next).
+    hops: Vec<Option<Hop>>,
 }
 
 /// How an observed path went ([`Simulation::observe`]).
@@ -100,6 +104,12 @@ pub(crate) struct Workspace {
     looks: u64,
     seen: Vec<bool>,
     seen_cells: Vec<u32>,
+    /// Per active robot: true when it chooses a goal in this iteration.
+    replan: Vec<bool>,
+    /// Asynchronous execution: the hops that ended in this iteration (they are sensed).
+    finished: Vec<Option<Hop>>,
+    /// Per active robot: its time driving towards a goal in this iteration.
+    busy: Vec<f64>,
 }
 
 /// What [`Simulation::plan`] leaves for the rest of the iteration.
@@ -151,6 +161,7 @@ impl Simulation {
             looks: 0,
             history: Vec::new(),
             keep_history: None,
+            hops: Vec::new(),
         };
         Ok(Simulation {
             config,
@@ -195,6 +206,13 @@ impl Simulation {
     /// The partition of the last iteration (robot `i` of [`Simulation::robots`] owns label `i`).
     pub fn labels(&self) -> &LabelField {
         &self.work.labels
+    }
+
+    /// Asynchronous execution: each active robot's drive in progress after the last iteration
+    /// (`None`: its drive ended and it plans in the next iteration; empty in synchronous
+    /// execution).
+    pub fn hops(&self) -> &[Option<Hop>] {
+        &self.state.hops
     }
 
     /// The goal vertices `(col, row)` of the last iteration, per active robot.
@@ -282,6 +300,7 @@ impl Simulation {
             targets: self.state.hidden.clone(),
             progress: self.strategy.progress(),
             looks: self.state.looks,
+            hops: self.state.hops.iter().flatten().cloned().collect(),
         })
     }
 
@@ -329,6 +348,13 @@ impl Simulation {
         if checkpoint.targets.iter().any(|t| t.cell as usize >= cells) {
             return Err(bad("a hidden target outside the grid".into()));
         }
+        if let Some(h) = checkpoint
+            .hops
+            .iter()
+            .find(|h| !hop_fits(h, &checkpoint.robots, cells))
+        {
+            return Err(bad(format!("the hop of robot {} does not fit", h.id)));
+        }
         let n = scenario.robots.len();
         if !checkpoint.progress.is_empty() && checkpoint.progress.len() != n {
             return Err(bad(format!(
@@ -356,6 +382,11 @@ impl Simulation {
         s.robots.clone_from(&checkpoint.robots);
         s.hidden.clone_from(&checkpoint.targets);
         s.looks = checkpoint.looks;
+        s.hops = s
+            .robots
+            .iter()
+            .map(|r| checkpoint.hops.iter().find(|h| h.id == r.id).cloned())
+            .collect();
         Ok(sim)
     }
 
@@ -435,6 +466,12 @@ impl Simulation {
         }
         self.between_iterations("remove a robot")?;
         self.state.robots.remove(i);
+        if i < self.state.hops.len() {
+            self.state.hops.remove(i);
+        }
+        if i < self.work.fields.len() {
+            self.work.fields.remove(i);
+        }
         Ok(())
     }
 
@@ -518,6 +555,14 @@ impl Simulation {
         let failed = self.apply_failures()?;
         let t0 = Instant::now();
         self.stage_labels()?;
+        let asynchronous = self.config.params.execution == Execution::Async;
+        if asynchronous {
+            self.replanning();
+            self.reserve_hops()?;
+        } else {
+            self.work.replan.clear();
+            self.work.replan.resize(self.state.robots.len(), true);
+        }
         let t1 = Instant::now();
         let mut ctx = context(
             &self.config,
@@ -553,9 +598,14 @@ impl Simulation {
         }
         self.work.goals.clear();
         self.work.cells.clear();
-        for c in choices {
-            self.work.goals.push(c.map(|c| c.vertex));
-            self.work.cells.push(c.map(|c| c.cell));
+        for (i, c) in choices.iter().enumerate() {
+            let hop = self.state.hops.get(i).and_then(|h| h.as_ref());
+            let (goal, cell) = match hop {
+                Some(h) => (h.goal, h.cell), // under way: its choice is ignored
+                None => (c.map(|c| c.vertex), c.map(|c| c.cell)),
+            };
+            self.work.goals.push(goal);
+            self.work.cells.push(cell);
         }
         Ok(())
     }
@@ -565,6 +615,7 @@ impl Simulation {
     /// Moves nobody; [`Simulation::step`] is [`Simulation::plan`], this, and
     /// [`Simulation::observe`] in one.
     pub fn drive(&mut self) -> Result<Vec<Vec<[f64; 2]>>> {
+        self.synchronous("drive")?;
         self.plan()?;
         self.stage_control();
         Ok(self.work.tracks.clone())
@@ -580,6 +631,7 @@ impl Simulation {
     /// non-finite point or ends inside an obstacle, or a wrong number of paths, is an error (and
     /// nothing changes).
     pub fn observe(&mut self, paths: &[Vec<[f64; 2]>]) -> Result<&IterationRecord> {
+        self.synchronous("observe")?;
         self.plan()?;
         self.check_observed(paths)?;
         let t3 = Instant::now();
@@ -596,7 +648,21 @@ impl Simulation {
     pub fn step(&mut self) -> Result<&IterationRecord> {
         self.plan()?;
         let t3 = Instant::now();
+        if self.config.params.execution == Execution::Async {
+            self.start_hops();
+            let elapsed = self.advance_hops();
+            let t4 = Instant::now();
+            self.work.flags.clear();
+            let n = self.state.robots.len();
+            self.work.flags.resize(n, PathFlags::default());
+            let seconds = StageSeconds {
+                control: (t4 - t3).as_secs_f64(),
+                ..self.plan_seconds()
+            };
+            return self.finish(elapsed, seconds, t4);
+        }
         self.stage_control();
+        self.work.finished.clear();
         let t4 = Instant::now();
         let most_steps = self
             .work
@@ -615,6 +681,16 @@ impl Simulation {
             ..self.plan_seconds()
         };
         self.finish(elapsed, seconds, t4)
+    }
+
+    /// An error in asynchronous execution, which drives with the built-in control law only.
+    fn synchronous(&self, what: &str) -> Result<()> {
+        match self.config.params.execution {
+            Execution::Sync => Ok(()),
+            Execution::Async => Err(Error::Usage(format!(
+                "cannot {what}() in asynchronous execution (search.execution = \"async\"): its robots drive the built-in control law's hops; use step()"
+            ))),
+        }
     }
 
     /// The plan's stage seconds (labels, sampling, navfn).
@@ -663,11 +739,14 @@ impl Simulation {
         }
         let targets_found = s.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
         let cumulative_looks = s.looks;
+        let asynchronous = !self.work.finished.is_empty();
         let arrivals: Vec<Arrival> = s
             .robots
             .iter()
             .zip(&self.work.outcomes)
-            .map(|(r, o)| Arrival {
+            .enumerate()
+            .filter(|(i, _)| !asynchronous || self.work.finished[*i].is_some())
+            .map(|(_, (r, o))| Arrival {
                 id: r.id,
                 reached: o.reached,
             })
@@ -710,8 +789,36 @@ impl Simulation {
                 distance: path_length(&work.tracks[i]),
                 left_region: work.flags[i].left_region,
                 in_obstacle: work.flags[i].in_obstacle,
+                busy: self.busy(i),
+                overhead: self.overhead(i),
             })
             .collect()
+    }
+
+    /// Active robot `i`'s time driving towards a goal in the iteration just sensed.
+    fn busy(&self, i: usize) -> f64 {
+        let work = &self.work;
+        if !work.finished.is_empty() {
+            return work.busy[i];
+        }
+        match work.cells[i] {
+            Some(_) => work.outcomes[i].steps as f64 * self.config.params.dt,
+            None => 0.0,
+        }
+    }
+
+    /// When active robot `i`'s drive to a goal ended in the iteration just sensed: its time
+    /// beyond its length at full speed ([`RobotRecord::overhead`]).
+    fn overhead(&self, i: usize) -> Option<f64> {
+        let (work, dt) = (&self.work, self.config.params.dt);
+        let u_max = self.config.team[self.state.robots[i].id as usize].u_max;
+        let (steps, track) = match work.finished.get(i) {
+            Some(Some(h)) if h.goal.is_some() => (h.steps.len(), &h.track),
+            Some(_) => return None,
+            None if work.cells[i].is_some() => (work.outcomes[i].steps as usize, &work.tracks[i]),
+            None => return None,
+        };
+        Some(steps as f64 * dt - path_length(track) / u_max)
     }
 
     /// Runs `iterations` iterations, calling `progress` after each.
@@ -726,6 +833,22 @@ impl Simulation {
         }
         Ok(())
     }
+}
+
+/// True when hop `h` belongs to one of `robots` and its indices are consistent.
+fn hop_fits(h: &Hop, robots: &[Robot], cells: usize) -> bool {
+    let k = h.steps.len();
+    robots.iter().any(|r| r.id == h.id)
+        && k > 0
+        && h.homes.len() == k
+        && h.marks.len() == k
+        && (h.done as usize) < k
+        && h.homes.iter().all(|&c| (c as usize) < cells)
+        && h.cell.is_none_or(|c| (c as usize) < cells)
+        && h.marks.windows(2).all(|m| m[0] <= m[1])
+        && h.marks
+            .iter()
+            .all(|&m| m >= 1 && m as usize <= h.track.len())
 }
 
 /// The context a strategy plans from, borrowed from the simulation's parts.
@@ -744,6 +867,7 @@ fn context<'a>(
         prior: &config.prior,
         partition: &work.labels,
         iteration: state.iteration,
+        replan: &work.replan,
         fields: &mut work.fields,
         sampling_seconds: 0.0,
         backend,

@@ -63,6 +63,54 @@ pub struct RobotRecord {
     /// True when an observed path crossed the inside of an obstacle cell (a segment through a
     /// wall, corners included; touching an obstacle's boundary is allowed).
     pub in_obstacle: bool,
+    /// Time it spent driving towards a goal in this iteration (its control steps times `dt`;
+    /// zero without a goal): the numerator of the utilisation.
+    #[serde(default)]
+    pub busy: f64,
+    /// When a goal's drive ended in this iteration (every iteration in synchronous execution,
+    /// a hop's last one in asynchronous execution): its time beyond its length at full speed,
+    /// `steps * dt - length / u_max` (the control law's slow approach and final leg).
+    #[serde(default)]
+    pub overhead: Option<f64>,
+}
+
+/// One robot's drive to one goal in asynchronous execution ([`crate::Execution::Async`]): the
+/// whole path the control law computed when the robot planned, and how much of it is driven.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Hop {
+    /// Robot id.
+    pub id: u32,
+    /// The goal vertex `(col, row)`, `None` for a robot that had no goal and waits one step.
+    pub goal: Option<(usize, usize)>,
+    /// The cell its strategy chose.
+    pub cell: Option<u32>,
+    /// Position after each control step.
+    pub steps: Vec<[f64; 2]>,
+    /// The cell of its region it stands in after each control step.
+    pub homes: Vec<u32>,
+    /// The exact trajectory: the start, then every straight segment's end.
+    pub track: Vec<[f64; 2]>,
+    /// `track.len()` after each control step ([`crate::control::drive_marked`]).
+    pub marks: Vec<u32>,
+    /// Control steps driven so far.
+    pub done: u32,
+    /// True when the drive ends at the chosen cell's centre.
+    pub reached: bool,
+}
+
+impl Hop {
+    /// Control steps still to drive.
+    pub fn remaining(&self) -> usize {
+        self.steps.len() - self.done as usize
+    }
+
+    /// Index in [`Hop::track`] of the robot's current position.
+    pub fn at(&self) -> usize {
+        match self.done {
+            0 => 0,
+            k => self.marks[k as usize - 1] as usize - 1,
+        }
+    }
 }
 
 /// One robot's goal for the current iteration ([`Simulation::plan`]).
@@ -137,6 +185,9 @@ pub struct Checkpoint {
     /// [`crate::strategy::Strategy::progress`]).
     #[serde(default)]
     pub progress: Vec<u32>,
+    /// Asynchronous execution: the hops in progress, by robot id.
+    #[serde(default)]
+    pub hops: Vec<Hop>,
 }
 
 /// The strategy of a checkpoint without one: the paper's.

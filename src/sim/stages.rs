@@ -96,30 +96,38 @@ impl Simulation {
     pub fn stage_sensing(&mut self) -> Result<()> {
         let (w, h) = (self.config.grid.width, self.config.grid.height);
         self.work.looks = 0;
+        let asynchronous = !self.work.finished.is_empty();
+        let mut ids = Vec::new();
         for g in 0..self.config.group_beta.len() {
             let beta = self.config.group_beta[g];
             let work = &mut self.work;
             work.sweeps.clear();
+            ids.clear();
             for (i, robot) in self.state.robots.iter().enumerate() {
                 let id = robot.id as usize;
                 if self.config.beta_group[id] != g {
                     continue;
                 }
+                // synchronous: the iteration's path; asynchronous: the hops that ended
+                let (track, end) = match (asynchronous, &work.finished.get(i)) {
+                    (false, _) => (&work.tracks[i], work.paths[i].last()),
+                    (true, Some(Some(hop))) => (&hop.track, hop.steps.last()),
+                    (true, _) => continue,
+                };
                 let r2 = self.config.radius2[id];
                 match self.config.params.sensing {
-                    SensingMode::Swept => {
-                        work.sweeps.push(work.tracks[i].iter().copied(), r2, w, h)
-                    }
+                    SensingMode::Swept => work.sweeps.push(track.iter().copied(), r2, w, h),
                     SensingMode::AtGoal => {
-                        let end = *work.paths[i].last().expect("start at least");
+                        let end = *end.expect("start at least");
                         work.sweeps.push([end], r2, w, h)
                     }
                 }
+                ids.push(robot.id);
             }
             if !work.sweeps.is_empty() {
                 self.backend.sense(&work.sweeps, beta)?;
                 self.count_looks();
-                self.detect_targets(g);
+                self.detect_targets(g, &ids);
             }
         }
         let work = &self.work;
@@ -160,30 +168,22 @@ impl Simulation {
         }
     }
 
-    /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot of the group,
-    /// in partition order) detect in this iteration ([`targets::detects`]).
-    fn detect_targets(&mut self, g: usize) {
+    /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot `ids` of the
+    /// group that sensed, in partition order) detect in this iteration ([`targets::detects`]).
+    fn detect_targets(&mut self, g: usize, ids: &[u32]) {
         if self.state.hidden.is_empty() {
             return;
         }
         let w = self.config.grid.width as u32;
         let (seed, it) = (self.config.params.seed, self.state.iteration);
         let beta = self.config.group_beta[g];
-        let group = &self.config.beta_group;
-        let ids: Vec<u32> = self
-            .state
-            .robots
-            .iter()
-            .filter(|r| group[r.id as usize] == g)
-            .map(|r| r.id)
-            .collect();
         let sweeps = &self.work.sweeps;
         for (t, target) in self.state.hidden.iter_mut().enumerate() {
             if target.iteration.is_some() {
                 continue;
             }
             let (r, c) = ((target.cell / w) as i32, (target.cell % w) as i32);
-            let found = sweeps.sweeps.iter().zip(&ids).any(|(s, &id)| {
+            let found = sweeps.sweeps.iter().zip(ids).any(|(s, &id)| {
                 targets::sweep_covers(s, &sweeps.points, r, c)
                     && targets::detects(seed, t as u32, it, id, beta)
             });

@@ -49,6 +49,10 @@ impl Strategy for Greedy {
         let mut claimed: Vec<([f64; 2], f64)> = Vec::with_capacity(n);
         let mut out = Vec::with_capacity(n);
         for (i, r) in ctx.robots.iter().enumerate() {
+            if !ctx.replan[i] {
+                out.push(None);
+                continue;
+            }
             let reach = ctx.team[r.id as usize].sensing_radius;
             let field = &mut ctx.fields[i];
             field.prepare(labels, 0, labels.boxes[0]);

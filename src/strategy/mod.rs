@@ -147,6 +147,11 @@ pub struct PlanContext<'a> {
     pub partition: &'a LabelField,
     /// The iteration (0-based).
     pub iteration: u32,
+    /// Per active robot: true when it chooses a goal now (every robot in synchronous
+    /// execution; in asynchronous execution those whose drive just ended). The choices of the
+    /// others are ignored, so a strategy may skip them, and must leave their navigation fields
+    /// as they are: their hops in progress were driven on them.
+    pub replan: &'a [bool],
     /// One navigation field per active robot, for the strategy to prepare.
     pub fields: &'a mut Vec<NavField>,
     /// Seconds the strategy spent drawing samples (reported as the sampling stage).
@@ -167,7 +172,7 @@ impl PlanContext<'_> {
         Ok(self.map)
     }
 
-    /// For every active robot `i`, in parallel: prepares `fields[i]` over `region(i)` and
+    /// For every active robot `i` that plans now ([`PlanContext::replan`]), in parallel: prepares `fields[i]` over `region(i)` and
     /// walks `candidates(i, labels, label, map)` in order; the first cell whose goal vertex (its
     /// corner nearest the robot) the robot can reach inside its region is its choice, `None`
     /// when no candidate is reachable. `map` is the map last read with [`PlanContext::map`]
@@ -180,11 +185,14 @@ impl PlanContext<'_> {
         let n = self.robots.len();
         let w = self.grid.width;
         self.fields.resize_with(n, NavField::default);
-        let (robots, map) = (self.robots, &self.map[..]);
+        let (robots, map, replan) = (self.robots, &self.map[..], self.replan);
         self.fields
             .par_iter_mut()
             .enumerate()
             .map(|(i, field)| {
+                if !replan[i] {
+                    return None;
+                }
                 let r = robots[i];
                 let (labels, me) = region(i);
                 field.prepare(labels, me, labels.boxes[me]);

@@ -57,12 +57,15 @@ impl VoronoiMc {
         let w = ctx.grid.width;
         let k = self.cands.k;
         ctx.fields.resize_with(n, NavField::default);
-        let (labels, cands, robots) = (ctx.partition, &self.cands, ctx.robots);
+        let (labels, cands, robots, replan) = (ctx.partition, &self.cands, ctx.robots, ctx.replan);
         let walks: Vec<Walk> = ctx
             .fields
             .par_iter_mut()
             .enumerate()
             .map(|(i, field)| {
+                if !replan[i] {
+                    return Walk::NoGoal;
+                }
                 field.prepare(labels, i, labels.boxes[i]);
                 let r = &robots[i];
                 walk(field, w, r.position, r.home, cands.of(i), k)

@@ -232,6 +232,14 @@ impl Backend for GpuBackend {
             .run(&self.ctx, res, &mut self.staging, sites, homes, out)
     }
 
+    fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
+        let res = resident(&self.resident, labels.boxes.len())?;
+        let q = &self.ctx.queue;
+        q.write_buffer(&res.labels, 0, bytemuck::cast_slice(&labels.label));
+        q.write_buffer(&res.boxes, 0, bytemuck::cast_slice(&labels.boxes));
+        Ok(())
+    }
+
     fn candidates(
         &mut self,
         _labels: &LabelField,

@@ -15,6 +15,7 @@
 
 mod curves;
 mod navfn;
+pub use navfn::goal_hint;
 mod style;
 
 pub use curves::{detected_fraction, loglog, time_to, FractionPoint};

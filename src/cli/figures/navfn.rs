@@ -320,3 +320,52 @@ fn on_ray(goal: [f64; 2], dir: [f64; 2], segs: &[Segment]) -> Option<[f64; 2]> {
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, m)| m)
 }
+
+/// Why `--goal` is not valid for `robot`, and which goals are: the region's extent, its
+/// number of corner vertices and the ones nearest the given vertex.
+pub fn goal_hint(
+    labels: &crate::voronoi::LabelField,
+    robot: usize,
+    goal: (usize, usize),
+) -> String {
+    let (w, h) = (labels.width, labels.height);
+    let mut valid = Vec::new();
+    for r in 0..=h {
+        for c in 0..=w {
+            if crate::navfn::is_region_corner(labels, robot, (c, r)) {
+                valid.push((c, r));
+            }
+        }
+    }
+    let mut msg = format!(
+        "--goal {},{}: not a corner of any cell of robot {robot}'s region D_{robot}",
+        goal.0, goal.1
+    );
+    if valid.is_empty() {
+        msg.push_str(&format!(" (robot {robot} owns no cells)"));
+        return msg;
+    }
+    let (c0, c1) = (
+        valid.iter().map(|v| v.0).min().unwrap_or(0),
+        valid.iter().map(|v| v.0).max().unwrap_or(0),
+    );
+    let (r0, r1) = (
+        valid.iter().map(|v| v.1).min().unwrap_or(0),
+        valid.iter().map(|v| v.1).max().unwrap_or(0),
+    );
+    let d = |v: &(usize, usize)| {
+        (v.0 as i64 - goal.0 as i64).pow(2) + (v.1 as i64 - goal.1 as i64).pow(2)
+    };
+    valid.sort_by_key(|v| (d(v), v.1, v.0));
+    let near: Vec<String> = valid
+        .iter()
+        .take(4)
+        .map(|v| format!("{},{}", v.0, v.1))
+        .collect();
+    msg.push_str(&format!(
+        "; its {} corner vertices lie in columns {c0}..={c1}, rows {r0}..={r1}; the nearest: {}",
+        valid.len(),
+        near.join(" ")
+    ));
+    msg
+}

@@ -51,6 +51,59 @@ pub(super) struct CheckpointHeader {
     /// Looks so far.
     #[serde(default)]
     looks: u64,
+    /// Asynchronous execution: the hops in progress.
+    #[serde(default)]
+    hops: Vec<HopBits>,
+}
+
+/// A hop in progress in `checkpoint.bin` (its points as bits).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct HopBits {
+    id: u32,
+    goal: Option<(usize, usize)>,
+    cell: Option<u32>,
+    steps: Vec<[u64; 2]>,
+    homes: Vec<u32>,
+    track: Vec<[u64; 2]>,
+    marks: Vec<u32>,
+    done: u32,
+    reached: bool,
+}
+
+impl HopBits {
+    fn of(h: &crate::sim::Hop) -> Self {
+        let bits = |v: &[[f64; 2]]| v.iter().map(|p| [p[0].to_bits(), p[1].to_bits()]).collect();
+        HopBits {
+            id: h.id,
+            goal: h.goal,
+            cell: h.cell,
+            steps: bits(&h.steps),
+            homes: h.homes.clone(),
+            track: bits(&h.track),
+            marks: h.marks.clone(),
+            done: h.done,
+            reached: h.reached,
+        }
+    }
+
+    fn hop(&self) -> crate::sim::Hop {
+        let pts = |v: &[[u64; 2]]| {
+            v.iter()
+                .map(|p| [f64::from_bits(p[0]), f64::from_bits(p[1])])
+                .collect()
+        };
+        crate::sim::Hop {
+            id: self.id,
+            goal: self.goal,
+            cell: self.cell,
+            steps: pts(&self.steps),
+            homes: self.homes.clone(),
+            track: pts(&self.track),
+            marks: self.marks.clone(),
+            done: self.done,
+            reached: self.reached,
+        }
+    }
 }
 
 /// A hidden target in `checkpoint.bin` (its detection time as bits).
@@ -137,6 +190,7 @@ pub(super) fn write_checkpoint(
             .collect(),
         progress: ck.progress.clone(),
         looks: ck.looks,
+        hops: ck.hops.iter().map(HopBits::of).collect(),
     };
     let json = serde_json::to_vec(&head).expect("serialisable");
     let mut bytes = Vec::with_capacity(16 + json.len() + ck.pod.len() * 8);
@@ -280,6 +334,7 @@ fn restore(head: &CheckpointHeader, floats: Vec<f32>, cells: usize) -> (Checkpoi
             .collect(),
         progress: head.progress.clone(),
         looks: head.looks,
+        hops: head.hops.iter().map(HopBits::hop).collect(),
     };
     (ck, mid)
 }

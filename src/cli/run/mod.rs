@@ -114,6 +114,12 @@ pub struct RunManifest {
     pub iterations: Option<usize>,
     /// `--sensing`.
     pub sensing: Option<SensingMode>,
+    /// `--execution`.
+    #[serde(default)]
+    pub execution: Option<crate::params::Execution>,
+    /// `--partition`.
+    #[serde(default)]
+    pub partition: Option<crate::params::Partition>,
     /// `--fail` entries.
     pub failures: Vec<Failure>,
     /// `--no-figures` was given.
@@ -150,6 +156,8 @@ impl RunManifest {
             ("seed", self.seed.map(UInt)),
             ("iterations", self.iterations.map(|n| UInt(n as u64))),
             ("sensing", self.sensing.map(|m| Text(m.name()))),
+            ("execution", self.execution.map(|m| Text(m.name()))),
+            ("partition", self.partition.map(|m| Text(m.name()))),
         ];
         for (name, value) in flags {
             if let Some(v) = value {
@@ -198,6 +206,11 @@ pub struct RunSummary {
     pub strategy: String,
     /// The hidden targets and when each was detected.
     pub hidden_targets: Vec<HiddenTarget>,
+    /// The share of robot-time spent driving towards a goal.
+    pub utilisation: f64,
+    /// The median time a drive to a goal took beyond its length at full speed
+    /// ([`crate::sim::RobotRecord::overhead`]); `None` when no drive ended.
+    pub goal_overhead_median: Option<f64>,
 }
 
 /// The run's manifest file.
@@ -216,6 +229,11 @@ struct Curve {
     points: Vec<figures::FractionPoint>,
     failures: Vec<(f64, u32)>,
     seconds: Vec<StageSeconds>,
+    /// Robot-time driving towards goals, and robot-time ([`RunSummary::utilisation`]).
+    busy: f64,
+    robot_time: f64,
+    /// Every ended drive's overhead.
+    overheads: Vec<f64>,
 }
 
 impl Curve {
@@ -227,6 +245,19 @@ impl Curve {
         let t0 = r.cumulative_time - r.time;
         self.failures.extend(r.failed.iter().map(|&id| (t0, id)));
         self.seconds.push(r.seconds);
+        self.busy += r.robots.iter().map(|x| x.busy).sum::<f64>();
+        self.robot_time += r.time * r.robots.len() as f64;
+        self.overheads
+            .extend(r.robots.iter().filter_map(|x| x.overhead));
+    }
+
+    /// The share of robot-time spent driving towards a goal (0 before any iteration).
+    fn utilisation(&self) -> f64 {
+        if self.robot_time > 0.0 {
+            self.busy / self.robot_time
+        } else {
+            0.0
+        }
     }
 
     /// Rebuilds the curve from the first `len` bytes of `metrics.jsonl`.
@@ -588,6 +619,8 @@ fn finish(
         records: JSONL,
         strategy: sim.strategy().name(),
         hidden_targets: sim.hidden_targets(),
+        utilisation: u.curve.utilisation(),
+        goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
     };
     write_json(&out.join("metrics.json"), &metrics)?;
     u.files.push(out.join("metrics.json"));
@@ -619,6 +652,8 @@ fn finish(
         files: u.files,
         strategy: sim.strategy().name().into(),
         hidden_targets: sim.hidden_targets().to_vec(),
+        utilisation: u.curve.utilisation(),
+        goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
     })
 }
 

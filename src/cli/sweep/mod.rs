@@ -46,6 +46,7 @@ mod rows;
 mod runs;
 mod shards;
 mod stats;
+mod variant;
 mod wilcoxon;
 
 pub use rows::{check_row, check_run, parse_rows, rows_csv, Row, CSV_HEADER, FRACTION_SLACK};
@@ -56,6 +57,7 @@ pub use stats::{
     summary_csv, time_to, value_at, Counted, Spread, StrategySummary, SUMMARY_HEADER,
 };
 pub use stats::{edt, BoundSummary};
+pub use variant::Variant;
 pub use wilcoxon::signed_rank_p;
 
 use crate::error::{Error, Result};
@@ -117,7 +119,7 @@ impl Sweep {
             return Err(Error::Usage("--strategies: no strategy given".into()));
         }
         for (i, s) in self.strategies.iter().enumerate() {
-            crate::strategy::check_name(s).map_err(Error::Usage)?;
+            Variant::check(s).map_err(Error::Usage)?;
             if self.strategies[..i].contains(s) {
                 return Err(Error::Usage(format!("--strategies: {s} is given twice")));
             }
@@ -398,11 +400,15 @@ mod tests {
             min_separation: f64::INFINITY,
             targets_found: 3,
             looks: 12,
+            busy: 0.75,
+            robot_time: 1.5,
+            overhead: -1e-17,
+            goals: 2,
         };
         let back = Row::parse(&r.csv_line()).unwrap();
         assert_eq!(back, r);
         assert_eq!(back.time.to_bits(), r.time.to_bits());
-        assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0,0").is_err());
+        assert!(Row::parse("lloyd,7,0,NaN,0,0,0,0,0,0,0,0,0").is_err());
         let text = rows_csv(&[r.clone(), r.clone()]);
         assert_eq!(
             parse_rows(&text, Path::new("t.csv")).unwrap(),

@@ -30,18 +30,26 @@ pub struct Row {
     pub targets_found: u32,
     /// Looks made so far ([`crate::sim::IterationRecord::cumulative_looks`]).
     pub looks: u64,
+    /// Robot-time spent driving towards goals so far ([`crate::sim::RobotRecord::busy`]).
+    pub busy: f64,
+    /// Robot-time so far: each iteration's time times its active robots.
+    pub robot_time: f64,
+    /// The goals' overheads so far, summed ([`crate::sim::RobotRecord::overhead`]).
+    pub overhead: f64,
+    /// Drives to a goal that ended so far (the overheads summed).
+    pub goals: u64,
 }
 
 /// The header of `compare.csv` (and of every pair's file).
-pub const CSV_HEADER: &str =
-    "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found,looks";
+pub const CSV_HEADER: &str = "strategy,seed,iteration,time,detected_fraction,distance,\
+min_separation,targets_found,looks,busy,robot_time,overhead,goals";
 
 impl Row {
     /// The row as a CSV line (no newline); floating-point values in Rust's shortest form
     /// that parses back to the same bits (`inf` for infinity).
     pub fn csv_line(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.strategy,
             self.seed,
             self.iteration,
@@ -50,15 +58,19 @@ impl Row {
             self.distance,
             self.min_separation,
             self.targets_found,
-            self.looks
+            self.looks,
+            self.busy,
+            self.robot_time,
+            self.overhead,
+            self.goals
         )
     }
 
     /// Parses [`Row::csv_line`]'s form.
     pub fn parse(line: &str) -> std::result::Result<Row, String> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 9 {
-            return Err(format!("{} fields, expected 9 ({CSV_HEADER})", f.len()));
+        if f.len() != 13 {
+            return Err(format!("{} fields, expected 13 ({CSV_HEADER})", f.len()));
         }
         let num = |i: usize, name: &str| -> std::result::Result<f64, String> {
             let v: f64 = f[i]
@@ -71,7 +83,7 @@ impl Row {
         };
         Ok(Row {
             strategy: {
-                crate::strategy::check_name(f[0])?;
+                super::Variant::check(f[0])?;
                 f[0].to_string()
             },
             seed: f[1]
@@ -90,6 +102,12 @@ impl Row {
             looks: f[8]
                 .parse()
                 .map_err(|_| format!("looks `{}` is not an unsigned integer", f[8]))?,
+            busy: num(9, "busy")?,
+            robot_time: num(10, "robot_time")?,
+            overhead: num(11, "overhead")?,
+            goals: f[12]
+                .parse()
+                .map_err(|_| format!("goals `{}` is not an unsigned integer", f[12]))?,
         })
     }
 
@@ -164,6 +182,17 @@ pub fn check_row(r: &Row, prev: Option<&Row>, targets: usize) -> std::result::Re
     if r.min_separation.is_nan() || r.min_separation < 0.0 {
         return bad(format!("min separation {}", num(r.min_separation)));
     }
+    let slack = 1e-9 * r.robot_time.abs().max(1.0);
+    if !(r.robot_time.is_finite() && r.busy >= 0.0 && r.busy <= r.robot_time + slack)
+        || !r.overhead.is_finite()
+    {
+        return bad(format!(
+            "busy {} of robot-time {}, overhead {}",
+            num(r.busy),
+            num(r.robot_time),
+            num(r.overhead)
+        ));
+    }
     if r.targets_found as u64 > targets as u64 {
         return bad(format!(
             "{} targets found of {targets} hidden",
@@ -177,13 +206,25 @@ pub fn check_row(r: &Row, prev: Option<&Row>, targets: usize) -> std::result::Re
             num(r.detected_fraction),
             num(r.distance)
         )),
-        None if r.targets_found != 0 || r.looks != 0 => bad(format!(
-            "{} targets found and {} looks at the start",
-            r.targets_found, r.looks
-        )),
-        Some(p) if r.time < p.time || r.targets_found < p.targets_found || r.looks < p.looks => {
+        None if r.targets_found != 0 || r.looks != 0 || r.robot_time != 0.0 || r.goals != 0 => {
+            bad(format!(
+                "{} targets found, {} looks, robot-time {} and {} goals at the start",
+                r.targets_found,
+                r.looks,
+                num(r.robot_time),
+                r.goals
+            ))
+        }
+        Some(p)
+            if r.time < p.time
+                || r.targets_found < p.targets_found
+                || r.looks < p.looks
+                || r.busy < p.busy
+                || r.robot_time < p.robot_time
+                || r.goals < p.goals =>
+        {
             Err(format!(
-                "{}: goes back in time, targets found or looks",
+                "{}: goes back in time, targets found, looks, busy time or goals",
                 at()
             ))
         }

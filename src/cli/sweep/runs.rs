@@ -59,8 +59,9 @@ pub fn run_pair(
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Vec<Row>>> {
     let ctx = |e: Error| e.context(format!("strategy {}, seed {}", pair.strategy, pair.seed));
-    let strategy = registry.make(&pair.strategy).map_err(|e| ctx(e.into()))?;
-    let sc = scenario.clone().with_seed(pair.seed);
+    let variant = super::Variant::parse(&pair.strategy).map_err(|e| ctx(Error::Usage(e)))?;
+    let strategy = registry.make(variant.strategy).map_err(|e| ctx(e.into()))?;
+    let sc = variant.apply(scenario).map_err(ctx)?.with_seed(pair.seed);
     crate::admission::admit(&sc, &*strategy).map_err(ctx)?;
     let mut sim = Simulation::with_backend(&sc, backend).map_err(ctx)?;
     sim.set_strategy(strategy).map_err(ctx)?;
@@ -77,8 +78,13 @@ pub fn run_pair(
         min_separation: min_separation(&start),
         targets_found: 0,
         looks: 0,
+        busy: 0.0,
+        robot_time: 0.0,
+        overhead: 0.0,
+        goals: 0,
     }];
     let mut distance = 0.0;
+    let (mut busy, mut robot_time, mut overhead, mut goals) = (0.0, 0.0, 0.0, 0u64);
     for _ in 0..iteration_cap(sweep.time_budget, sc.params.dt) {
         if sim.time() >= sweep.time_budget {
             break;
@@ -88,6 +94,12 @@ pub fn run_pair(
         }
         let rec = sim.step().map_err(ctx)?;
         distance += rec.robots.iter().map(|r| r.distance).sum::<f64>();
+        busy += rec.robots.iter().map(|r| r.busy).sum::<f64>();
+        robot_time += rec.time * rec.robots.len() as f64;
+        for o in rec.robots.iter().filter_map(|r| r.overhead) {
+            overhead += o;
+            goals += 1;
+        }
         let (iteration, time, fraction, found, looks) = (
             rec.iteration,
             rec.cumulative_time,
@@ -105,6 +117,10 @@ pub fn run_pair(
             min_separation: min_separation(sim.paths()),
             targets_found: found,
             looks,
+            busy,
+            robot_time,
+            overhead,
+            goals,
         });
     }
     Ok(Some(rows))

@@ -31,7 +31,7 @@ pub struct ShardManifest {
 }
 
 /// The `format` of a `shard.json` (version 2: with [`ShardManifest::rows_sha256`]).
-pub const SHARD_FORMAT: &str = "podsearch-compare-shard/3";
+pub const SHARD_FORMAT: &str = "podsearch-compare-shard/4";
 
 /// SHA-256 (hex) of `bytes`: the digest a shard's manifest records of its `compare.csv`.
 pub fn sha256_hex(bytes: &[u8]) -> String {

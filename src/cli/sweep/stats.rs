@@ -260,6 +260,13 @@ pub struct StrategySummary {
     pub min_separation: f64,
     /// Iterations, all runs, with two robots closer than [`CLOSE_ENCOUNTER`].
     pub close_encounters: usize,
+    /// Median over the runs of the share of robot-time spent driving towards a goal, up to
+    /// the budget ([`Row::busy`] / [`Row::robot_time`]).
+    pub utilisation: f64,
+    /// Median over the runs of the mean overhead of a goal (time beyond its length at full
+    /// speed, [`crate::sim::RobotRecord::overhead`]), up to the budget; `None` when no run
+    /// ended a drive.
+    pub overhead: Option<f64>,
 }
 
 /// The rows of each pair of `sweep`, in canonical pair order; an error when a pair's rows are
@@ -381,6 +388,25 @@ pub fn summarize_runs(
                 .flat_map(|r| r.iter().take_while(|x| x.time <= t))
                 .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
                 .count();
+            let at_budget = |r: &Vec<Row>| {
+                r.iter()
+                    .take_while(|x| x.time <= t)
+                    .last()
+                    .cloned()
+                    .expect("a start row")
+            };
+            let utilisation: Vec<f64> = runs
+                .iter()
+                .map(at_budget)
+                .filter(|x| x.robot_time > 0.0)
+                .map(|x| x.busy / x.robot_time)
+                .collect();
+            let overhead: Vec<f64> = runs
+                .iter()
+                .map(at_budget)
+                .filter(|x| x.goals > 0)
+                .map(|x| x.overhead / x.goals as f64)
+                .collect();
             StrategySummary {
                 strategy: strategy.clone(),
                 n_seeds: runs.len(),
@@ -401,6 +427,8 @@ pub fn summarize_runs(
                 targets_hidden: detections.total() as usize,
                 min_separation: median(&minima).expect("K >= 1"),
                 close_encounters,
+                utilisation: median(&utilisation).unwrap_or(0.0),
+                overhead: median(&overhead),
             }
         })
         .collect()
@@ -414,7 +442,8 @@ fraction_25_median,fraction_25_p10,fraction_25_p90,\
 fraction_50_median,fraction_50_p10,fraction_50_p90,\
 fraction_100_median,fraction_100_p10,fraction_100_p90,\
 t50_median,t50_reached,t90_median,t90_reached,distance_per_mass_median,\
-target_time_median,targets_detected,targets_hidden,min_separation_median,close_encounters";
+target_time_median,targets_detected,targets_hidden,min_separation_median,close_encounters,\
+utilisation_median,overhead_median";
 
 /// `summary.csv`'s text: [`SUMMARY_HEADER`], then one line per strategy (floating-point
 /// values as in [`Row::csv_line`]; `target_time_median` empty without hidden targets;
@@ -444,7 +473,7 @@ pub fn summary_csv(summaries: &[StrategySummary]) -> String {
         }
         let _ = writeln!(
             s,
-            ",{},{},{},{},{},{},{},{},{},{}",
+            ",{},{},{},{},{},{},{},{},{},{},{},{}",
             m.t50,
             m.t50_reached,
             m.t90,
@@ -454,7 +483,9 @@ pub fn summary_csv(summaries: &[StrategySummary]) -> String {
             m.targets_detected,
             m.targets_hidden,
             m.min_separation,
-            m.close_encounters
+            m.close_encounters,
+            m.utilisation,
+            opt(m.overhead)
         );
     }
     s

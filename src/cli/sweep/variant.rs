@@ -1,0 +1,73 @@
+//! A compare entry ([`Variant`]): a strategy's name, optionally with the execution and the
+//! partition it runs with, so that one table holds, say, the paper's `voronoi-mc` in
+//! synchronous execution next to `voronoi-rate@async`.
+
+use crate::error::{Error, Result};
+use crate::params::{Execution, Partition, Value};
+use crate::Scenario;
+
+/// A strategy entry `NAME[@MODE[+MODE]]`: `NAME` a registered strategy, each `MODE` one of
+/// [`Execution::NAMES`] (`search.execution`) or [`Partition::NAMES`] (`search.partition`),
+/// each parameter at most once: `voronoi-rate@async`, `voronoi-mc@async+geodesic`. The modes
+/// override the scenario's (and `compare --execution`/`--partition`) for this entry's runs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Variant<'a> {
+    /// The strategy's name.
+    pub strategy: &'a str,
+    /// `(parameter, value)` per mode, in the order given.
+    pub modes: Vec<(&'static str, &'static str)>,
+}
+
+impl<'a> Variant<'a> {
+    /// Parses an entry; the message says what is wrong and what is valid.
+    pub fn parse(entry: &'a str) -> std::result::Result<Variant<'a>, String> {
+        let (strategy, modes) = match entry.split_once('@') {
+            Some((s, m)) => (s, Some(m)),
+            None => (entry, None),
+        };
+        crate::strategy::check_name(strategy)?;
+        let mut v = Variant {
+            strategy,
+            modes: Vec::new(),
+        };
+        for m in modes.into_iter().flat_map(|m| m.split('+')) {
+            let (param, names) = if Execution::NAMES.contains(&m) {
+                ("execution", Execution::NAMES)
+            } else if Partition::NAMES.contains(&m) {
+                ("partition", Partition::NAMES)
+            } else {
+                return Err(format!(
+                    "strategy entry `{}`: unknown mode `{}` (modes: {} for search.execution, {} for search.partition; e.g. voronoi-rate@async+geodesic)",
+                    crate::scenario::input::quote(entry),
+                    crate::scenario::input::quote(m),
+                    Execution::NAMES.join(", "),
+                    Partition::NAMES.join(", ")
+                ));
+            };
+            if v.modes.iter().any(|(p, _)| *p == param) {
+                return Err(format!(
+                    "strategy entry `{}`: two values of search.{param}",
+                    crate::scenario::input::quote(entry)
+                ));
+            }
+            let name = names.iter().find(|n| **n == m).expect("listed");
+            v.modes.push((param, name));
+        }
+        Ok(v)
+    }
+
+    /// Checks an entry ([`Variant::parse`]).
+    pub fn check(entry: &str) -> std::result::Result<(), String> {
+        Variant::parse(entry).map(|_| ())
+    }
+
+    /// `scenario` with this entry's modes set.
+    pub fn apply(&self, scenario: &Scenario) -> Result<Scenario> {
+        let mut sc = scenario.clone();
+        for (param, value) in &self.modes {
+            sc.set(param, Value::Text(value))
+                .map_err(|e| Error::Usage(format!("`{}`: {}", e.field, e.message)))?;
+        }
+        Ok(sc)
+    }
+}
