@@ -10,6 +10,7 @@
 //! Every iteration, for every robot `i` ([`Simulation::step`]):
 //! 1. [`voronoi`] — Voronoi labels of the cells; `D_i` = robot `i`'s free cells.
 //!    (`shaders/voronoi.wgsl`)
+//!    Or [`geodesic`] (4-connected steps over free cells) with [`rate`] goals (gain per step).
 //! 2. [`sampling`] — `N` counter-based ([`rng`]) uniform samples of `D_i`, ordered by POD value;
 //!    `N = ceil(ln(1-Pr) / ln(1-alpha1))` ([`sampling::sample_count`]).
 //!    (`shaders/sampling.wgsl`, `shaders/rng.wgsl`)
@@ -58,6 +59,7 @@
 //! src/grid.rs rng.rs    the grid and fixed-point coordinates; counter-based random numbers
 //! src/voronoi.rs sampling.rs navfn.rs control.rs sensing.rs motion.rs targets.rs
 //!                       one stage each (CPU reference); the GPU twins in shaders/*.wgsl
+//! src/geodesic.rs rate.rs  geodesic partition / region distances; rate goals (GPU twins too)
 //! src/backend/          the Backend trait; cpu.rs; gpu/ (one kernel struct per shader, its
 //!                       pipelines and dispatch); shaders.rs holds the layouts and constants
 //!                       the WGSL files share
@@ -118,10 +120,12 @@ pub mod bound;
 pub mod cli;
 pub mod control;
 pub mod error;
+pub mod geodesic;
 pub mod grid;
 pub mod motion;
 pub mod navfn;
 pub mod params;
+pub mod rate;
 pub mod rng;
 pub mod sampling;
 pub mod scenario;

@@ -14,6 +14,11 @@ pub const SAMPLING: &str = include_str!("../shaders/sampling.wgsl");
 pub const SENSING: &str = include_str!("../shaders/sensing.wgsl");
 /// `shaders/motion.wgsl`: the motion model's sub-steps ([`crate::motion`]).
 pub const MOTION: &str = include_str!("../shaders/motion.wgsl");
+/// `shaders/geodesic.wgsl`: the geodesic partition and region distances
+/// ([`crate::geodesic`]).
+pub const GEODESIC: &str = include_str!("../shaders/geodesic.wgsl");
+/// `shaders/rate.wgsl`: the rate goals ([`crate::rate`]).
+pub const RATE: &str = include_str!("../shaders/rate.wgsl");
 
 /// Threads of the one-dimensional workgroups that loop over robots or samples
 /// (`apply_homes`, `draw_samples`, `top_k`).
@@ -60,7 +65,11 @@ pub fn constants() -> String {
          const FACE_E: u32 = {e}u;\n\
          const FACE_W: u32 = {w}u;\n\
          const FACE_S: u32 = {s}u;\n\
-         const FACE_N: u32 = {n}u;\n",
+         const FACE_N: u32 = {n}u;\n\
+         const OBSTACLE: i32 = {obstacle};\n\
+         const NOBODY: i32 = {nobody};\n\
+         const UNREACHED: u32 = {unreached}u;\n\
+         const DIST_SCALE: u32 = {dist_scale}u;\n",
         tile = crate::voronoi::TILE,
         cand = CAND_MAX,
         robot = ROBOT_GROUP,
@@ -75,6 +84,10 @@ pub fn constants() -> String {
         w = crate::motion::W,
         s = crate::motion::S,
         n = crate::motion::N,
+        obstacle = crate::voronoi::OBSTACLE,
+        nobody = crate::voronoi::NOBODY,
+        unreached = crate::geodesic::UNREACHED,
+        dist_scale = crate::rate::DIST_SCALE,
     )
 }
 
@@ -114,7 +127,40 @@ pub fn motion() -> ShaderModule {
     }
 }
 
+/// The geodesic partition and region distances: `shaders/geodesic.wgsl`.
+pub fn geodesic() -> ShaderModule {
+    ShaderModule {
+        name: "geodesic",
+        source: format!("{}\n{GEODESIC}", constants()),
+        entry_points: &[
+            "init_partition",
+            "seed_partition",
+            "relax_partition",
+            "partition_boxes",
+            "init_region",
+            "seed_region",
+            "relax_region",
+        ],
+    }
+}
+
+/// The rate goals: `shaders/rate.wgsl`.
+pub fn rate() -> ShaderModule {
+    ShaderModule {
+        name: "rate",
+        source: format!("{}\n{RATE}", constants()),
+        entry_points: &["map_peak", "rate_max", "rate_argmin"],
+    }
+}
+
 /// Every compiled module.
 pub fn modules() -> Vec<ShaderModule> {
-    vec![voronoi(), sampling(), sensing(), motion()]
+    vec![
+        voronoi(),
+        sampling(),
+        sensing(),
+        motion(),
+        geodesic(),
+        rate(),
+    ]
 }

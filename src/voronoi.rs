@@ -28,6 +28,11 @@ use rayon::prelude::*;
 
 /// Label of an obstacle cell.
 pub const OBSTACLE: i32 = -1;
+/// Label of a free cell no robot owns now: in a geodesic partition
+/// ([`crate::geodesic`]) a cell no robot reaches; the simulation may also set it to reserve
+/// cells. Like [`OBSTACLE`] it is negative, so code that only asks `label >= 0` treats both
+/// alike; figures draw it as plain white.
+pub const NOBODY: i32 = -2;
 /// Tile side (cells) of the exact tiled search; also the GPU workgroup is TILE x TILE.
 pub const TILE: usize = 16;
 /// Super-tile side of the CPU's first pruning pass.
@@ -102,7 +107,7 @@ pub struct LabelField {
     /// Grid height.
     pub height: usize,
     /// `label[r * width + c]`: the robot (0-based index among the active robots) owning the
-    /// cell, or [`OBSTACLE`].
+    /// cell, [`OBSTACLE`], or [`NOBODY`] (a free cell no robot owns).
     pub label: Vec<i32>,
     /// Per robot, the box that holds its cells (see the module docs).
     pub boxes: Vec<CellBox>,

@@ -1,9 +1,11 @@
 //! The CPU backend: the reference kernels of each stage, on all threads (rayon).
 
 use super::{Backend, BackendInfo};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::geodesic;
 use crate::grid::Grid;
 use crate::motion::{self, MotionRates, MotionStep, RateLayout};
+use crate::rate::{self, RateRobots, RateScratch};
 use crate::sampling::{self, Candidates, Sample, SampleParams};
 use crate::sensing::{self, SweepList, MASS_BLOCK};
 use crate::voronoi::{self, LabelField};
@@ -26,6 +28,12 @@ pub struct CpuBackend {
     /// Set by [`Backend::advance`]: every block sum is out of date until the next
     /// [`Backend::mass_blocks`].
     stale: bool,
+    /// The resident partition (of the last `labels`, `geodesic_labels` or `set_labels`).
+    partition: LabelField,
+    /// The distances of the last `geodesic_labels` or `region_distances`.
+    dist: Vec<u32>,
+    /// The rate goals' reused buffers.
+    rate: RateScratch,
 }
 
 impl CpuBackend {
@@ -79,12 +87,62 @@ impl Backend for CpuBackend {
         self.resum_dirty();
         self.motion = None;
         self.stale = false;
+        self.partition = LabelField::default();
+        self.dist.clear();
         Ok(())
     }
 
     fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()> {
         voronoi::compute_labels(&self.grid, sites, homes, out);
+        self.partition.clone_from(out);
         Ok(())
+    }
+
+    fn geodesic_labels(
+        &mut self,
+        homes: &[u32],
+        out: &mut LabelField,
+        dist: &mut Vec<u32>,
+    ) -> Result<()> {
+        geodesic::check_homes(&self.grid, homes)?;
+        geodesic::geodesic_labels(&self.grid, homes, out, dist);
+        self.partition.clone_from(out);
+        self.dist.clone_from(dist);
+        Ok(())
+    }
+
+    fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
+        check_partition(&self.grid, labels)?;
+        self.partition.clone_from(labels);
+        Ok(())
+    }
+
+    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()> {
+        if self.partition.label.len() != self.grid.cells() {
+            return Err(Error::Usage(
+                "region_distances before any labels (labels, geodesic_labels or set_labels)".into(),
+            ));
+        }
+        check_homes_in_grid(&self.grid, homes)?;
+        geodesic::region_distances(&self.partition, homes, dist);
+        self.dist.clone_from(dist);
+        Ok(())
+    }
+
+    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()> {
+        if self.dist.len() != self.grid.cells() || self.partition.label.len() != self.grid.cells() {
+            return Err(Error::Usage(
+                "rate_goals before region_distances or geodesic_labels".into(),
+            ));
+        }
+        let input = rate::RateInput {
+            width: self.grid.width,
+            map: &self.pod,
+            labels: &self.partition.label,
+            dist: &self.dist,
+            robots,
+        };
+        rate::rate_goals(&input, &mut self.rate, out)
     }
 
     fn candidates(
@@ -235,5 +293,33 @@ impl Backend for CpuBackend {
         out.clear();
         out.extend_from_slice(&self.pod);
         Ok(())
+    }
+}
+
+/// Checks that `labels` is a partition of `grid`'s size.
+pub(crate) fn check_partition(grid: &Grid, labels: &LabelField) -> Result<()> {
+    if (labels.width, labels.height) != (grid.width, grid.height)
+        || labels.label.len() != grid.cells()
+    {
+        return Err(Error::Usage(format!(
+            "set_labels: a {} x {} field of {} labels for the {} x {} grid",
+            labels.width,
+            labels.height,
+            labels.label.len(),
+            grid.width,
+            grid.height
+        )));
+    }
+    Ok(())
+}
+
+/// Checks that every home is a cell of `grid`.
+pub(crate) fn check_homes_in_grid(grid: &Grid, homes: &[u32]) -> Result<()> {
+    match homes.iter().find(|&&h| h as usize >= grid.cells()) {
+        Some(h) => Err(Error::Usage(format!(
+            "home cell {h} outside the {} x {} grid",
+            grid.width, grid.height
+        ))),
+        None => Ok(()),
     }
 }

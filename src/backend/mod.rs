@@ -17,6 +17,7 @@ pub use gpu::{GpuBackend, GpuContext};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::motion::{MotionRates, MotionStep};
+use crate::rate::RateRobots;
 use crate::sampling::{Candidates, Sample, SampleParams};
 use crate::sensing::SweepList;
 use crate::voronoi::LabelField;
@@ -50,6 +51,40 @@ pub trait Backend: Send {
     /// Stage 1: labels for robots at fixed-point `sites` with home cells `homes`
     /// ([`crate::voronoi`]). Fills `out` (the CPU needs the labels for the navigation function).
     fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()>;
+
+    /// Geodesic partition ([`crate::geodesic`]): every free cell to the robot whose home cell
+    /// (`homes[i]`, distinct free cells) is fewest 4-connected steps away over free cells,
+    /// ties to the lowest robot index; free cells no robot reaches get
+    /// [`crate::voronoi::NOBODY`], obstacles [`crate::voronoi::OBSTACLE`]. Fills `out` exactly
+    /// like [`Backend::labels`] does (label per cell, `boxes[i]` = bounding box of robot `i`'s
+    /// cells, which include its home) and `dist` (steps from the owner's home per cell;
+    /// `u32::MAX` for obstacles and unowned cells). The labels stay resident like
+    /// [`Backend::labels`]' (the sampling kernel reads them next), and so do the distances
+    /// (for [`Backend::rate_goals`]).
+    fn geodesic_labels(
+        &mut self,
+        homes: &[u32],
+        out: &mut LabelField,
+        dist: &mut Vec<u32>,
+    ) -> Result<()>;
+
+    /// Uploads `labels` (and its boxes) as the resident partition (the caller changed some
+    /// labels, e.g. to [`crate::voronoi::NOBODY`]), so that later kernels (sampling,
+    /// [`Backend::region_distances`], [`Backend::rate_goals`]) read these.
+    fn set_labels(&mut self, labels: &LabelField) -> Result<()>;
+
+    /// Steps from each robot's home to every cell of its own region, 4-connected through cells
+    /// of the same label only (`u32::MAX` elsewhere and where not reachable; a robot whose
+    /// home is not labelled with its index reaches nothing), from the resident labels
+    /// ([`crate::geodesic::region_distances`]). Keeps the result resident for
+    /// [`Backend::rate_goals`]; fills `dist`.
+    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()>;
+
+    /// The best cell of every robot's region by gain / (travel + overhead) ([`crate::rate`]),
+    /// from the resident labels, the map and the distances of the last
+    /// [`Backend::region_distances`] / [`Backend::geodesic_labels`] call. `out[i]` is `None`
+    /// when robot `i`'s region has no cell with a finite distance.
+    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()>;
 
     /// Stage 2: the best `k` candidates of every robot ([`crate::sampling`]), from the labels
     /// of the last [`Backend::labels`] call (passed again as `labels` for backends that do not

@@ -7,6 +7,8 @@
 //! | 2. sampling | [`sampling::SamplingKernel`] | `shaders/sampling.wgsl` | [`crate::sampling`] |
 //! | 6. sensing, mass | [`sensing::SensingKernel`] | `shaders/sensing.wgsl` | [`crate::sensing`] |
 //! | 7. motion | [`motion::MotionKernel`] | `shaders/motion.wgsl` | [`crate::motion`] |
+//! | geodesic partition, region distances | [`geodesic::GeodesicKernel`] | `shaders/geodesic.wgsl` | [`crate::geodesic`] |
+//! | rate goals | [`rate::RateKernel`] | `shaders/rate.wgsl` | [`crate::rate`] |
 //!
 //! Each kernel is a small struct that owns its pipelines (one named field per entry point), its
 //! own buffers and bind group, a `dispatch` that records its passes, and a `run`/`sense` that
@@ -23,15 +25,19 @@
 //! [`GpuBackend`] only delegates to the kernels, like the CPU backend to the stage functions.
 
 mod context;
+pub mod geodesic;
 pub mod motion;
 mod program;
+pub mod rate;
 pub mod sampling;
 pub mod sensing;
 pub mod voronoi;
 
 pub use context::{GpuContext, STORAGE};
+pub use geodesic::GeodesicKernel;
 pub use motion::MotionKernel;
 pub use program::{grid2d, Binding, BindingKind, Program, Staging, StructLayout};
+pub use rate::RateKernel;
 pub use sampling::SamplingKernel;
 pub use sensing::SensingKernel;
 pub use voronoi::VoronoiKernel;
@@ -40,6 +46,7 @@ use super::{Backend, BackendInfo};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::motion::{MotionRates, MotionStep};
+use crate::rate::RateRobots;
 use crate::sampling::{Candidates, Sample, SampleParams};
 use crate::sensing::SweepList;
 use crate::shaders::ROBOT_GROUP;
@@ -69,6 +76,8 @@ pub fn layouts() -> Vec<StructLayout> {
     v.extend(sampling::layouts());
     v.extend(sensing::layouts());
     v.extend(motion::layouts());
+    v.extend(geodesic::layouts());
+    v.extend(rate::layouts());
     v
 }
 
@@ -79,6 +88,8 @@ pub fn bindings() -> Vec<(&'static str, &'static [Binding])> {
         ("sampling", sampling::BINDINGS),
         ("sensing", sensing::BINDINGS),
         ("motion", motion::BINDINGS),
+        ("geodesic", geodesic::BINDINGS),
+        ("rate", rate::BINDINGS),
     ]
 }
 
@@ -89,8 +100,12 @@ pub struct GpuBackend {
     sampling: SamplingKernel,
     sensing: SensingKernel,
     motion: MotionKernel,
+    geodesic: GeodesicKernel,
+    rate: RateKernel,
     staging: Staging,
     resident: Option<Resident>,
+    /// The grid of the last prepare (the geodesic homes are checked against it).
+    grid: Grid,
 }
 
 impl GpuBackend {
@@ -106,8 +121,11 @@ impl GpuBackend {
             sampling: SamplingKernel::new(&ctx)?,
             sensing: SensingKernel::new(&ctx)?,
             motion: MotionKernel::new(&ctx)?,
+            geodesic: GeodesicKernel::new(&ctx)?,
+            rate: RateKernel::new(&ctx)?,
             staging: Staging::new(),
             resident: None,
+            grid: Grid::default(),
             ctx,
         })
     }
@@ -222,6 +240,9 @@ impl Backend for GpuBackend {
             .prepare(ctx, &res, samples, samples.clamp(1, 16))?;
         self.sensing.prepare(ctx, &res, max_points)?;
         self.motion.reset();
+        self.geodesic.reset();
+        self.rate.reset();
+        self.grid = grid.clone();
         self.resident = Some(res);
         Ok(())
     }
@@ -230,6 +251,45 @@ impl Backend for GpuBackend {
         let res = resident(&self.resident, sites.len())?;
         self.voronoi
             .run(&self.ctx, res, &mut self.staging, sites, homes, out)
+    }
+
+    fn geodesic_labels(
+        &mut self,
+        homes: &[u32],
+        out: &mut LabelField,
+        dist: &mut Vec<u32>,
+    ) -> Result<()> {
+        let res = resident(&self.resident, homes.len())?;
+        crate::geodesic::check_homes(&self.grid, homes)?;
+        self.geodesic
+            .partition(&self.ctx, res, &mut self.staging, homes, out, dist)
+    }
+
+    fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
+        let res = resident(&self.resident, labels.boxes.len())?;
+        super::cpu::check_partition(&self.grid, labels)?;
+        let q = &self.ctx.queue;
+        q.write_buffer(&res.labels, 0, bytemuck::cast_slice(&labels.label));
+        if !labels.boxes.is_empty() {
+            q.write_buffer(&res.boxes, 0, bytemuck::cast_slice(&labels.boxes));
+        }
+        Ok(())
+    }
+
+    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()> {
+        let res = resident(&self.resident, homes.len())?;
+        super::cpu::check_homes_in_grid(&self.grid, homes)?;
+        self.geodesic
+            .region(&self.ctx, res, &mut self.staging, homes, dist)
+    }
+
+    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()> {
+        let res = resident(&self.resident, robots.len()?)?;
+        let dist = self.geodesic.dist().ok_or_else(|| {
+            Error::Usage("rate_goals before region_distances or geodesic_labels".into())
+        })?;
+        self.rate
+            .run(&self.ctx, res, &mut self.staging, dist, robots, out)
     }
 
     fn candidates(

@@ -481,6 +481,9 @@ pub fn partition(
     let px = |x: f64, y: f64, qx: u32, qy: u32| {
         let i = cell_at(grid, x, y);
         let l = labels[i];
+        if l == crate::voronoi::NOBODY {
+            return [255, 255, 255];
+        }
         if l < 0 {
             return obstacle_pixel(qx, qy);
         }
