@@ -162,6 +162,98 @@ fn samples_and_candidates_are_identical() {
     }
 }
 
+/// Per robot: radii from half a cell to four cells, overheads from 1 to 97.
+fn rate_robots(n: usize) -> podsearch::rate::RateRobots {
+    podsearch::rate::RateRobots {
+        radius2: (0..n)
+            .map(|i| podsearch::sensing::radius2_fixed(0.5 + (i % 8) as f64 * 0.5))
+            .collect(),
+        overhead: (0..n).map(|i| 1 + (i as u32 * 37) % 97).collect(),
+    }
+}
+
+#[test]
+fn geodesic_region_and_rate_kernels_are_bit_identical() {
+    for (name, make) in backends().into_iter().skip(1) {
+        for sc in scenarios() {
+            let n = sc.robots.len();
+            let homes = sc.home_cells();
+            let robots = rate_robots(n);
+            let mut cpu = CpuBackend::new();
+            let mut gpu = make();
+            for b in [&mut cpu as &mut dyn Backend, gpu.as_mut()] {
+                b.prepare(&sc.grid, &sc.pod, n, 16, sc.params.samples)
+                    .unwrap();
+            }
+            let what = format!("{name}: {}", sc.name);
+            let (mut lc, mut lg) = (LabelField::default(), LabelField::default());
+            let (mut dc, mut dg) = (Vec::new(), Vec::new());
+            cpu.geodesic_labels(&homes, &mut lc, &mut dc).unwrap();
+            gpu.geodesic_labels(&homes, &mut lg, &mut dg).unwrap();
+            assert_eq!(lc.label, lg.label, "{what}: geodesic labels");
+            assert_eq!(lc.boxes, lg.boxes, "{what}: geodesic boxes");
+            assert_eq!(dc, dg, "{what}: geodesic dist");
+            let (mut gc, mut gg) = (Vec::new(), Vec::new());
+            cpu.rate_goals(&robots, &mut gc).unwrap();
+            gpu.rate_goals(&robots, &mut gg).unwrap();
+            assert_eq!(gc, gg, "{what}: rate goals (geodesic)");
+            assert!(
+                gc.iter().all(|g| g.is_some()),
+                "{what}: every home is owned"
+            );
+            // some cells (and every third robot's home) handed to NOBODY
+            let mut cut = lc.clone();
+            for (c, l) in cut.label.iter_mut().enumerate() {
+                if *l >= 0 && c % 7 == 3 {
+                    *l = podsearch::voronoi::NOBODY;
+                }
+            }
+            for (i, &hc) in homes.iter().enumerate() {
+                cut.label[hc as usize] = if i % 3 == 2 {
+                    podsearch::voronoi::NOBODY
+                } else {
+                    i as i32
+                };
+            }
+            cpu.set_labels(&cut).unwrap();
+            gpu.set_labels(&cut).unwrap();
+            cpu.region_distances(&homes, &mut dc).unwrap();
+            gpu.region_distances(&homes, &mut dg).unwrap();
+            assert_eq!(dc, dg, "{what}: region distances");
+            cpu.rate_goals(&robots, &mut gc).unwrap();
+            gpu.rate_goals(&robots, &mut gg).unwrap();
+            assert_eq!(gc, gg, "{what}: rate goals (cut)");
+            assert!(gc.iter().skip(2).step_by(3).all(|g| g.is_none()), "{what}");
+            // Euclidean labels, then the sampling kernel reads the resident cut labels
+            let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
+            cpu.labels(&sites, &homes, &mut lc).unwrap();
+            gpu.labels(&sites, &homes, &mut lg).unwrap();
+            cpu.region_distances(&homes, &mut dc).unwrap();
+            gpu.region_distances(&homes, &mut dg).unwrap();
+            assert_eq!(dc, dg, "{what}: region distances (Voronoi)");
+            cpu.rate_goals(&robots, &mut gc).unwrap();
+            gpu.rate_goals(&robots, &mut gg).unwrap();
+            assert_eq!(gc, gg, "{what}: rate goals (Voronoi)");
+            cpu.set_labels(&cut).unwrap();
+            gpu.set_labels(&cut).unwrap();
+            let ids: Vec<u32> = (0..n as u32).collect();
+            let p = SampleParams {
+                seed: 99,
+                iteration: 3,
+                samples: sc.params.samples as u32,
+                attempts: 16,
+            };
+            let (mut cc, mut cg) = (Candidates::default(), Candidates::default());
+            cpu.candidates(&cut, &ids, &p, 4, &mut cc).unwrap();
+            gpu.candidates(&cut, &ids, &p, 4, &mut cg).unwrap();
+            assert_eq!(
+                cc.cells, cg.cells,
+                "{what}: candidates of the uploaded labels"
+            );
+        }
+    }
+}
+
 #[test]
 fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
     use rand::SeedableRng;

@@ -125,6 +125,32 @@ fn the_shared_constants_are_the_rust_values_and_defined_once() {
         const_value(&motion, "MOTION_FLUSH_BITS") as u32,
         podsearch::motion::FLUSH_BELOW.to_bits()
     );
+    let geodesic = module_named("geodesic");
+    assert_eq!(
+        const_value(&geodesic, "TILE"),
+        podsearch::voronoi::TILE as i64
+    );
+    assert_eq!(
+        const_value(&geodesic, "OBSTACLE"),
+        podsearch::voronoi::OBSTACLE as i64
+    );
+    assert_eq!(
+        const_value(&geodesic, "NOBODY"),
+        podsearch::voronoi::NOBODY as i64
+    );
+    assert_eq!(
+        const_value(&geodesic, "UNREACHED") as u32,
+        podsearch::geodesic::UNREACHED
+    );
+    let rate = module_named("rate");
+    assert_eq!(
+        const_value(&rate, "DIST_SCALE"),
+        podsearch::rate::DIST_SCALE as i64
+    );
+    assert_eq!(
+        const_value(&rate, "CELL_GROUP"),
+        podsearch::shaders::CELL_GROUP as i64
+    );
     // the face order of the rate and flux vectors is Rust's
     use podsearch::motion::{E, N, S, W};
     for (name, face) in [("FACE_E", E), ("FACE_W", W), ("FACE_S", S), ("FACE_N", N)] {
@@ -138,13 +164,15 @@ fn the_shared_constants_are_the_rust_values_and_defined_once() {
         assert!(!kernel.contains(swizzle), "motion.wgsl uses `{swizzle}`");
     }
     // no kernel file defines them again or sizes a workgroup with a literal
-    use podsearch::shaders::{MOTION, RNG, SAMPLING, SENSING, VORONOI};
+    use podsearch::shaders::{GEODESIC, MOTION, RATE, RNG, SAMPLING, SENSING, VORONOI};
     for (file, src) in [
         ("rng", RNG),
         ("voronoi", VORONOI),
         ("sampling", SAMPLING),
         ("sensing", SENSING),
         ("motion", MOTION),
+        ("geodesic", GEODESIC),
+        ("rate", RATE),
     ] {
         for line in src.lines() {
             let t = line.trim();
@@ -200,7 +228,7 @@ fn check_layout(
 #[test]
 fn every_shared_struct_has_the_wgsl_layout() {
     let layouts = podsearch::backend::gpu::layouts();
-    assert!(layouts.len() >= 5);
+    assert!(layouts.len() >= 7);
     for l in &layouts {
         check_layout(&module_named(l.module), l).unwrap();
     }
