@@ -50,7 +50,7 @@ pub struct RateRobots {
 
 impl RateRobots {
     /// The number of robots, or an error when the two lists differ in length.
-    pub fn len(&self) -> Result<usize> {
+    pub fn count(&self) -> Result<usize> {
         if self.radius2.len() != self.overhead.len() {
             return Err(Error::Usage(format!(
                 "rate robots: {} radii but {} overheads",
@@ -127,10 +127,13 @@ impl Quantiser {
     /// `q(x)`.
     #[inline(always)]
     pub fn q(self, x: f32) -> u32 {
+        // the product is >= 0 and below 2^31: truncation is the floor (no libm call, and a
+        // signed conversion, which x86 has in one instruction); branch-free, so rows vectorise
+        let v = (x * self.scale) as i32 as u32;
         if x.to_bits() < 0x0080_0000 {
             0
         } else {
-            (x * self.scale).floor() as u32
+            v
         }
     }
 }
@@ -161,20 +164,28 @@ fn robot_disks(radius2: &[u32]) -> (Vec<Vec<u32>>, Vec<u32>) {
     (disks, of)
 }
 
-/// The row prefix sums of the quantised map: `w + 1` wrapping sums per row.
-fn fill_prefix(map: &[f32], w: usize, quant: Quantiser, prefix: &mut Vec<u32>) {
+/// The row prefix sums of the quantised map, each row padded by `pad` entries on both sides
+/// (zeros before, the row's total after) so that a disk row's sum needs no clamping:
+/// `stride = w + 1 + 2 pad` wrapping sums per row, entry `pad + c` = the sum of columns `< c`.
+fn fill_prefix(map: &[f32], w: usize, pad: usize, quant: Quantiser, prefix: &mut Vec<u32>) {
     let h = map.len() / w.max(1);
-    prefix.resize(h * (w + 1), 0);
+    let stride = w + 1 + 2 * pad;
+    prefix.resize(h * stride, 0);
     prefix
-        .par_chunks_mut(w + 1)
+        .par_chunks_mut(stride)
         .zip(map.par_chunks(w.max(1)))
         .for_each(|(p, row)| {
+            p[..=pad].fill(0);
+            let sums = &mut p[pad + 1..pad + 1 + w];
+            for (o, &x) in sums.iter_mut().zip(row) {
+                *o = quant.q(x);
+            }
             let mut acc = 0u32;
-            p[0] = 0;
-            for (o, &x) in p[1..].iter_mut().zip(row) {
-                acc = acc.wrapping_add(quant.q(x));
+            for o in sums.iter_mut() {
+                acc = acc.wrapping_add(*o);
                 *o = acc;
             }
+            p[pad + 1 + w..].fill(acc);
         });
 }
 
@@ -214,7 +225,7 @@ pub fn rate_goals(
         dist,
         robots,
     } = *input;
-    let n = robots.len()?;
+    let n = robots.count()?;
     if labels.len() != map.len() || dist.len() != map.len() || w == 0 {
         return Err(Error::Usage(format!(
             "rate goals: {} labels and {} distances for a map of {} cells",
@@ -225,27 +236,25 @@ pub fn rate_goals(
     }
     let h = map.len() / w;
     let quant = Quantiser::new(map_peak(map), disk_bits(&robots.radius2));
-    fill_prefix(map, w, quant, &mut scratch.prefix);
-    let prefix = &scratch.prefix;
     let (disks, disk_of) = robot_disks(&robots.radius2);
+    let pad = disks.iter().map(|d| d.len() / 2).max().unwrap_or(0);
+    fill_prefix(map, w, pad, quant, &mut scratch.prefix);
+    let band = Band {
+        w,
+        h,
+        pad,
+        prefix: &scratch.prefix,
+        disks: &disks,
+        disk_of: &disk_of,
+        overhead: &robots.overhead,
+    };
     let rows_per = h.div_ceil(rayon::current_num_threads() * 4).max(1);
     let parts: Vec<Vec<(u32, Best)>> = labels
         .par_chunks(rows_per * w)
         .enumerate()
         .map_init(
-            || vec![(0u32, u32::MAX); n],
-            |best, (k, chunk)| {
-                let band = Band {
-                    w,
-                    h,
-                    r0: k * rows_per,
-                    prefix,
-                    disks: &disks,
-                    disk_of: &disk_of,
-                    overhead: &robots.overhead,
-                };
-                band.argmax(chunk, dist, best)
-            },
+            || (vec![(0u32, u32::MAX); n], vec![0u32; w]),
+            |(best, gains), (k, chunk)| band.argmax(k * rows_per, chunk, dist, best, gains),
         )
         .collect();
     let mut best = vec![(0u32, u32::MAX); n];
@@ -259,11 +268,12 @@ pub fn rate_goals(
     Ok(())
 }
 
-/// One band of rows of [`rate_goals`].
+/// What [`rate_goals`] reads for a band of rows.
 struct Band<'a> {
     w: usize,
     h: usize,
-    r0: usize,
+    /// The padding of the prefix rows (the largest disk reach).
+    pad: usize,
     prefix: &'a [u32],
     disks: &'a [Vec<u32>],
     disk_of: &'a [u32],
@@ -271,49 +281,70 @@ struct Band<'a> {
 }
 
 impl Band<'_> {
-    /// The disk sum of the quantised map around `(r, c)` for half-widths `disk`.
-    #[inline(always)]
-    fn gain(&self, r: usize, c: usize, disk: &[u32]) -> u32 {
+    /// Into `gains[c0..c1]`: the disk sums of `disk` around the cells `(r, c0..c1)`, one disk
+    /// row at a time over the whole run (the padded prefix rows need no clamping).
+    fn gains(&self, r: usize, c0: usize, c1: usize, disk: &[u32], gains: &mut [u32]) {
         let reach = disk.len() / 2;
-        let lo_r = r.saturating_sub(reach);
-        let hi_r = (r + reach).min(self.h - 1);
-        let mut g = 0u32;
-        for rr in lo_r..=hi_r {
+        let stride = self.w + 1 + 2 * self.pad;
+        let g = &mut gains[c0..c1];
+        g.fill(0);
+        for rr in r.saturating_sub(reach)..=(r + reach).min(self.h - 1) {
             let hw = disk[rr + reach - r] as usize;
-            let row = &self.prefix[rr * (self.w + 1)..(rr + 1) * (self.w + 1)];
-            let lo = c.saturating_sub(hw);
-            let hi = (c + hw + 1).min(self.w);
-            g = g.wrapping_add(row[hi].wrapping_sub(row[lo]));
+            let row = &self.prefix[rr * stride..(rr + 1) * stride];
+            let lo = &row[self.pad + c0 - hw..self.pad + c1 - hw];
+            let hi = &row[self.pad + c0 + hw + 1..self.pad + c1 + hw + 1];
+            for ((g, &a), &b) in g.iter_mut().zip(lo).zip(hi) {
+                *g = g.wrapping_add(b.wrapping_sub(a));
+            }
         }
-        g
     }
 
-    /// The best `(key + 1, cell)` of every region met in `labels` (the band's cells), using
-    /// and then resetting `best` (all `(0, MAX)` on entry and exit).
-    fn argmax(&self, labels: &[i32], dist: &[u32], best: &mut [Best]) -> Vec<(u32, Best)> {
-        let n = best.len();
-        let base = self.r0 * self.w;
+    /// The best `(key + 1, cell)` of every region met in `labels` (the cells of the rows
+    /// from `r0` on), using and then resetting `best` (all `(0, MAX)` on entry and exit);
+    /// `gains` is a row of scratch.
+    fn argmax(
+        &self,
+        r0: usize,
+        labels: &[i32],
+        dist: &[u32],
+        best: &mut [Best],
+        gains: &mut [u32],
+    ) -> Vec<(u32, Best)> {
+        let (n, w) = (best.len(), self.w);
         let mut touched: Vec<u32> = Vec::new();
-        for (j, &l) in labels.iter().enumerate() {
-            if l < 0 || l as usize >= n {
-                continue;
+        for (j, row) in labels.chunks(w).enumerate() {
+            let r = r0 + j;
+            let mut c1 = 0;
+            while c1 < w {
+                // one run of a label along the row
+                let (c0, l) = (c1, row[c1]);
+                while c1 < w && row[c1] == l {
+                    c1 += 1;
+                }
+                if l < 0 || l as usize >= n {
+                    continue;
+                }
+                let li = l as usize;
+                self.gains(r, c0, c1, &self.disks[self.disk_of[li] as usize], gains);
+                let overhead = self.overhead[li];
+                let mut b = best[li];
+                if b.0 == 0 {
+                    touched.push(l as u32);
+                }
+                let base = r * w;
+                let run = dist[base + c0..base + c1].iter().zip(&gains[c0..c1]);
+                for (k, (&d, &gain)) in run.enumerate() {
+                    if d == u32::MAX {
+                        continue;
+                    }
+                    let den = denominator(d, overhead);
+                    // key < best key: cells come in increasing order, ties lose
+                    if b.0 == 0 || gain as u64 >= b.0 as u64 * den as u64 {
+                        b = (gain / den + 1, (base + c0 + k) as u32);
+                    }
+                }
+                best[li] = b;
             }
-            let cell = base + j;
-            let d = dist[cell];
-            if d == u32::MAX {
-                continue;
-            }
-            let li = l as usize;
-            let disk = &self.disks[self.disk_of[li] as usize];
-            let gain = self.gain(cell / self.w, cell % self.w, disk);
-            let den = denominator(d, self.overhead[li]);
-            let b = best[li];
-            if b.0 == 0 {
-                touched.push(l as u32);
-            } else if (gain as u64) < b.0 as u64 * den as u64 {
-                continue; // key < best key: cells come in increasing order, ties lose
-            }
-            best[li] = (gain / den + 1, cell as u32);
         }
         touched
             .into_iter()

@@ -284,7 +284,7 @@ impl Backend for GpuBackend {
     }
 
     fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()> {
-        let res = resident(&self.resident, robots.len()?)?;
+        let res = resident(&self.resident, robots.count()?)?;
         let dist = self.geodesic.dist().ok_or_else(|| {
             Error::Usage("rate_goals before region_distances or geodesic_labels".into())
         })?;

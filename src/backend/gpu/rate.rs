@@ -148,7 +148,7 @@ impl RateKernel {
         robots: &RateRobots,
         out: &mut Vec<Option<u32>>,
     ) -> Result<()> {
-        let n = robots.len()?;
+        let n = robots.count()?;
         self.ensure(ctx, res, dist)?;
         let b = self.buffers.as_ref().expect("ensured");
         let q = &ctx.queue;
