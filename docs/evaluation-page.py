@@ -20,8 +20,12 @@ def summary(match):
     lines = md.splitlines()
     heading = [l for l in lines if l and not l.startswith("|")][:2]
     table = [l for l in lines if l.startswith("|")]
-    body = "\n".join(["`podsearch compare large-scenarios/%s.toml --seeds 16 --targets 200`: "
-                      % name + heading[0].split(": ", 1)[1] + "; " + heading[1], ""] + table)
+    rows = list(csv.DictReader(open(os.path.join(root, "docs/evaluation", name, "summary.csv"))))
+    strategies = ",".join(r["strategy"] for r in rows)
+    scenario = name[:-len("-modes")] if name.endswith("-modes") else name
+    body = "\n".join(["`podsearch compare large-scenarios/%s.toml --seeds 16 --targets 200 "
+                      "--strategies %s`: " % (scenario, strategies)
+                      + heading[0].split(": ", 1)[1] + "; " + heading[1], ""] + table)
     return "<!-- summary:%s -->\n%s\n<!-- /summary -->" % (name, body)
 
 

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Regenerates the strategy comparisons of EVALUATION.md: `podsearch compare` of all six
-# strategies, 16 seeds, 200 hidden targets per run, on each scenario below (CPU backend; the GPU
-# computes the same numbers), and copies each summary.csv, summary.md (the table, as EVALUATION.md
-# shows it), compare.png and, for static targets, bound.csv into docs/evaluation/<scenario>/.
+# Regenerates the strategy comparisons of EVALUATION.md: `podsearch compare` of every built-in
+# strategy (in the paper's synchronous execution) and voronoi-rate in asynchronous execution,
+# 16 seeds, 200 hidden targets per run, on each scenario below (CPU backend; the GPU computes
+# the same numbers), and copies each summary.csv, summary.md (the table, as EVALUATION.md shows
+# it), compare.png and, for static targets, bound.csv into docs/evaluation/<scenario>/; then the
+# execution modes and partitions of voronoi-mc and voronoi-rate on three maps into
+# docs/evaluation/<scenario>-modes/.
 #
 #   docs/make-evaluation.sh [SCENARIO ...]     (default: all; a few minutes on 2 cores)
 set -euo pipefail
@@ -16,15 +19,25 @@ scenarios=("$@")
 if [ ${#scenarios[@]} -eq 0 ]; then
   scenarios=(paper-30x30 paper-30x30-random room-64 depot-ros drift-castaway drift-den312d)
 fi
-for name in "${scenarios[@]}"; do
-  echo "== $name"
+builtin="$("$bin" strategies | awk '{print $1}' | paste -sd, -)"
+# one compare: scenario, strategies, output name under docs/evaluation/
+compare() {
+  local name="$1" strategies="$2" dest="$3"
+  echo "== $dest"
   "$bin" compare "large-scenarios/$name.toml" --seeds 16 --targets 200 --quiet \
-    --out "$tmp/$name" | tee "$tmp/$name.txt"
-  mkdir -p "docs/evaluation/$name"
-  rm -f "docs/evaluation/$name/bound.csv"
-  cp "$tmp/$name/summary.csv" "$tmp/$name/summary.md" "$tmp/$name/compare.png" "docs/evaluation/$name/"
+    --strategies "$strategies" --out "$tmp/$dest" | tee "$tmp/$dest.txt"
+  mkdir -p "docs/evaluation/$dest"
+  rm -f "docs/evaluation/$dest/bound.csv"
+  cp "$tmp/$dest/summary.csv" "$tmp/$dest/summary.md" "$tmp/$dest/compare.png" "docs/evaluation/$dest/"
   # the optimal-search bound (static targets only)
-  if [ -f "$tmp/$name/bound.csv" ]; then cp "$tmp/$name/bound.csv" "docs/evaluation/$name/"; fi
+  if [ -f "$tmp/$dest/bound.csv" ]; then cp "$tmp/$dest/bound.csv" "docs/evaluation/$dest/"; fi
+}
+for name in "${scenarios[@]}"; do
+  compare "$name" "$builtin,voronoi-rate@async" "$name"
+done
+modes=voronoi-mc,voronoi-mc@async,voronoi-mc@geodesic,voronoi-rate,voronoi-rate@async,voronoi-rate@async+geodesic
+for name in paper-30x30-random room-64 depot-ros; do
+  if [ $# -eq 0 ] || [[ " $* " == *" $name "* ]]; then compare "$name" "$modes" "$name-modes"; fi
 done
 
 # Sensitivity (compare --sweep): the EDT of four strategies against beta, the sensing radius and
@@ -35,7 +48,7 @@ if [ $# -eq 0 ]; then
       key="${sweep%%=*}"
       echo "== sensitivity: $name $key"
       "$bin" compare "large-scenarios/$name.toml" --seeds 8 --quiet \
-        --strategies voronoi-mc,lawnmower,greedy,ergodic --sweep "$sweep" \
+        --strategies voronoi-mc,voronoi-rate@async,lawnmower,greedy,ergodic --sweep "$sweep" \
         --out "$tmp/sens-$name-$key" | tail -n 1
       dest="docs/evaluation/sensitivity/$name/$key"
       rm -rf "$dest"

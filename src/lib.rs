@@ -29,13 +29,19 @@
 //!    targets. (`shaders/motion.wgsl`)
 //!
 //! Time is physical: an iteration lasts `max_i steps_i * dt`
-//! ([`sim::IterationRecord::time`]). Robots may fail mid-run ([`scenario::Failure`]) and a
+//! ([`sim::IterationRecord::time`]). In asynchronous execution ([`Execution::Async`]) no robot
+//! waits for the slowest: each replans the moment its drive ends, and an iteration runs from
+//! one such event to the next, with the other robots' remaining drives kept out of a
+//! replanning robot's region ([`sim`], "Asynchronous execution"). The partition is the
+//! paper's Euclidean one or, with [`Partition::Geodesic`], the nearest robot along free cells
+//! ([`geodesic`]), so that every cell of a region is reachable. Robots may fail mid-run ([`scenario::Failure`]) and a
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
 //! ## Strategies and hidden targets
 //! How each robot picks its goal is a [`Strategy`] (a trait; [`strategy`] lists the built-in
 //! ones by name: the paper's [`strategy::VoronoiMc`], [`strategy::VoronoiArgmax`] (exact
-//! maximum over `D_i`), [`strategy::Lawnmower`] (boustrophedon sweep), [`strategy::Lloyd`]
+//! maximum over `D_i`), [`strategy::VoronoiRate`] (most expected detection per unit of travel
+//! time, [`rate`]), [`strategy::Lawnmower`] (boustrophedon sweep), [`strategy::Lloyd`]
 //! (weighted-centroid coverage), [`strategy::Greedy`], [`strategy::Random`] and
 //! [`strategy::Ergodic`] (spectral multiscale coverage; no partition));
 //! chosen with [`Simulation::set_strategy`], all share the control law, navigation function and

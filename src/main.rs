@@ -876,6 +876,9 @@ fn initial_labels(
         .collect();
     let homes = sc.home_cells();
     let mut labels = podsearch::voronoi::LabelField::default();
-    b.labels(&sites, &homes, &mut labels)?;
+    match sc.params.partition {
+        Partition::Euclidean => b.labels(&sites, &homes, &mut labels)?,
+        Partition::Geodesic => b.geodesic_labels(&homes, &mut labels, &mut Vec::new())?,
+    }
     Ok((labels, b.info().kind))
 }

@@ -112,8 +112,8 @@ fn check_proposition_1(
         assert!(paths.iter().all(|p| p.len() == steps), "one clock for all");
         for k in 0..steps {
             let mut taken: HashMap<usize, u32> = HashMap::new();
-            for (i, &id) in ids.iter().enumerate() {
-                let p = paths[i][k];
+            for (path, &id) in paths.iter().zip(&ids) {
+                let p = path[k];
                 let cells = holding(&regions[&id], w, h, p);
                 assert!(
                     !cells.is_empty(),

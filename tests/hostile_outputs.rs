@@ -707,6 +707,10 @@ fn pooled_target_times_equal_the_expanded_list() {
                             min_separation: f64::INFINITY,
                             targets_found: found,
                             looks: 0,
+                            busy: 0.0,
+                            robot_time: 0.0,
+                            overhead: 0.0,
+                            goals: 0,
                         }
                     })
                     .collect()

@@ -4,7 +4,7 @@
 //! obstacles added in code follow the file's rules.
 
 use podsearch::backend::BackendChoice;
-use podsearch::params::{Bounds, Value, SEARCH_PARAMS};
+use podsearch::params::{Bounds, Execution, Partition, Value, SEARCH_PARAMS};
 use podsearch::scenario::{gaussian_pod, Gaussian, SensingMode};
 use podsearch::{grid::Grid, Error, Scenario, SearchParams};
 use std::path::Path;
@@ -187,6 +187,34 @@ fn names_parse_from_the_one_list_and_unknown_ones_get_the_nearest() {
     );
     let e = "cuda".parse::<BackendChoice>().unwrap_err().to_string();
     assert_eq!(e, "unknown backend `cuda` (one of: auto, cpu, gpu)");
+    for (i, n) in Execution::NAMES.iter().enumerate() {
+        assert_eq!(n.parse::<Execution>().unwrap(), Execution::ALL[i]);
+        assert_eq!(Execution::ALL[i].name(), *n);
+    }
+    for (i, n) in Partition::NAMES.iter().enumerate() {
+        assert_eq!(n.parse::<Partition>().unwrap(), Partition::ALL[i]);
+        assert_eq!(Partition::ALL[i].name(), *n);
+    }
+    // an unknown execution or partition in a scenario is one line naming the field and the
+    // valid values
+    let mut sc = podsearch::Scenario::new(
+        podsearch::grid::Grid::new(4, 4),
+        vec![1.0; 16],
+        vec![[0.5, 0.5]],
+        podsearch::SearchParams::default(),
+    );
+    for (name, bad, valid) in [
+        ("execution", "asynch", "\"sync\" or \"async\""),
+        ("partition", "voronoi", "\"euclidean\" or \"geodesic\""),
+    ] {
+        let e = sc.set(name, Value::Text(bad)).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!("field `search.{name}`: `{bad}`: expected {valid}"),
+            "{name}"
+        );
+        assert!(!e.contains('\n'));
+    }
 }
 
 /// The cells whose centres lie strictly inside the triangle `t`, by sign tests.

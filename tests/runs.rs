@@ -538,3 +538,47 @@ fn an_interrupted_drift_run_resumes_to_what_an_uninterrupted_one_writes() {
     assert!(o.status.success());
     assert!(file(&still.join("final_pod.npy")) != file(&full.join("final_pod.npy")));
 }
+
+#[test]
+fn an_interrupted_async_run_resumes_to_what_an_uninterrupted_one_writes() {
+    // the hops in progress go into the checkpoint: the resumed robots finish their drives
+    let dir = tempfile::tempdir().unwrap();
+    let n = 400;
+    let sc = scenario(dir.path(), n);
+    let full = dir.path().join("full");
+    let o = run_cpu(&sc, &full, &["--no-figures", "--execution", "async"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("async execution: robots busy 100%"));
+    let part = dir.path().join("part");
+    let (scs, parts) = (sc.to_str().unwrap(), part.to_str().unwrap());
+    let args = [
+        "run",
+        scs,
+        "--out",
+        parts,
+        "--no-figures",
+        "--execution",
+        "async",
+    ];
+    let child = start_and_wait(&args, &part, 90);
+    signal(&child, "-INT");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = bin()
+        .args(["run", "--resume", parts, "--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_map_and_trajectories(&full, &part);
+    let done = records(&full.join("metrics.jsonl"));
+    assert_eq!(done.len(), n);
+    assert_eq!(done, records(&part.join("metrics.jsonl")));
+    let m: serde_json::Value = serde_json::from_slice(&file(&full.join("metrics.json"))).unwrap();
+    assert_eq!(m["params"]["execution"], "async");
+    assert_eq!(m["utilisation"], 1.0);
+}

@@ -155,6 +155,7 @@ fn baseline_goals_are_what_their_definitions_say() {
     let w = sc.grid.width;
     for s in [
         Strategy::VoronoiArgmax,
+        Strategy::VoronoiRate,
         Strategy::Lloyd,
         Strategy::Greedy,
         Strategy::Random,
@@ -165,6 +166,7 @@ fn baseline_goals_are_what_their_definitions_say() {
         let radius = sc.params.sensing_radius;
         for _ in 0..4 {
             let pod = sim.pod().unwrap();
+            let overheads = rate_overheads(&sim);
             let goals = sim.plan().unwrap();
             let mut claimed: Vec<[f64; 2]> = Vec::new();
             for (i, g) in goals.iter().enumerate() {
@@ -182,6 +184,41 @@ fn baseline_goals_are_what_their_definitions_say() {
                             .max_by(|&&a, &&b| pod[a].total_cmp(&pod[b]).then(b.cmp(&a)))
                             .unwrap();
                         assert_eq!(cell, best, "{s}: not the maximum of M");
+                    }
+                    Strategy::VoronoiRate => {
+                        // the best footprint mass per unit of time: gain / (steps + overhead
+                        // u_max), steps through the region from the robot's cell (BFS), within
+                        // the kernel's fixed-point rounding
+                        let r = sim.robots()[i];
+                        let steps = region_steps(&labels, w, me as i32, r.home as usize);
+                        let disk = (radius * radius).floor() as i64;
+                        let h = labels.len() / w;
+                        let gain = |c: usize| -> f64 {
+                            let (cr, cc) = ((c / w) as i64, (c % w) as i64);
+                            let mut g = 0.0;
+                            for dy in -3..=3i64 {
+                                for dx in -3..=3i64 {
+                                    let (y, x) = (cr + dy, cc + dx);
+                                    if dx * dx + dy * dy <= disk
+                                        && y >= 0
+                                        && x >= 0
+                                        && (y as usize) < h
+                                        && (x as usize) < w
+                                    {
+                                        g += pod[y as usize * w + x as usize] as f64;
+                                    }
+                                }
+                            }
+                            g
+                        };
+                        let o = overheads.get(&r.id).copied().unwrap_or(sc.params.dt);
+                        let rate = |c: usize| gain(c) / (steps[c] as f64 + o * sc.params.u_max);
+                        let best = mine.iter().map(|&c| rate(c)).fold(0.0, f64::max);
+                        assert!(
+                            rate(cell) >= best * (1.0 - 2e-3),
+                            "{s}: robot {i}'s goal rate {} below the best {best}",
+                            rate(cell)
+                        );
                     }
                     Strategy::Greedy => {
                         // in turn: the highest M whose footprint touches none claimed before
@@ -243,6 +280,56 @@ fn baseline_goals_are_what_their_definitions_say() {
             sim.step().unwrap();
         }
     }
+}
+
+/// Steps from `from` to every cell labelled `me` through cells labelled `me` (4-connected,
+/// breadth first); `usize::MAX` where it does not get.
+fn region_steps(labels: &[i32], w: usize, me: i32, from: usize) -> Vec<usize> {
+    let mut d = vec![usize::MAX; labels.len()];
+    let mut queue = std::collections::VecDeque::from([from]);
+    d[from] = 0;
+    while let Some(c) = queue.pop_front() {
+        let (r, col) = (c / w, c % w);
+        let mut next = Vec::new();
+        if col > 0 {
+            next.push(c - 1);
+        }
+        if col + 1 < w {
+            next.push(c + 1);
+        }
+        if r > 0 {
+            next.push(c - w);
+        }
+        if c + w < labels.len() {
+            next.push(c + w);
+        }
+        for n in next {
+            if labels[n] == me && d[n] == usize::MAX {
+                d[n] = d[c] + 1;
+                queue.push_back(n);
+            }
+        }
+    }
+    d
+}
+
+/// voronoi-rate's overhead estimates after the iterations so far, by robot id: the
+/// exponentially weighted mean of each robot's drives' overheads (weight 1/4 for the newest),
+/// from the records.
+fn rate_overheads(sim: &Simulation) -> std::collections::HashMap<u32, f64> {
+    let mut m = std::collections::HashMap::new();
+    for rec in sim.history() {
+        for r in &rec.robots {
+            if let Some(o) = r.overhead {
+                let e: f64 = match m.get(&r.id) {
+                    None => o,
+                    Some(&old) => 0.75 * old + 0.25 * o,
+                };
+                m.insert(r.id, e as f32 as f64);
+            }
+        }
+    }
+    m
 }
 
 #[test]

@@ -142,7 +142,7 @@ def test_strategy_and_backend_names(paper, caplog):
     sim = podsearch.Simulation(paper, backend="cpu", strategy="voronoi-mc")
     assert sim.strategy == "voronoi-mc" and sim.backend == "cpu"
     assert podsearch.STRATEGIES[0] == "voronoi-mc" and podsearch.STRATEGIES[-1] == "ergodic"
-    assert len(podsearch.STRATEGIES) == len(set(podsearch.STRATEGIES)) == 7
+    assert len(podsearch.STRATEGIES) == len(set(podsearch.STRATEGIES)) == 8
     with caplog.at_level(logging.INFO, logger="podsearch"):
         auto = podsearch.Simulation(paper)
     assert auto.backend in ("cpu", "gpu")

@@ -262,9 +262,11 @@ pub fn compare(
     let sweep = &manifest.sweep;
     manifest.validate()?;
     for name in &sweep.strategies {
-        if let Err(e) = opts.registry.make(name) {
-            return Err(Error::Usage(e.to_string()));
-        }
+        let v = compare::Variant::parse(name).map_err(Error::Usage)?;
+        opts.registry
+            .make(v.strategy)
+            .map_err(|e| Error::Usage(e.to_string()))?;
+        v.apply(scenario)?;
     }
     let out = &opts.out;
     super::create_dir(out)?;

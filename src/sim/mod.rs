@@ -8,6 +8,13 @@
 //! the built-in control law ([`Simulation::drive`]) and the one finishing path that
 //! [`Simulation::observe`] shares: sensing along the paths, the motion model, the record.
 //!
+//! # Asynchronous execution
+//! With [`crate::Execution::Async`] [`Simulation::step`] runs from one event to the next: the
+//! robots whose drive ended plan, every robot drives on to the next end of a drive, and the drives
+//! that end are sensed (`events.rs`, its module documentation has the rules and why no two robots
+//! meet). [`Simulation::hops`] shows the drives in progress; [`Simulation::drive`] and
+//! [`Simulation::observe`] are synchronous only.
+//!
 //! # What the simulation holds
 //! Its configuration (grid, parameters, the team's derived parameters: set once), its state
 //! (clock, robots, map mass, hidden targets, records: what a [`Checkpoint`] saves), the
@@ -104,6 +111,8 @@ pub(crate) struct Workspace {
     looks: u64,
     seen: Vec<bool>,
     seen_cells: Vec<u32>,
+    /// Geodesic partition: each cell's steps from its robot.
+    dist: Vec<u32>,
     /// Per active robot: true when it chooses a goal in this iteration.
     replan: Vec<bool>,
     /// Asynchronous execution: the hops that ended in this iteration (they are sensed).
@@ -729,6 +738,9 @@ impl Simulation {
     /// Records the iteration whose paths and sensing are done and clears the plan.
     fn commit(&mut self, elapsed: f64, seconds: StageSeconds) -> &IterationRecord {
         let plan = self.planned.take().expect("planned");
+        let overheads: Vec<Option<f64>> = (0..self.state.robots.len())
+            .map(|i| self.overhead(i))
+            .collect();
         let s = &mut self.state;
         s.time += elapsed;
         s.looks += self.work.looks;
@@ -746,9 +758,10 @@ impl Simulation {
             .zip(&self.work.outcomes)
             .enumerate()
             .filter(|(i, _)| !asynchronous || self.work.finished[*i].is_some())
-            .map(|(_, (r, o))| Arrival {
+            .map(|(i, (r, o))| Arrival {
                 id: r.id,
                 reached: o.reached,
+                overhead: overheads[i],
             })
             .collect();
         self.strategy.finish(&arrivals);

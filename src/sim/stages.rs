@@ -7,12 +7,14 @@ use crate::control;
 use crate::error::Result;
 use crate::grid::{cell_centre, to_fixed};
 use crate::motion::{self, MotionStep};
+use crate::params::Partition;
 use crate::sensing::{self, SensingMode};
 use crate::targets;
 use rayon::prelude::*;
 
 impl Simulation {
-    /// Stage 1: labels for the current positions. (One stage by hand, for benchmarks and
+    /// Stage 1: labels for the current positions, of the scenario's partition
+    /// ([`crate::params::Partition`]: Euclidean or geodesic). (One stage by hand, for benchmarks and
     /// tests: the stages are order-sensitive; [`Simulation::step`] runs them in order.)
     #[doc(hidden)]
     pub fn stage_labels(&mut self) -> Result<()> {
@@ -22,8 +24,15 @@ impl Simulation {
             .extend(robots.iter().map(|r| to_fixed(r.position)));
         work.homes.clear();
         work.homes.extend(robots.iter().map(|r| r.home));
-        self.backend
-            .labels(&work.sites, &work.homes, &mut work.labels)
+        match self.config.params.partition {
+            Partition::Euclidean => self
+                .backend
+                .labels(&work.sites, &work.homes, &mut work.labels),
+            Partition::Geodesic => {
+                self.backend
+                    .geodesic_labels(&work.homes, &mut work.labels, &mut work.dist)
+            }
+        }
     }
 
     /// Stage 5: each robot's path for this iteration into [`Simulation::paths`] (start, then one

@@ -10,6 +10,7 @@
 //! |---|---|---|
 //! | [`VoronoiMc`] (`voronoi-mc`) | the best reachable Monte Carlo sample of `M` over `D_i` (paper) | `D_i` |
 //! | [`VoronoiArgmax`] (`voronoi-argmax`) | the exact maximum of `M` over `D_i` (ties: lowest cell index) | `D_i` |
+//! | [`VoronoiRate`] (`voronoi-rate`) | the cell of `D_i` of most expected detection per unit of time: footprint gain over travel plus the measured per-goal overhead | `D_i` |
 //! | [`Lawnmower`] (`lawnmower`) | the next waypoint of a boustrophedon sweep of its initial cell that senses every cell of it ([`lawnmower_waypoints`]), strips of most prior mass first | its initial `D_i` |
 //! | [`Lloyd`] (`lloyd`) | the free cell of `D_i` nearest the `M`-weighted centroid of `D_i` | `D_i` |
 //! | [`Greedy`] (`greedy`) | in turn, the reachable cell of highest `M` in the free space whose footprint touches none claimed before | free space |
@@ -32,6 +33,7 @@ mod lloyd;
 mod random;
 mod voronoi_argmax;
 mod voronoi_mc;
+mod voronoi_rate;
 
 pub use cells::{free_cells, free_space_labels};
 pub use ergodic::{Ergodic, ERGODIC_HOP_STEPS, ERGODIC_MODES};
@@ -41,6 +43,7 @@ pub use lloyd::{centroid_order, weighted_centroid, Lloyd};
 pub use random::{random_goals, Random, RANDOM_TRIES};
 pub use voronoi_argmax::{argmax_order, VoronoiArgmax};
 pub use voronoi_mc::VoronoiMc;
+pub use voronoi_rate::{VoronoiRate, OVERHEAD_WEIGHT};
 
 use crate::backend::Backend;
 use crate::error::{Error, Result};
@@ -121,12 +124,15 @@ pub struct Choice {
 }
 
 /// Whether a robot got where its strategy sent it ([`Strategy::finish`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Arrival {
     /// Robot id.
     pub id: u32,
     /// True when it reached the chosen cell's centre.
     pub reached: bool,
+    /// The drive's time beyond its length at full speed
+    /// ([`crate::sim::RobotRecord::overhead`]); `None` without a goal.
+    pub overhead: Option<f64>,
 }
 
 /// What a strategy plans from ([`Strategy::plan`]).
@@ -283,6 +289,8 @@ pub enum BuiltIn {
     VoronoiMc,
     /// The same partition and navigation; the goal is the exact maximum of `M` over `D_i`.
     VoronoiArgmax,
+    /// The same partition and navigation; the goal has the best detection per unit of time.
+    VoronoiRate,
     /// Exhaustive sweep: each robot mows its own initial Voronoi cell, lanes `2R` apart.
     Lawnmower,
     /// Gradient-type coverage (Cortes et al.): toward the `M`-weighted centroid of `D_i`.
@@ -297,9 +305,10 @@ pub enum BuiltIn {
 
 impl BuiltIn {
     /// Every built-in strategy, in the order `compare` lists them.
-    pub const ALL: [BuiltIn; 7] = [
+    pub const ALL: [BuiltIn; 8] = [
         BuiltIn::VoronoiMc,
         BuiltIn::VoronoiArgmax,
+        BuiltIn::VoronoiRate,
         BuiltIn::Lawnmower,
         BuiltIn::Lloyd,
         BuiltIn::Greedy,
@@ -321,6 +330,7 @@ impl BuiltIn {
         match self {
             BuiltIn::VoronoiMc => ("voronoi-mc", "the paper: the best reachable Monte Carlo sample of the map in the robot's Voronoi cell"),
             BuiltIn::VoronoiArgmax => ("voronoi-argmax", "the exact maximum of the map in the robot's Voronoi cell"),
+            BuiltIn::VoronoiRate => ("voronoi-rate", "the cell of the robot's Voronoi cell with the most expected detection per unit of travel time (gain / (travel + overhead))"),
             BuiltIn::Lawnmower => ("lawnmower", "a boustrophedon sweep that senses every cell of the robot's initial Voronoi cell, strips of most prior mass first"),
             BuiltIn::Lloyd => ("lloyd", "the free cell of the Voronoi cell nearest its map-weighted centroid (coverage)"),
             BuiltIn::Greedy => ("greedy", "in turn, the reachable cell of highest map value in the free space whose footprint no earlier robot claimed"),
@@ -339,6 +349,7 @@ impl BuiltIn {
         match self {
             BuiltIn::VoronoiMc => Box::new(VoronoiMc::default()),
             BuiltIn::VoronoiArgmax => Box::new(VoronoiArgmax),
+            BuiltIn::VoronoiRate => Box::new(VoronoiRate::default()),
             BuiltIn::Lawnmower => Box::new(Lawnmower::default()),
             BuiltIn::Lloyd => Box::new(Lloyd),
             BuiltIn::Greedy => Box::new(Greedy::default()),

@@ -183,9 +183,8 @@ pub fn check_row(r: &Row, prev: Option<&Row>, targets: usize) -> std::result::Re
         return bad(format!("min separation {}", num(r.min_separation)));
     }
     let slack = 1e-9 * r.robot_time.abs().max(1.0);
-    if !(r.robot_time.is_finite() && r.busy >= 0.0 && r.busy <= r.robot_time + slack)
-        || !r.overhead.is_finite()
-    {
+    let busy_ok = r.robot_time.is_finite() && r.busy >= 0.0 && r.busy <= r.robot_time + slack;
+    if !(busy_ok && r.overhead.is_finite()) {
         return bad(format!(
             "busy {} of robot-time {}, overhead {}",
             num(r.busy),
