@@ -97,7 +97,7 @@ fn rate(c: &mut Criterion) {
             let mut labels = LabelField::default();
             b.labels(&sites, &homes, &mut labels).expect("labels");
             let mut dist = Vec::new();
-            b.region_distances(&homes, &mut dist)
+            b.region_distances(&labels, &homes, &mut dist)
                 .expect("region distances");
             let mut g = c.benchmark_group(format!("{name}/{size}x{size}/{n}"));
             g.throughput(Throughput::Elements((size * size) as u64));
@@ -106,10 +106,16 @@ fn rate(c: &mut Criterion) {
                 .measurement_time(Duration::from_secs(if small() { 1 } else { 2 }));
             let mut goals = Vec::new();
             g.bench_function("rate_goals", |bch| {
-                bch.iter(|| b.rate_goals(&robots, &mut goals).expect("rate goals"))
+                bch.iter(|| {
+                    b.rate_goals(&labels, &robots, &mut goals)
+                        .expect("rate goals")
+                })
             });
             g.bench_function("region_distances", |bch| {
-                bch.iter(|| b.region_distances(&homes, &mut dist).expect("distances"))
+                bch.iter(|| {
+                    b.region_distances(&labels, &homes, &mut dist)
+                        .expect("distances")
+                })
             });
             g.finish();
         }

@@ -149,9 +149,16 @@ fn async_robots_never_share_a_cell_nor_leave_their_region() {
                 0.15,
             ));
             sc.params.max_control_steps = [0, 40, 7][seed as usize % 3];
-            for strategy in [BuiltIn::VoronoiMc, BuiltIn::VoronoiArgmax, BuiltIn::Lloyd] {
-                eprintln!("{name}: seed {seed}, {strategy}");
-                check_proposition_1(&sc, make(), strategy, 60);
+            let partition = ["euclidean", "geodesic"][seed as usize % 2];
+            sc.set("partition", Value::Text(partition)).unwrap();
+            for strategy in [
+                BuiltIn::VoronoiMc,
+                BuiltIn::VoronoiArgmax,
+                BuiltIn::VoronoiRate,
+                BuiltIn::Lloyd,
+            ] {
+                eprintln!("{name}: seed {seed}, {partition}, {strategy}");
+                check_proposition_1(&sc, make(), strategy, 40);
             }
         }
     }

@@ -176,7 +176,7 @@ fn bad_homes_are_errors() {
             radius2: vec![1],
             overhead: vec![1],
         };
-        assert!(b.rate_goals(&robots, &mut goals).is_err(), "{name}");
+        assert!(b.rate_goals(&out, &robots, &mut goals).is_err(), "{name}");
     }
 }
 
@@ -212,7 +212,7 @@ fn region_distances_equal_a_bfs_restricted_to_each_label() {
             let mut lf = LabelField::default();
             b.labels(&sites, &homes, &mut lf).unwrap();
             let mut dist = Vec::new();
-            b.region_distances(&homes, &mut dist).unwrap();
+            b.region_distances(&lf, &homes, &mut dist).unwrap();
             assert_eq!(
                 dist,
                 brute_region(&lf.label, w, h, &homes),
@@ -223,7 +223,7 @@ fn region_distances_equal_a_bfs_restricted_to_each_label() {
             b.geodesic_labels(&homes, &mut geo, &mut dist).unwrap();
             cut(&mut geo, &homes, seed, seed % 2 == 1);
             b.set_labels(&geo).unwrap();
-            b.region_distances(&homes, &mut dist).unwrap();
+            b.region_distances(&geo, &homes, &mut dist).unwrap();
             assert_eq!(dist, brute_region(&geo.label, w, h, &homes), "{what}: cut");
             if seed % 2 == 1 {
                 assert!(dist
@@ -337,7 +337,7 @@ fn rate_goals_equal_a_brute_force_from_the_definition() {
             };
             let (mut lf, mut dist, mut goals) = (LabelField::default(), Vec::new(), Vec::new());
             b.geodesic_labels(&homes, &mut lf, &mut dist).unwrap();
-            b.rate_goals(&robots, &mut goals).unwrap();
+            b.rate_goals(&lf, &robots, &mut goals).unwrap();
             let (expect, gains) = brute_rate(w, h, &map, &lf.label, &dist, &robots);
             assert_eq!(goals, expect, "{what}: geodesic");
             if kind == 4 {
@@ -346,8 +346,8 @@ fn rate_goals_equal_a_brute_force_from_the_definition() {
             // after a cut (robot 0's home NOBODY on odd seeds: no region, None)
             cut(&mut lf, &homes, seed, seed % 2 == 1);
             b.set_labels(&lf).unwrap();
-            b.region_distances(&homes, &mut dist).unwrap();
-            b.rate_goals(&robots, &mut goals).unwrap();
+            b.region_distances(&lf, &homes, &mut dist).unwrap();
+            b.rate_goals(&lf, &robots, &mut goals).unwrap();
             let (expect, _) = brute_rate(w, h, &map, &lf.label, &dist, &robots);
             assert_eq!(goals, expect, "{what}: cut");
             if seed % 2 == 1 {

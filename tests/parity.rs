@@ -194,8 +194,8 @@ fn geodesic_region_and_rate_kernels_are_bit_identical() {
             assert_eq!(lc.boxes, lg.boxes, "{what}: geodesic boxes");
             assert_eq!(dc, dg, "{what}: geodesic dist");
             let (mut gc, mut gg) = (Vec::new(), Vec::new());
-            cpu.rate_goals(&robots, &mut gc).unwrap();
-            gpu.rate_goals(&robots, &mut gg).unwrap();
+            cpu.rate_goals(&lc, &robots, &mut gc).unwrap();
+            gpu.rate_goals(&lg, &robots, &mut gg).unwrap();
             assert_eq!(gc, gg, "{what}: rate goals (geodesic)");
             assert!(
                 gc.iter().all(|g| g.is_some()),
@@ -217,22 +217,22 @@ fn geodesic_region_and_rate_kernels_are_bit_identical() {
             }
             cpu.set_labels(&cut).unwrap();
             gpu.set_labels(&cut).unwrap();
-            cpu.region_distances(&homes, &mut dc).unwrap();
-            gpu.region_distances(&homes, &mut dg).unwrap();
+            cpu.region_distances(&cut, &homes, &mut dc).unwrap();
+            gpu.region_distances(&cut, &homes, &mut dg).unwrap();
             assert_eq!(dc, dg, "{what}: region distances");
-            cpu.rate_goals(&robots, &mut gc).unwrap();
-            gpu.rate_goals(&robots, &mut gg).unwrap();
+            cpu.rate_goals(&cut, &robots, &mut gc).unwrap();
+            gpu.rate_goals(&cut, &robots, &mut gg).unwrap();
             assert_eq!(gc, gg, "{what}: rate goals (cut)");
             assert!(gc.iter().skip(2).step_by(3).all(|g| g.is_none()), "{what}");
             // Euclidean labels, then the sampling kernel reads the resident cut labels
             let sites: Vec<[i32; 2]> = sc.robots.iter().map(|&p| to_fixed(p)).collect();
             cpu.labels(&sites, &homes, &mut lc).unwrap();
             gpu.labels(&sites, &homes, &mut lg).unwrap();
-            cpu.region_distances(&homes, &mut dc).unwrap();
-            gpu.region_distances(&homes, &mut dg).unwrap();
+            cpu.region_distances(&lc, &homes, &mut dc).unwrap();
+            gpu.region_distances(&lg, &homes, &mut dg).unwrap();
             assert_eq!(dc, dg, "{what}: region distances (Voronoi)");
-            cpu.rate_goals(&robots, &mut gc).unwrap();
-            gpu.rate_goals(&robots, &mut gg).unwrap();
+            cpu.rate_goals(&lc, &robots, &mut gc).unwrap();
+            gpu.rate_goals(&lg, &robots, &mut gg).unwrap();
             assert_eq!(gc, gg, "{what}: rate goals (Voronoi)");
             cpu.set_labels(&cut).unwrap();
             gpu.set_labels(&cut).unwrap();

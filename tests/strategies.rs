@@ -102,6 +102,12 @@ fn every_strategy_stays_out_of_obstacles_and_partitions_hold() {
     for seed in 0..3 {
         maps.push(random_scenario(100 + seed, 40, 32, 4, 0.25));
     }
+    // the geodesic partition keeps the robots apart too
+    let mut geodesic = random_scenario(104, 40, 32, 5, 0.25);
+    geodesic
+        .set("partition", podsearch::params::Value::Text("geodesic"))
+        .unwrap();
+    maps.push(geodesic);
     for sc in &maps {
         for s in Strategy::ALL {
             let h = check_run(sc, s, 12);

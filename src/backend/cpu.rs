@@ -28,8 +28,6 @@ pub struct CpuBackend {
     /// Set by [`Backend::advance`]: every block sum is out of date until the next
     /// [`Backend::mass_blocks`].
     stale: bool,
-    /// The resident partition (of the last `labels`, `geodesic_labels` or `set_labels`).
-    partition: LabelField,
     /// The distances of the last `geodesic_labels` or `region_distances`.
     dist: Vec<u32>,
     /// The rate goals' reused buffers.
@@ -87,14 +85,12 @@ impl Backend for CpuBackend {
         self.resum_dirty();
         self.motion = None;
         self.stale = false;
-        self.partition = LabelField::default();
         self.dist.clear();
         Ok(())
     }
 
     fn labels(&mut self, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) -> Result<()> {
         voronoi::compute_labels(&self.grid, sites, homes, out);
-        self.partition.clone_from(out);
         Ok(())
     }
 
@@ -106,31 +102,35 @@ impl Backend for CpuBackend {
     ) -> Result<()> {
         geodesic::check_homes(&self.grid, homes)?;
         geodesic::geodesic_labels(&self.grid, homes, out, dist);
-        self.partition.clone_from(out);
         self.dist.clone_from(dist);
         Ok(())
     }
 
     fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
-        check_partition(&self.grid, labels)?;
-        self.partition.clone_from(labels);
-        Ok(())
+        check_partition(&self.grid, labels) // nothing to keep: the labels come with each call
     }
 
-    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()> {
-        if self.partition.label.len() != self.grid.cells() {
-            return Err(Error::Usage(
-                "region_distances before any labels (labels, geodesic_labels or set_labels)".into(),
-            ));
-        }
+    fn region_distances(
+        &mut self,
+        labels: &LabelField,
+        homes: &[u32],
+        dist: &mut Vec<u32>,
+    ) -> Result<()> {
+        check_partition(&self.grid, labels)?;
         check_homes_in_grid(&self.grid, homes)?;
-        geodesic::region_distances(&self.partition, homes, dist);
+        geodesic::region_distances(labels, homes, dist);
         self.dist.clone_from(dist);
         Ok(())
     }
 
-    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()> {
-        if self.dist.len() != self.grid.cells() || self.partition.label.len() != self.grid.cells() {
+    fn rate_goals(
+        &mut self,
+        labels: &LabelField,
+        robots: &RateRobots,
+        out: &mut Vec<Option<u32>>,
+    ) -> Result<()> {
+        check_partition(&self.grid, labels)?;
+        if self.dist.len() != self.grid.cells() {
             return Err(Error::Usage(
                 "rate_goals before region_distances or geodesic_labels".into(),
             ));
@@ -138,7 +138,7 @@ impl Backend for CpuBackend {
         let input = rate::RateInput {
             width: self.grid.width,
             map: &self.pod,
-            labels: &self.partition.label,
+            labels: &labels.label,
             dist: &self.dist,
             robots,
         };

@@ -75,16 +75,29 @@ pub trait Backend: Send {
 
     /// Steps from each robot's home to every cell of its own region, 4-connected through cells
     /// of the same label only (`u32::MAX` elsewhere and where not reachable; a robot whose
-    /// home is not labelled with its index reaches nothing), from the resident labels
+    /// home is not labelled with its index reaches nothing), from the resident labels (those
+    /// of the last [`Backend::labels`], [`Backend::geodesic_labels`] or [`Backend::set_labels`]
+    /// call, passed again as `labels` for backends that do not keep them)
     /// ([`crate::geodesic::region_distances`]). Keeps the result resident for
     /// [`Backend::rate_goals`]; fills `dist`.
-    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()>;
+    fn region_distances(
+        &mut self,
+        labels: &LabelField,
+        homes: &[u32],
+        dist: &mut Vec<u32>,
+    ) -> Result<()>;
 
     /// The best cell of every robot's region by gain / (travel + overhead) ([`crate::rate`]),
-    /// from the resident labels, the map and the distances of the last
+    /// from the resident labels (passed again as `labels`, as for
+    /// [`Backend::region_distances`]), the map and the distances of the last
     /// [`Backend::region_distances`] / [`Backend::geodesic_labels`] call. `out[i]` is `None`
     /// when robot `i`'s region has no cell with a finite distance.
-    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()>;
+    fn rate_goals(
+        &mut self,
+        labels: &LabelField,
+        robots: &RateRobots,
+        out: &mut Vec<Option<u32>>,
+    ) -> Result<()>;
 
     /// Stage 2: the best `k` candidates of every robot ([`crate::sampling`]), from the labels
     /// of the last [`Backend::labels`] call (passed again as `labels` for backends that do not

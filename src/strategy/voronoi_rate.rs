@@ -55,9 +55,15 @@ impl Strategy for VoronoiRate {
         super::BuiltIn::VoronoiRate.name()
     }
 
+    fn bytes_per_cell(&self) -> u64 {
+        // its distances, the CPU backend's copy of them and its prefix sums of the map
+        crate::admission::BYTES_PER_STRATEGY_CELL + 12
+    }
+
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
         let homes: Vec<u32> = ctx.robots.iter().map(|r| r.home).collect();
-        ctx.backend.region_distances(&homes, &mut self.dist)?;
+        ctx.backend
+            .region_distances(ctx.partition, &homes, &mut self.dist)?;
         let dt = ctx.params.dt;
         let (radius2, overhead): (Vec<u32>, Vec<u32>) = ctx
             .robots
@@ -72,7 +78,8 @@ impl Strategy for VoronoiRate {
             })
             .unzip();
         self.robots = RateRobots { radius2, overhead };
-        ctx.backend.rate_goals(&self.robots, &mut self.best)?;
+        ctx.backend
+            .rate_goals(ctx.partition, &self.robots, &mut self.best)?;
         let (partition, best) = (ctx.partition, &self.best);
         Ok(ctx.first_reachable(
             |i| (partition, i),

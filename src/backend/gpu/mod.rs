@@ -276,14 +276,24 @@ impl Backend for GpuBackend {
         Ok(())
     }
 
-    fn region_distances(&mut self, homes: &[u32], dist: &mut Vec<u32>) -> Result<()> {
+    fn region_distances(
+        &mut self,
+        _labels: &LabelField,
+        homes: &[u32],
+        dist: &mut Vec<u32>,
+    ) -> Result<()> {
         let res = resident(&self.resident, homes.len())?;
         super::cpu::check_homes_in_grid(&self.grid, homes)?;
         self.geodesic
             .region(&self.ctx, res, &mut self.staging, homes, dist)
     }
 
-    fn rate_goals(&mut self, robots: &RateRobots, out: &mut Vec<Option<u32>>) -> Result<()> {
+    fn rate_goals(
+        &mut self,
+        _labels: &LabelField,
+        robots: &RateRobots,
+        out: &mut Vec<Option<u32>>,
+    ) -> Result<()> {
         let res = resident(&self.resident, robots.count()?)?;
         let dist = self.geodesic.dist().ok_or_else(|| {
             Error::Usage("rate_goals before region_distances or geodesic_labels".into())
