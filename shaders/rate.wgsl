@@ -3,7 +3,7 @@
 // the exact integer definition. Needs the shared constants (CELL_GROUP, UNREACHED,
 // DIST_SCALE: src/shaders.rs).
 //
-// 1. map_peak: the largest bit pattern of the map (workgroup reduction, one atomicMax each).
+// 1. map_peak: the largest bit pattern of the map without its sign bit (workgroup reduction, one atomicMax each).
 // 2. rate_max: every owned cell with a finite distance: its gain by a plain loop over the
 //    robot's disk (integer sums: any order gives the CPU's prefix-sum value), its key + 1
 //    into `keys`, and an atomicMax of it into best[2 l].
@@ -39,7 +39,7 @@ fn map_peak(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nw: v
     let i = cell_of(wg, nw, lid);
     var m = 0u;
     if (i < params.width * params.height) {
-        m = pod[i];
+        m = pod[i] & 0x7fffffffu; // -0.0 counts as 0
     }
     red[lid] = m;
     workgroupBarrier();

@@ -10,10 +10,13 @@
 //! Every iteration, for every robot `i` ([`Simulation::step`]):
 //! 1. [`voronoi`] — Voronoi labels of the cells; `D_i` = robot `i`'s free cells.
 //!    (`shaders/voronoi.wgsl`)
-//!    Or [`geodesic`] (4-connected steps over free cells) with [`rate`] goals (gain per step).
+//!    Or, with `partition = "geodesic"`, [`geodesic`] labels: the nearest robot in
+//!    4-connected steps over free cells (`shaders/geodesic.wgsl`).
 //! 2. [`sampling`] — `N` counter-based ([`rng`]) uniform samples of `D_i`, ordered by POD value;
 //!    `N = ceil(ln(1-Pr) / ln(1-alpha1))` ([`sampling::sample_count`]).
 //!    (`shaders/sampling.wgsl`, `shaders/rng.wgsl`)
+//!    (Other strategies choose the goal otherwise: [`strategy::VoronoiRate`] by the [`rate`]
+//!    kernel, gain per unit of travel time, `shaders/rate.wgsl`.)
 //! 3. feasibility — the best candidate whose goal vertex is reachable inside `D_i`
 //!    ([`strategy::VoronoiMc::walk`], [`strategy::PlanContext::first_reachable`]), else the next.
 //! 4. [`navfn`] — navigation function: breadth-first shortest paths on the corner graph of
@@ -70,9 +73,10 @@
 //!                       pipelines and dispatch); shaders.rs holds the layouts and constants
 //!                       the WGSL files share
 //! src/strategy/         the Strategy trait, its context, the registry; one file per built-in
-//! src/sim/              Simulation: configuration, state and workspace apart; stages.rs
-//!                       (labels, control, sensing, motion), paths.rs (observed paths),
-//!                       records.rs, onboard.rs (plan_robot)
+//! src/sim/              Simulation: configuration (config.rs), state and workspace apart;
+//!                       stages.rs (labels, control, sensing, motion), events.rs
+//!                       (asynchronous execution), paths.rs (observed paths), records.rs,
+//!                       onboard.rs (plan_robot)
 //! src/bound.rs          the optimal-search bound (looks a team can make, their best
 //!                       allocation): the ceiling `compare` draws
 //! src/admission.rs      memory estimates and the host's limits

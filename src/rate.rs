@@ -10,7 +10,8 @@
 //!   `dx^2 + dy^2 <= radius2[i] >> 16` ([`disk_k2`]). `D` = the largest disk size over the
 //!   robots, `b = ceil(log2 D)` (0 when `D = 1`; [`disk_bits`]).
 //! * **Quantisation** from the map's maximum: `m` = the largest f32 bit pattern of the map
-//!   (values are finite and `>= 0`, so bit order is value order; [`map_peak`]). If `m == 0`
+//!   without the sign bit (values are finite and `>= 0`, so bit order is value order, and a
+//!   `-0.0` counts as 0; [`map_peak`]). If `m == 0`
 //!   every gain is 0. Else `e = (m >> 23) - 127`, `s = clamp(31 - b - (e + 1), -126, 127)`,
 //!   and `q(x) = 0` when `bits(x) < 0x0080_0000` (zero or subnormal: a GPU may flush them),
 //!   else `floor(x * 2^s)` as `u32`, with `2^s = f32::from_bits((s + 127) << 23)`
@@ -96,10 +97,16 @@ pub fn disk_bits(radius2: &[u32]) -> u32 {
     d.next_power_of_two().trailing_zeros()
 }
 
-/// The largest f32 bit pattern of `map` (0 for an empty map).
+/// The largest f32 bit pattern of `map` without its sign bit (a `-0.0` counts as `0`; 0 for an
+/// empty map).
 pub fn map_peak(map: &[f32]) -> u32 {
     map.par_chunks(1 << 14)
-        .map(|c| c.iter().map(|v| v.to_bits()).max().unwrap_or(0))
+        .map(|c| {
+            c.iter()
+                .map(|v| v.to_bits() & 0x7fff_ffff)
+                .max()
+                .unwrap_or(0)
+        })
         .max()
         .unwrap_or(0)
 }

@@ -107,6 +107,10 @@ struct R {
     min_sep: f64,
     found: u32,
     looks: u64,
+    busy: f64,
+    robot_time: f64,
+    overhead: f64,
+    goals: u64,
 }
 
 /// compare.csv's runs, keyed by (position of the strategy in STRATEGIES, seed), rows in file
@@ -115,13 +119,13 @@ fn runs(p: &Path) -> BTreeMap<(usize, u64), Vec<R>> {
     let (h, rows) = csv(p);
     assert_eq!(
         h.join(","),
-        "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found,looks"
+        "strategy,seed,iteration,time,detected_fraction,distance,min_separation,targets_found,looks,busy,robot_time,overhead,goals"
     );
     let order: Vec<&str> = STRATEGIES.split(',').collect();
     let mut out: BTreeMap<(usize, u64), Vec<R>> = BTreeMap::new();
     let mut last_key = None;
     for f in rows {
-        assert_eq!(f.len(), 9, "{f:?}");
+        assert_eq!(f.len(), 13, "{f:?}");
         let r = R {
             strategy: f[0].clone(),
             seed: f[1].parse().unwrap(),
@@ -132,6 +136,10 @@ fn runs(p: &Path) -> BTreeMap<(usize, u64), Vec<R>> {
             min_sep: f[6].parse().unwrap(),
             found: f[7].parse().unwrap(),
             looks: f[8].parse().unwrap(),
+            busy: f[9].parse().unwrap(),
+            robot_time: f[10].parse().unwrap(),
+            overhead: f[11].parse().unwrap(),
+            goals: f[12].parse().unwrap(),
         };
         let s = order.iter().position(|&x| x == r.strategy).unwrap();
         let key = (s, r.seed);
@@ -318,6 +326,8 @@ fn rows_hold_their_invariants_and_equal_what_run_records() {
     ok(&o);
     let text = String::from_utf8(file(&r.join("metrics.jsonl"))).unwrap();
     let mut distance = 0.0;
+    let (mut busy, mut robot_time, mut overhead, mut goals) = (0.0, 0.0, 0.0, 0u64);
+    let dt = 0.5; // the paper scenario's, u_max 1
     let mut steps: BTreeMap<(i64, u64), Vec<[f64; 2]>> = BTreeMap::new();
     let (_, traj) = csv(&r.join("trajectories.csv"));
     for f in &traj {
@@ -340,6 +350,24 @@ fn rows_hold_their_invariants_and_equal_what_run_records() {
             .map(|r| r["distance"].as_f64().unwrap())
             .sum::<f64>();
         assert_eq!(distance, row.distance, "iteration {}", row.iteration);
+        // busy: the control steps of the robots that had a goal; the overhead of each drive:
+        // its time beyond its length at u_max = 1 (synchronous: every drive ends in its iteration)
+        let robots = rec["robots"].as_array().unwrap();
+        robot_time += rec["time"].as_f64().unwrap() * robots.len() as f64;
+        for x in robots.iter().filter(|x| !x["goal"].is_null()) {
+            let t = x["steps"].as_f64().unwrap() * dt;
+            busy += t;
+            overhead += t - x["distance"].as_f64().unwrap();
+            goals += 1;
+        }
+        assert!(
+            (busy - row.busy).abs() <= 1e-9 * busy.max(1.0),
+            "busy {busy} vs {}",
+            row.busy
+        );
+        assert!((robot_time - row.robot_time).abs() <= 1e-9 * robot_time.max(1.0));
+        assert!((overhead - row.overhead).abs() <= 1e-9 * overhead.abs().max(1.0));
+        assert_eq!(goals, row.goals);
         // the closest two robots at one control step (a robot that arrived holds its place),
         // by brute force over the trajectories
         let paths: Vec<&Vec<[f64; 2]>> = (0..4).map(|i| &steps[&(row.iteration, i)]).collect();
@@ -560,6 +588,29 @@ fn summary_equals_an_independent_computation_from_the_rows() {
             .filter(|x| x.iteration >= 0 && x.min_sep < 1.0)
             .count();
         assert_eq!(num("close_encounters") as usize, encounters);
+        // utilisation and overhead: each run's last row up to T
+        fn last<'a>(r: &[&'a R], t: f64) -> &'a R {
+            r.iter().take_while(|x| x.time <= t).last().unwrap()
+        }
+        let util: Vec<f64> = rows_in
+            .iter()
+            .map(|r| last(r, t).busy / last(r, t).robot_time)
+            .collect();
+        close(
+            num("utilisation_median"),
+            np_percentile(&util, 0.5),
+            "utilisation",
+        );
+        assert!(util.iter().all(|&u| u > 0.0 && u <= 1.0 + 1e-12));
+        let per_goal: Vec<f64> = rows_in
+            .iter()
+            .map(|r| last(r, t).overhead / last(r, t).goals as f64)
+            .collect();
+        close(
+            num("overhead_median"),
+            np_percentile(&per_goal, 0.5),
+            "overhead",
+        );
         assert!(table.lines().any(|l| l.starts_with(names[si])), "{table}");
     }
 }
@@ -688,7 +739,7 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     let err = fails(&c("x", &["--strategies", "voronoi-mc,sweep"]));
     assert!(
         err.contains("--strategies: unknown strategy `sweep`")
-            && err.contains("voronoi-argmax, lawnmower, lloyd, greedy, random"),
+            && err.contains("voronoi-argmax, voronoi-rate, lawnmower, lloyd, greedy, random"),
         "{err}"
     );
     let err = fails(&c("x", &["--strategies", "voronoi-mc,voronoi-mc"]));

@@ -57,20 +57,28 @@ fn check_proposition_1(
     let mut sim = Simulation::with_backend(sc, backend).unwrap();
     sim.set_strategy(strategy).unwrap();
     let mut regions: HashMap<u32, HashSet<usize>> = HashMap::new();
-    let mut replans = 0;
+    let mut partial = false;
     for it in 0..iterations {
-        let planning: Vec<bool> = match sim.hops() {
-            [] => vec![true; sim.robots().len()],
-            hops => hops.iter().map(|h| h.is_none()).collect(),
+        // who plans in this step: every robot without a drive in progress
+        let planning: HashMap<u32, bool> = match sim.hops() {
+            [] => sim.robots().iter().map(|r| (r.id, true)).collect(),
+            hops => sim
+                .robots()
+                .iter()
+                .zip(hops)
+                .map(|(r, h)| (r.id, h.is_none()))
+                .collect(),
         };
-        let ids: Vec<u32> = sim.robots().iter().map(|r| r.id).collect();
+        partial |= planning.values().any(|&p| p) && planning.values().any(|&p| !p);
         sim.step().unwrap();
-        let labels = &sim.labels().label;
-        // the robots that planned now: their region is their label of this partition
+        let ids: Vec<u32> = sim.robots().iter().map(|r| r.id).collect();
+        // the robots that planned now: their region is the strategy's region of this plan
         for (i, &id) in ids.iter().enumerate() {
-            if planning.get(i).copied().unwrap_or(true) {
-                replans += 1;
-                let cells = (0..w * h).filter(|&c| labels[c] == i as i32).collect();
+            if planning[&id] {
+                let (labels, me) = sim.region(i);
+                let cells = (0..w * h)
+                    .filter(|&c| labels.label[c] == me as i32)
+                    .collect();
                 regions.insert(id, cells);
             }
         }
@@ -130,10 +138,7 @@ fn check_proposition_1(
             }
         }
     }
-    assert!(
-        replans > sim.robots().len(),
-        "robots replanned on their own"
-    );
+    assert!(partial, "some robots planned while others drove on");
 }
 
 #[test]
@@ -141,13 +146,20 @@ fn async_robots_never_share_a_cell_nor_leave_their_region() {
     use podsearch::strategy::BuiltIn;
     for (name, make) in common::backends("execution") {
         for seed in 0..6u64 {
-            let mut sc = asynchronous(common::random_scenario(
-                seed,
-                40,
-                32,
-                2 + seed as usize,
-                0.15,
-            ));
+            let n = 3 + 3 * seed as usize;
+            let mut sc = asynchronous(common::random_scenario(seed, 44, 36, n, 0.15));
+            // fast and slow robots (a fast one overtakes a slow one's drive), and failures
+            sc.team.u_max = Some((0..n).map(|i| [0.25, 2.0, 1.0][i % 3]).collect());
+            sc.failures = vec![
+                Failure {
+                    robot: 1,
+                    iteration: 7,
+                },
+                Failure {
+                    robot: n as u32 - 1,
+                    iteration: 19,
+                },
+            ];
             sc.params.max_control_steps = [0, 40, 7][seed as usize % 3];
             let partition = ["euclidean", "geodesic"][seed as usize % 2];
             sc.set("partition", Value::Text(partition)).unwrap();
@@ -156,6 +168,7 @@ fn async_robots_never_share_a_cell_nor_leave_their_region() {
                 BuiltIn::VoronoiArgmax,
                 BuiltIn::VoronoiRate,
                 BuiltIn::Lloyd,
+                BuiltIn::Lawnmower,
             ] {
                 eprintln!("{name}: seed {seed}, {partition}, {strategy}");
                 check_proposition_1(&sc, make(), strategy, 40);
@@ -239,34 +252,59 @@ fn async_with_one_robot_is_sync_with_one_robot() {
 
 #[test]
 fn a_resumed_async_run_is_the_uninterrupted_run() {
+    use podsearch::strategy::BuiltIn;
     let mut sc = asynchronous(common::random_scenario(5, 34, 30, 4, 0.12));
     sc.failures = vec![Failure {
         robot: 1,
         iteration: 14,
     }];
-    let mut full = Simulation::new(&sc).unwrap();
-    full.hide_targets(10).unwrap();
-    full.run(40, |_| {}).unwrap();
-    for at in [3, 17, 29] {
-        let mut part = Simulation::new(&sc).unwrap();
-        part.hide_targets(10).unwrap();
-        part.run(at, |_| {}).unwrap();
-        let ck = part.checkpoint().unwrap();
-        assert!(
-            !ck.hops.is_empty() || at == 0,
-            "a checkpoint mid-run holds hops in progress"
-        );
-        let back: podsearch::sim::Checkpoint =
-            serde_json::from_str(&serde_json::to_string(&ck).unwrap()).unwrap();
-        let mut resumed =
-            Simulation::resume(&sc, Box::new(podsearch::backend::CpuBackend::new()), &back)
-                .unwrap();
-        resumed.run(40 - at, |_| {}).unwrap();
-        let mut expect = history_json(&full);
-        expect.drain(..at);
-        assert_eq!(history_json(&resumed), expect, "resumed at {at}");
-        assert_eq!(resumed.pod().unwrap(), full.pod().unwrap());
+    for (name, make) in common::backends("execution") {
+        for strategy in [
+            BuiltIn::VoronoiMc,
+            BuiltIn::VoronoiRate,
+            BuiltIn::Lawnmower,
+            BuiltIn::Ergodic,
+        ] {
+            let start = |b| {
+                let mut sim = Simulation::with_backend(&sc, b).unwrap();
+                sim.set_strategy(strategy).unwrap();
+                sim.hide_targets(10).unwrap();
+                sim
+            };
+            let mut full = start(make());
+            full.run(40, |_| {}).unwrap();
+            for at in [3, 17, 29] {
+                let mut part = start(make());
+                part.run(at, |_| {}).unwrap();
+                let ck = part.checkpoint().unwrap();
+                assert!(
+                    !ck.hops.is_empty(),
+                    "a checkpoint mid-run holds hops in progress"
+                );
+                let mut resumed = Simulation::resume(&sc, make(), &ck).unwrap();
+                resumed.run(40 - at, |_| {}).unwrap();
+                let mut expect = history_json(&full);
+                expect.drain(..at);
+                let what = format!("{name}, {strategy}, resumed at {at}");
+                assert_eq!(history_json(&resumed), expect, "{what}");
+                assert_eq!(resumed.pod().unwrap(), full.pod().unwrap(), "{what}");
+            }
+        }
     }
+    // a checkpoint with drives in progress does not resume a synchronous scenario
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run(5, |_| {}).unwrap();
+    let ck = sim.checkpoint().unwrap();
+    let mut sync = sc.clone();
+    sync.set("execution", Value::Text("sync")).unwrap();
+    let e = Simulation::resume(&sync, Box::new(podsearch::backend::CpuBackend::new()), &ck)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("asynchronous") && e.contains("search.execution"),
+        "{e}"
+    );
 }
 
 #[test]

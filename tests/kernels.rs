@@ -259,12 +259,17 @@ fn brute_rate(
     };
     let d = robots.radius2.iter().map(|&r| size(r)).max().unwrap_or(1);
     let b = (0..64).find(|&b| (1u64 << b) >= d).unwrap() as i64;
-    let m = map.iter().map(|v| v.to_bits()).max().unwrap_or(0);
+    // the peak's binary exponent from its value (a -0.0 is a zero)
+    let peak = map.iter().map(|&v| v as f64).fold(0.0, f64::max);
+    let e = if peak >= f32::MIN_POSITIVE as f64 {
+        peak.log2().floor() as i64
+    } else {
+        -127
+    };
     let q = |x: f32| -> u64 {
-        if m == 0 || x.to_bits() < 0x0080_0000 {
+        if peak == 0.0 || (x as f64) < f32::MIN_POSITIVE as f64 {
             return 0;
         }
-        let e = (m >> 23) as i64 - 127;
         let s = (31 - b - (e + 1)).clamp(-126, 127);
         (x as f64 * 2f64.powi(s as i32)).floor() as u64
     };
@@ -299,13 +304,13 @@ fn brute_rate(
     (best.iter().map(|e| e.map(|(_, c)| c)).collect(), gains)
 }
 
-/// Map kinds: plain values with zeros, tiny (subnormal and near the smallest normal), near
+/// Map kinds: plain values with zeros (and negative zeros), tiny (subnormal and near the smallest normal), near
 /// f32::MAX, every exponent, all zero.
 fn random_values(kind: usize, cells: usize, rng: &mut rand::rngs::StdRng) -> Vec<f32> {
     (0..cells)
         .map(|_| {
             if rng.random_bool(0.2) {
-                return 0.0;
+                return if rng.random_bool(0.5) { 0.0 } else { -0.0 };
             }
             match kind {
                 0 => rng.random_range(0.0..1.0f32),

@@ -202,8 +202,9 @@ fn baseline_goals_are_what_their_definitions_say() {
                         let gain = |c: usize| -> f64 {
                             let (cr, cc) = ((c / w) as i64, (c % w) as i64);
                             let mut g = 0.0;
-                            for dy in -3..=3i64 {
-                                for dx in -3..=3i64 {
+                            let reach = radius.ceil() as i64;
+                            for dy in -reach..=reach {
+                                for dx in -reach..=reach {
                                     let (y, x) = (cr + dy, cc + dx);
                                     if dx * dx + dy * dy <= disk
                                         && y >= 0
@@ -320,16 +321,18 @@ fn region_steps(labels: &[i32], w: usize, me: i32, from: usize) -> Vec<usize> {
 }
 
 /// voronoi-rate's overhead estimates after the iterations so far, by robot id: the
-/// exponentially weighted mean of each robot's drives' overheads (weight 1/4 for the newest),
+/// exponentially weighted mean of each robot's drives' overheads (weight `OVERHEAD_WEIGHT` for
+/// the newest),
 /// from the records.
 fn rate_overheads(sim: &Simulation) -> std::collections::HashMap<u32, f64> {
+    use podsearch::strategy::OVERHEAD_WEIGHT;
     let mut m = std::collections::HashMap::new();
     for rec in sim.history() {
         for r in &rec.robots {
             if let Some(o) = r.overhead {
                 let e: f64 = match m.get(&r.id) {
                     None => o,
-                    Some(&old) => 0.75 * old + 0.25 * o,
+                    Some(&old) => (1.0 - OVERHEAD_WEIGHT) * old + OVERHEAD_WEIGHT * o,
                 };
                 m.insert(r.id, e as f32 as f64);
             }

@@ -32,14 +32,29 @@
 //! sweeps its fixed initial region, disjoint from the others'; greedy, random and ergodic roam
 //! the free space in both modes and are not partitioned.)
 //!
+//! # What is not sensed
+//! A drive is sensed when it ends, so a drive still under way when a run stops (its iterations
+//! or a compare's time budget) is not, and neither is the drive of a robot that fails under
+//! way (its data is lost with it; the others take over its region from the next plan). Both
+//! make asynchronous results slightly pessimistic, never optimistic.
+//!
+//! # Strategies
+//! Every strategy runs unchanged: it is asked for the goals of the robots that plan
+//! ([`crate::strategy::PlanContext::replan`]) and the others' choices are ignored. The
+//! whole-map work of a plan (voronoi-mc's samples, voronoi-rate's rate kernel) is done at
+//! every event, for the planning robots' sake; ergodic adds every robot's position to its
+//! time average at every event, not per unit of time.
+//!
 //! A checkpoint holds the hops in progress ([`crate::sim::Checkpoint::hops`]), so a resumed run
 //! continues exactly.
 
-use super::{Hop, Simulation};
+use super::{path_length, Hop, Robot, Simulation};
 use crate::control::{self, DriveOutcome};
+use crate::error::Error;
 use crate::error::Result;
 use crate::grid::cell_centre;
 use crate::navfn::cells_at;
+use crate::params::Execution;
 use crate::voronoi::NOBODY;
 use rayon::prelude::*;
 
@@ -212,6 +227,60 @@ impl Simulation {
         }
         k as f64 * dt
     }
+}
+
+impl Simulation {
+    /// An error in asynchronous execution, which drives with the built-in control law only.
+    pub(crate) fn synchronous(&self, what: &str) -> Result<()> {
+        match self.config.params.execution {
+            Execution::Sync => Ok(()),
+            Execution::Async => Err(Error::Usage(format!(
+                "cannot {what}() in asynchronous execution (search.execution = \"async\"): its robots drive the built-in control law's hops; use step()"
+            ))),
+        }
+    }
+
+    /// Active robot `i`'s time driving towards a goal in the iteration just sensed.
+    pub(crate) fn busy(&self, i: usize) -> f64 {
+        let work = &self.work;
+        if self.config.params.execution == Execution::Async {
+            return work.busy[i];
+        }
+        match work.cells[i] {
+            Some(_) => work.outcomes[i].steps as f64 * self.config.params.dt,
+            None => 0.0,
+        }
+    }
+
+    /// When active robot `i`'s drive to a goal ended in the iteration just sensed: its time
+    /// beyond its length at full speed ([`RobotRecord::overhead`]).
+    pub(crate) fn overhead(&self, i: usize) -> Option<f64> {
+        let (work, dt) = (&self.work, self.config.params.dt);
+        let u_max = self.config.team[self.state.robots[i].id as usize].u_max;
+        let (steps, track) = match work.finished.get(i) {
+            Some(Some(h)) if h.goal.is_some() => (h.steps.len(), &h.track),
+            Some(_) => return None,
+            None if work.cells[i].is_some() => (work.outcomes[i].steps as usize, &work.tracks[i]),
+            None => return None,
+        };
+        Some(steps as f64 * dt - path_length(track) / u_max)
+    }
+}
+
+/// True when hop `h` belongs to one of `robots` and its indices are consistent.
+pub(crate) fn hop_fits(h: &Hop, robots: &[Robot], cells: usize) -> bool {
+    let k = h.steps.len();
+    robots.iter().any(|r| r.id == h.id)
+        && k > 0
+        && h.homes.len() == k
+        && h.marks.len() == k
+        && (h.done as usize) < k
+        && h.homes.iter().all(|&c| (c as usize) < cells)
+        && h.cell.is_none_or(|c| (c as usize) < cells)
+        && h.marks.windows(2).all(|m| m[0] <= m[1])
+        && h.marks
+            .iter()
+            .all(|&m| m >= 1 && m as usize <= h.track.len())
 }
 
 /// The cells (row-major) whose closed squares hold a vertex or a segment midpoint of `track`

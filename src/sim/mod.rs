@@ -21,6 +21,7 @@
 //! per-iteration workspace (labels, navigation fields, paths: rebuilt every iteration), the
 //! backend and the strategy, each in its own struct.
 
+mod config;
 mod events;
 mod onboard;
 mod paths;
@@ -360,16 +361,14 @@ impl Simulation {
         if let Some(h) = checkpoint
             .hops
             .iter()
-            .find(|h| !hop_fits(h, &checkpoint.robots, cells))
+            .find(|h| !events::hop_fits(h, &checkpoint.robots, cells))
         {
             return Err(bad(format!("the hop of robot {} does not fit", h.id)));
         }
-        let n = scenario.robots.len();
-        if !checkpoint.progress.is_empty() && checkpoint.progress.len() != n {
-            return Err(bad(format!(
-                "{} progress entries for {n} robots",
-                checkpoint.progress.len()
-            )));
+        if !checkpoint.hops.is_empty() && scenario.params.execution == Execution::Sync {
+            return Err(bad(
+                "it holds drives in progress of asynchronous execution, and the scenario's is synchronous (search.execution)".into(),
+            ));
         }
         if strategy.name() != checkpoint.strategy {
             return Err(bad(format!(
@@ -519,13 +518,15 @@ impl Simulation {
     /// that returns the same plan.
     pub fn plan(&mut self) -> Result<Vec<Option<Goal>>> {
         if self.planned.is_none() {
-            // a plan that fails changes nothing: the robots due to fail are back
-            let robots = self.state.robots.clone();
+            // a plan that fails changes nothing: the robots due to fail are back, with their
+            // drives in progress
+            let (robots, hops) = (self.state.robots.clone(), self.state.hops.clone());
             let planned = self.plan_stages();
             let (failed, [t0, t1, t2], sampling) = match planned {
                 Ok(p) => p,
                 Err(e) => {
                     self.state.robots = robots;
+                    self.state.hops = hops;
                     return Err(e);
                 }
             };
@@ -692,16 +693,6 @@ impl Simulation {
         self.finish(elapsed, seconds, t4)
     }
 
-    /// An error in asynchronous execution, which drives with the built-in control law only.
-    fn synchronous(&self, what: &str) -> Result<()> {
-        match self.config.params.execution {
-            Execution::Sync => Ok(()),
-            Execution::Async => Err(Error::Usage(format!(
-                "cannot {what}() in asynchronous execution (search.execution = \"async\"): its robots drive the built-in control law's hops; use step()"
-            ))),
-        }
-    }
-
     /// The plan's stage seconds (labels, sampling, navfn).
     fn plan_seconds(&self) -> StageSeconds {
         self.planned.as_ref().map(|p| p.seconds).unwrap_or_default()
@@ -751,7 +742,7 @@ impl Simulation {
         }
         let targets_found = s.hidden.iter().filter(|t| t.detected.is_some()).count() as u32;
         let cumulative_looks = s.looks;
-        let asynchronous = !self.work.finished.is_empty();
+        let asynchronous = self.config.params.execution == Execution::Async;
         let arrivals: Vec<Arrival> = s
             .robots
             .iter()
@@ -808,32 +799,6 @@ impl Simulation {
             .collect()
     }
 
-    /// Active robot `i`'s time driving towards a goal in the iteration just sensed.
-    fn busy(&self, i: usize) -> f64 {
-        let work = &self.work;
-        if !work.finished.is_empty() {
-            return work.busy[i];
-        }
-        match work.cells[i] {
-            Some(_) => work.outcomes[i].steps as f64 * self.config.params.dt,
-            None => 0.0,
-        }
-    }
-
-    /// When active robot `i`'s drive to a goal ended in the iteration just sensed: its time
-    /// beyond its length at full speed ([`RobotRecord::overhead`]).
-    fn overhead(&self, i: usize) -> Option<f64> {
-        let (work, dt) = (&self.work, self.config.params.dt);
-        let u_max = self.config.team[self.state.robots[i].id as usize].u_max;
-        let (steps, track) = match work.finished.get(i) {
-            Some(Some(h)) if h.goal.is_some() => (h.steps.len(), &h.track),
-            Some(_) => return None,
-            None if work.cells[i].is_some() => (work.outcomes[i].steps as usize, &work.tracks[i]),
-            None => return None,
-        };
-        Some(steps as f64 * dt - path_length(track) / u_max)
-    }
-
     /// Runs `iterations` iterations, calling `progress` after each.
     pub fn run(
         &mut self,
@@ -846,22 +811,6 @@ impl Simulation {
         }
         Ok(())
     }
-}
-
-/// True when hop `h` belongs to one of `robots` and its indices are consistent.
-fn hop_fits(h: &Hop, robots: &[Robot], cells: usize) -> bool {
-    let k = h.steps.len();
-    robots.iter().any(|r| r.id == h.id)
-        && k > 0
-        && h.homes.len() == k
-        && h.marks.len() == k
-        && (h.done as usize) < k
-        && h.homes.iter().all(|&c| (c as usize) < cells)
-        && h.cell.is_none_or(|c| (c as usize) < cells)
-        && h.marks.windows(2).all(|m| m[0] <= m[1])
-        && h.marks
-            .iter()
-            .all(|&m| m >= 1 && m as usize <= h.track.len())
 }
 
 /// The context a strategy plans from, borrowed from the simulation's parts.
@@ -896,66 +845,5 @@ pub fn detected_fraction(mass: f64, initial: f64) -> f64 {
         (1.0 - mass / initial).max(0.0)
     } else {
         0.0
-    }
-}
-
-impl Config {
-    /// The configuration of `scenario` (validated; memory admission is the application's,
-    /// [`crate::admission::admit`]).
-    fn of(scenario: &Scenario) -> Result<Config> {
-        let p = scenario.params.clone();
-        let n = scenario.robots.len();
-        let team: Vec<RobotParams> = (0..n).map(|i| scenario.robot_params(i)).collect();
-        let controls = team
-            .iter()
-            .map(|t| ControlParams {
-                u_max: t.u_max,
-                dt: p.dt,
-                max_steps: p.max_control_steps,
-                goal_tolerance: p.goal_tolerance,
-            })
-            .collect();
-        let radius2 = team
-            .iter()
-            .map(|t| sensing::radius2_fixed(t.sensing_radius))
-            .collect();
-        let mut group_beta: Vec<f32> = team.iter().map(|t| t.beta as f32).collect();
-        group_beta.sort_by(f32::total_cmp);
-        group_beta.dedup();
-        let beta_group = team
-            .iter()
-            .map(|t| {
-                group_beta
-                    .iter()
-                    .position(|&b| b == t.beta as f32)
-                    .expect("listed")
-            })
-            .collect();
-        let initial = scenario
-            .robots
-            .iter()
-            .zip(scenario.home_cells())
-            .enumerate()
-            .map(|(i, (&position, home))| Robot {
-                id: i as u32,
-                position,
-                home,
-            })
-            .collect();
-        let grid = scenario.grid.clone();
-        let motion = scenario.motion.as_ref().map(|m| MotionRates::new(&grid, m));
-        Ok(Config {
-            grid,
-            params: p,
-            team,
-            controls,
-            radius2,
-            beta_group,
-            group_beta,
-            failures: scenario.failures.clone(),
-            initial,
-            prior: scenario.pod.clone(),
-            motion,
-        })
     }
 }

@@ -105,7 +105,7 @@ impl Simulation {
     pub fn stage_sensing(&mut self) -> Result<()> {
         let (w, h) = (self.config.grid.width, self.config.grid.height);
         self.work.looks = 0;
-        let asynchronous = !self.work.finished.is_empty();
+        let asynchronous = self.config.params.execution == crate::params::Execution::Async;
         let mut ids = Vec::new();
         for g in 0..self.config.group_beta.len() {
             let beta = self.config.group_beta[g];

@@ -15,7 +15,7 @@ pub struct Lawnmower {
     fixed: Option<(LabelField, Vec<Vec<u32>>)>,
     /// Per robot id: the index of its next waypoint.
     progress: Vec<u32>,
-    /// Per active robot: the index of the waypoint it went for in the last plan.
+    /// Per robot id: the index of the waypoint it went for when it last planned.
     waypoint: Vec<Option<u32>>,
 }
 
@@ -69,16 +69,16 @@ impl Strategy for Lawnmower {
                     .into()
             },
         );
-        self.waypoint = choices
-            .iter()
-            .enumerate()
-            .map(|(i, c)| {
-                c.map(|c| {
-                    let len = lanes[robots[i].id as usize].len();
-                    ((start(i) + c.rank) % len) as u32
-                })
-            })
-            .collect();
+        // the waypoint each robot that planned now goes for, by id (a robot under way in
+        // asynchronous execution keeps the one it planned)
+        self.waypoint.resize(initial.len(), None);
+        for (i, c) in choices.iter().enumerate() {
+            if ctx.replan[i] {
+                let lane = lanes[robots[i].id as usize].len();
+                self.waypoint[robots[i].id as usize] =
+                    c.map(|c| ((start(i) + c.rank) % lane) as u32);
+            }
+        }
         Ok(choices)
     }
 
@@ -86,7 +86,8 @@ impl Strategy for Lawnmower {
         let Some((_, lanes)) = &self.fixed else {
             return;
         };
-        for (a, k) in arrivals.iter().zip(&self.waypoint) {
+        for a in arrivals {
+            let k = self.waypoint.get(a.id as usize).copied().flatten();
             if let (Some(k), true) = (k, a.reached) {
                 let id = a.id as usize;
                 let len = lanes[id].len().max(1) as u32;
@@ -95,12 +96,31 @@ impl Strategy for Lawnmower {
         }
     }
 
+    /// `[u32::MAX, n, next waypoint per robot id (n), waypoint under way + 1 per robot id (n;
+    /// 0: none)]`: the drives under way of asynchronous execution finish their waypoint after
+    /// a resume. (A list without the leading `u32::MAX` is the next waypoints alone.)
     fn progress(&self) -> Vec<u32> {
-        self.progress.clone()
+        let n = self.progress.len();
+        let mut out = vec![u32::MAX, n as u32];
+        out.extend_from_slice(&self.progress);
+        out.extend(
+            (0..n).map(|id| match self.waypoint.get(id).copied().flatten() {
+                Some(k) => k.saturating_add(1),
+                None => 0,
+            }),
+        );
+        out
     }
 
     fn restore(&mut self, progress: &[u32]) {
-        self.progress = progress.to_vec();
+        match progress {
+            [u32::MAX, n, rest @ ..] if rest.len() == 2 * *n as usize => {
+                let (next, under_way) = rest.split_at(*n as usize);
+                self.progress = next.to_vec();
+                self.waypoint = under_way.iter().map(|&k| k.checked_sub(1)).collect();
+            }
+            _ => self.progress = progress.to_vec(),
+        }
     }
 }
 

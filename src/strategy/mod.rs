@@ -100,7 +100,9 @@ pub trait Strategy: Send {
         let _ = arrivals;
     }
 
-    /// The strategy's own progress, per robot id, for a checkpoint (empty: none).
+    /// The strategy's own progress for a checkpoint (empty: none), in whatever layout its
+    /// [`Strategy::restore`] reads (the lawnmower's: per robot id, its next waypoint).
+    /// `restore` must accept any list (a checkpoint of another team size) without panicking.
     fn progress(&self) -> Vec<u32> {
         Vec::new()
     }
@@ -155,8 +157,8 @@ pub struct PlanContext<'a> {
     pub iteration: u32,
     /// Per active robot: true when it chooses a goal now (every robot in synchronous
     /// execution; in asynchronous execution those whose drive just ended). The choices of the
-    /// others are ignored, so a strategy may skip them, and must leave their navigation fields
-    /// as they are: their hops in progress were driven on them.
+    /// others are ignored, so a strategy may skip them (their drives in progress carry their
+    /// own paths).
     pub replan: &'a [bool],
     /// One navigation field per active robot, for the strategy to prepare.
     pub fields: &'a mut Vec<NavField>,

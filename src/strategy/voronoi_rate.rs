@@ -61,6 +61,7 @@ impl Strategy for VoronoiRate {
     }
 
     fn plan(&mut self, ctx: &mut PlanContext<'_>) -> Result<Vec<Option<Choice>>> {
+        self.overhead.resize(ctx.team.len(), f32::NAN); // one per robot id, in checkpoints too
         let homes: Vec<u32> = ctx.robots.iter().map(|r| r.home).collect();
         ctx.backend
             .region_distances(ctx.partition, &homes, &mut self.dist)?;

@@ -374,39 +374,8 @@ pub fn summarize_runs(
                 })
                 .collect();
             let detections = detection_times(runs, sweep.targets, t);
-            let minima: Vec<f64> = runs
-                .iter()
-                .map(|r| {
-                    r.iter()
-                        .take_while(|x| x.time <= t)
-                        .map(|x| x.min_separation)
-                        .fold(f64::INFINITY, f64::min)
-                })
-                .collect();
-            let close_encounters = runs
-                .iter()
-                .flat_map(|r| r.iter().take_while(|x| x.time <= t))
-                .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
-                .count();
-            let at_budget = |r: &Vec<Row>| {
-                r.iter()
-                    .take_while(|x| x.time <= t)
-                    .last()
-                    .cloned()
-                    .expect("a start row")
-            };
-            let utilisation: Vec<f64> = runs
-                .iter()
-                .map(at_budget)
-                .filter(|x| x.robot_time > 0.0)
-                .map(|x| x.busy / x.robot_time)
-                .collect();
-            let overhead: Vec<f64> = runs
-                .iter()
-                .map(at_budget)
-                .filter(|x| x.goals > 0)
-                .map(|x| x.overhead / x.goals as f64)
-                .collect();
+            let (min_separation, close_encounters) = separation(runs, t);
+            let (utilisation, overhead) = busy_and_overhead(runs, t);
             StrategySummary {
                 strategy: strategy.clone(),
                 n_seeds: runs.len(),
@@ -425,13 +394,51 @@ pub fn summarize_runs(
                 target_time: detections.median(),
                 targets_detected: detections.finite() as usize,
                 targets_hidden: detections.total() as usize,
-                min_separation: median(&minima).expect("K >= 1"),
+                min_separation,
                 close_encounters,
-                utilisation: median(&utilisation).unwrap_or(0.0),
-                overhead: median(&overhead),
+                utilisation,
+                overhead,
             }
         })
         .collect()
+}
+
+/// The median over `runs` of each run's closest robot-robot distance up to `t`, and the
+/// iterations (all runs) with two robots closer than [`CLOSE_ENCOUNTER`].
+fn separation(runs: &[Vec<Row>], t: f64) -> (f64, usize) {
+    let minima: Vec<f64> = runs
+        .iter()
+        .map(|r| {
+            r.iter()
+                .take_while(|x| x.time <= t)
+                .map(|x| x.min_separation)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let close = runs
+        .iter()
+        .flat_map(|r| r.iter().take_while(|x| x.time <= t))
+        .filter(|x| x.iteration >= 0 && x.min_separation < CLOSE_ENCOUNTER)
+        .count();
+    (median(&minima).expect("K >= 1"), close)
+}
+
+/// The medians over `runs` of each run's share of robot-time driving towards a goal and of
+/// its mean overhead per drive, at `t` ([`StrategySummary::utilisation`],
+/// [`StrategySummary::overhead`]).
+fn busy_and_overhead(runs: &[Vec<Row>], t: f64) -> (f64, Option<f64>) {
+    let at = |r: &[Row], get: fn(&Row) -> f64| value_at(r, t, get);
+    let utilisation: Vec<f64> = runs
+        .iter()
+        .filter(|r| at(r, |x| x.robot_time) > 0.0)
+        .map(|r| at(r, |x| x.busy) / at(r, |x| x.robot_time))
+        .collect();
+    let overhead: Vec<f64> = runs
+        .iter()
+        .filter(|r| at(r, |x| x.goals as f64) > 0.0)
+        .map(|r| at(r, |x| x.overhead) / at(r, |x| x.goals as f64))
+        .collect();
+    (median(&utilisation).unwrap_or(0.0), median(&overhead))
 }
 
 /// The header of `summary.csv`.
