@@ -169,11 +169,20 @@ iteration = 2
     # every [search] key is a keyword, and nothing else is
     assert set(sc.params) == {"beta", "sensing_radius", "u_max", "samples", "iterations",
                               "seed", "dt", "max_control_steps", "goal_tolerance",
-                              "sample_attempts", "candidates", "sensing"}
+                              "sample_attempts", "candidates", "sensing", "execution",
+                              "partition"}
     with pytest.raises(ValueError, match=r"field `search.candidates`: must be in 1..=1024, got 1025"):
         sc.replace(candidates=1025)
     with pytest.raises(ValueError, match=r'field `search.sensing`: `sideways`: expected "swept" or "at_goal"'):
         sc.replace(sensing="sideways")
+    with pytest.raises(ValueError, match=r'field `search.execution`: `later`: expected "sync" or "async"'):
+        sc.replace(execution="later")
+    # an asynchronous run from Python: robots busy the whole time
+    a = sc.replace(execution="async", partition="geodesic")
+    assert (a.params["execution"], a.params["partition"]) == ("async", "geodesic")
+    records = podsearch.Simulation(a, backend="cpu").run(6)
+    for r in records:
+        assert all(x["busy"] == r["time"] for x in r["robots"] if x["goal"] is not None)
     with pytest.raises(ValueError, match=r"field `search.iterations`: must be an integer, got `True`"):
         sc.replace(iterations=True)
     assert sc.replace(iterations=np.int64(5)).params["iterations"] == 5
