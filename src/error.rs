@@ -181,3 +181,29 @@ fn shown(path: &std::path::Path) -> String {
 
 /// `Result` with [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The spelling, the list and `FromStr` of an enum of named choices, from one name list:
+/// `ALL` (the values), `NAMES` (their spellings, in the same order, the one list the scenario
+/// reader, the CLI and Python accept), `name()` and `FromStr` (an [`UnknownName`] with a
+/// did-you-mean otherwise). The enum's variants must be in `NAMES` order from 0.
+macro_rules! named_choice {
+    ($t:ident, $what:literal, [$($v:ident => $n:literal),+]) => {
+        impl $t {
+            /// Every value, in the order of `NAMES`.
+            pub const ALL: &'static [$t] = &[$($t::$v),+];
+            /// The spellings the scenario file, the CLI and Python accept.
+            pub const NAMES: &'static [&'static str] = &[$($n),+];
+            /// The spelling of this value.
+            pub fn name(self) -> &'static str {
+                Self::NAMES[self as usize]
+            }
+        }
+        impl std::str::FromStr for $t {
+            type Err = crate::error::UnknownName;
+            fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+                crate::error::UnknownName::find($what, s, Self::NAMES).map(|i| Self::ALL[i])
+            }
+        }
+    };
+}
+pub(crate) use named_choice;

@@ -61,7 +61,8 @@ enum Cmd {
     /// List the strategies `run --strategy` and `compare --strategies` take, one a line with
     /// what it does.
     Strategies,
-    /// Write the Voronoi labels of the initial positions as int32 [row, col], -1 on obstacles.
+    /// Write the partition of the initial positions (the scenario's `search.partition`) as int32
+    /// [row, col]: the robot per cell, -1 on obstacles, -2 for free cells no robot owns.
     Voronoi {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -208,6 +209,9 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
                 plan.push((scv, o, dir));
             }
         }
+    }
+    if let Some(ps) = &study {
+        podsearch::cli::sweep::Variant::check_sweep(&ps.key, &strategies)?;
     }
     let stop = stop_on_signals()?;
     let mut results = Vec::new();
@@ -604,12 +608,12 @@ fn fresh_manifest(
 fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Path) -> Result<()> {
     let m = &sum.medians;
     say!(
-        "{}: POS {:.1}% (the detected fraction of the probability of containment) in {:.1} time units ({} iterations, {} robots, {} x {} grid, {} backend: {})",
+        "{}: POS {:.1}% (the detected fraction of the probability of containment) in {:.1} time units ({} iterations, {}, {} x {} grid, {} backend: {})",
         podsearch::scenario::input::quote(&sc.name),
         sum.detected_fraction * 100.0,
         sum.search_time,
         sum.iterations,
-        sc.robots.len(),
+        output::compare::plural(sc.robots.len(), "robot", "robots"),
         sc.grid.width,
         sc.grid.height,
         sum.backend.kind,
@@ -630,8 +634,12 @@ fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Pat
         m.total * 1e3
     );
     say!(
-        "{} execution: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max",
+        "{} execution{}: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max",
         sc.params.execution.name(),
+        match sc.params.execution {
+            podsearch::Execution::Sync => "",
+            podsearch::Execution::Async => " (an iteration ends when any robot's drive ends, and --fail counts these iterations)",
+        },
         sum.utilisation * 100.0,
         sum.goal_overhead_median
             .map_or("-".into(), |o| format!("{o:.2}"))
@@ -642,11 +650,13 @@ fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Pat
             .iter()
             .filter(|t| t.detected.is_some())
             .count();
-        say!(
-            "strategy {}; {found} of {} hidden targets detected (detection times in metrics.json)",
-            sum.strategy,
-            sum.hidden_targets.len()
-        );
+        let targets = match sum.hidden_targets.len() {
+            0 => String::new(),
+            k => format!(
+                "; {found} of {k} hidden targets detected (detection times in metrics.json)"
+            ),
+        };
+        say!("strategy {}{targets}", sum.strategy);
     }
     say!(
         "wrote into {}: {}",

@@ -103,29 +103,8 @@ pub enum Partition {
     Geodesic,
 }
 
-/// The spelling, the list and `FromStr` of a choice parameter, from one name list.
-macro_rules! choice {
-    ($t:ident, $what:literal, [$($v:ident => $n:literal),+]) => {
-        impl $t {
-            /// Every value, in the order of `NAMES`.
-            pub const ALL: &'static [$t] = &[$($t::$v),+];
-            /// The spellings the scenario file, the CLI and Python accept.
-            pub const NAMES: &'static [&'static str] = &[$($n),+];
-            /// The spelling of this value.
-            pub fn name(self) -> &'static str {
-                Self::NAMES[self as usize]
-            }
-        }
-        impl std::str::FromStr for $t {
-            type Err = crate::error::UnknownName;
-            fn from_str(s: &str) -> Result<Self, Self::Err> {
-                crate::error::UnknownName::find($what, s, Self::NAMES).map(|i| Self::ALL[i])
-            }
-        }
-    };
-}
-choice!(Execution, "execution", [Sync => "sync", Async => "async"]);
-choice!(Partition, "partition", [Euclidean => "euclidean", Geodesic => "geodesic"]);
+crate::error::named_choice!(Execution, "execution", [Sync => "sync", Async => "async"]);
+crate::error::named_choice!(Partition, "partition", [Euclidean => "euclidean", Geodesic => "geodesic"]);
 
 impl Default for SearchParams {
     /// The paper's parameters: beta 0.2, R 1, u_max 1, N 390, 75 iterations.

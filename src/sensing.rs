@@ -61,25 +61,7 @@ pub enum SensingMode {
     AtGoal,
 }
 
-impl SensingMode {
-    /// Every mode, in [`SensingMode::NAMES`] order.
-    pub const ALL: [SensingMode; 2] = [SensingMode::Swept, SensingMode::AtGoal];
-    /// The scenario-file spellings, the one list the reader, the CLI and Python accept.
-    pub const NAMES: &'static [&'static str] = &["swept", "at_goal"];
-
-    /// The scenario-file spelling (`"swept"`, `"at_goal"`).
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-}
-
-impl std::str::FromStr for SensingMode {
-    type Err = crate::error::UnknownName;
-    /// Reads a scenario-file spelling ([`SensingMode::NAMES`]).
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        crate::error::UnknownName::find("sensing mode", s, Self::NAMES).map(|i| Self::ALL[i])
-    }
-}
+crate::error::named_choice!(SensingMode, "sensing mode", [Swept => "swept", AtGoal => "at_goal"]);
 
 /// The fixed-point squared radius: a cell centre at squared fixed-point distance `d2` is seen
 /// when `d2 <= radius2_fixed(R)`.

@@ -744,6 +744,39 @@ fn bad_options_and_mismatched_shards_are_one_line_errors() {
     );
     let err = fails(&c("x", &["--strategies", "voronoi-mc,voronoi-mc"]));
     assert!(err.contains("voronoi-mc is given twice"), "{err}");
+    // entries that stand for the same runs: modes in another order, or the scenario's own
+    for (list, same) in [
+        (
+            "voronoi-rate@async+geodesic,voronoi-rate@geodesic+async",
+            "voronoi-rate@async+geodesic",
+        ),
+        ("voronoi-mc,voronoi-mc@sync", "voronoi-mc@sync+euclidean"),
+        ("lloyd@euclidean,lloyd", "lloyd@sync+euclidean"),
+    ] {
+        let err = fails(&c("x", &["--strategies", list]));
+        assert!(
+            err.contains("are the same runs") && err.contains(same),
+            "{err}"
+        );
+    }
+    for (list, says) in [
+        ("voronoi-rate@fast", "unknown mode `fast`"),
+        ("voronoi-rate@async+sync", "two values of search.execution"),
+        ("nosuch@async", "unknown strategy `nosuch`"),
+    ] {
+        let err = fails(&c("x", &["--strategies", list]));
+        assert!(err.contains(says), "{err}");
+    }
+    let err = fails(&c(
+        "x",
+        &[
+            "--strategies",
+            "voronoi-mc@async",
+            "--sweep",
+            "search.execution=sync,async",
+        ],
+    ));
+    assert!(err.contains("sets it itself"), "{err}");
     let x = d.join("x");
     let err = fails(&compare(
         &paper(),

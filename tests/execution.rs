@@ -213,6 +213,8 @@ fn a_fast_robot_does_not_take_the_cells_of_a_slow_robots_drive() {
 #[test]
 fn async_runs_are_deterministic_and_the_same_on_every_backend() {
     let mut sc = asynchronous(common::random_scenario(11, 36, 28, 5, 0.12));
+    // moving targets: the map advances by each event's time
+    sc.motion = Some(podsearch::motion::MotionModel::uniform([0.15, -0.1], 0.05));
     sc.failures = vec![Failure {
         robot: 2,
         iteration: 9,

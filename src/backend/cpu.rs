@@ -107,7 +107,7 @@ impl Backend for CpuBackend {
     }
 
     fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
-        check_partition(&self.grid, labels) // nothing to keep: the labels come with each call
+        super::check_partition(&self.grid, labels) // nothing to keep: the labels come with each call
     }
 
     fn region_distances(
@@ -116,8 +116,8 @@ impl Backend for CpuBackend {
         homes: &[u32],
         dist: &mut Vec<u32>,
     ) -> Result<()> {
-        check_partition(&self.grid, labels)?;
-        check_homes_in_grid(&self.grid, homes)?;
+        super::check_partition(&self.grid, labels)?;
+        super::check_homes_in_grid(&self.grid, homes)?;
         geodesic::region_distances(labels, homes, dist);
         self.dist.clone_from(dist);
         Ok(())
@@ -129,7 +129,7 @@ impl Backend for CpuBackend {
         robots: &RateRobots,
         out: &mut Vec<Option<u32>>,
     ) -> Result<()> {
-        check_partition(&self.grid, labels)?;
+        super::check_partition(&self.grid, labels)?;
         if self.dist.len() != self.grid.cells() {
             return Err(Error::Usage(
                 "rate_goals before region_distances or geodesic_labels".into(),
@@ -293,33 +293,5 @@ impl Backend for CpuBackend {
         out.clear();
         out.extend_from_slice(&self.pod);
         Ok(())
-    }
-}
-
-/// Checks that `labels` is a partition of `grid`'s size.
-pub(crate) fn check_partition(grid: &Grid, labels: &LabelField) -> Result<()> {
-    if (labels.width, labels.height) != (grid.width, grid.height)
-        || labels.label.len() != grid.cells()
-    {
-        return Err(Error::Usage(format!(
-            "set_labels: a {} x {} field of {} labels for the {} x {} grid",
-            labels.width,
-            labels.height,
-            labels.label.len(),
-            grid.width,
-            grid.height
-        )));
-    }
-    Ok(())
-}
-
-/// Checks that every home is a cell of `grid`.
-pub(crate) fn check_homes_in_grid(grid: &Grid, homes: &[u32]) -> Result<()> {
-    match homes.iter().find(|&&h| h as usize >= grid.cells()) {
-        Some(h) => Err(Error::Usage(format!(
-            "home cell {h} outside the {} x {} grid",
-            grid.width, grid.height
-        ))),
-        None => Ok(()),
     }
 }

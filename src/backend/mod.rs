@@ -14,7 +14,7 @@ pub use cpu::CpuBackend;
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuBackend, GpuContext};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::motion::{MotionRates, MotionStep};
 use crate::rate::RateRobots;
@@ -154,26 +154,7 @@ pub enum BackendChoice {
     Gpu,
 }
 
-impl BackendChoice {
-    /// Every choice, in [`BackendChoice::NAMES`] order.
-    pub const ALL: [BackendChoice; 3] =
-        [BackendChoice::Auto, BackendChoice::Cpu, BackendChoice::Gpu];
-    /// The spellings the CLI (`--backend`) and Python (`backend=`) accept.
-    pub const NAMES: &'static [&'static str] = &["auto", "cpu", "gpu"];
-
-    /// The spelling of this choice.
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-}
-
-impl std::str::FromStr for BackendChoice {
-    type Err = crate::error::UnknownName;
-    /// Reads `auto`, `cpu` or `gpu`.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        crate::error::UnknownName::find("backend", s, Self::NAMES).map(|i| Self::ALL[i])
-    }
-}
+crate::error::named_choice!(BackendChoice, "backend", [Auto => "auto", Cpu => "cpu", Gpu => "gpu"]);
 
 /// What a backend must hold: the grid size, robots and samples per robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -288,5 +269,33 @@ pub fn create_for(
             log("podsearch: built without the `gpu` feature; using the CPU backend");
             Ok(Box::new(CpuBackend::new()))
         }
+    }
+}
+
+/// Checks that `labels` is a partition of `grid`'s size.
+pub(crate) fn check_partition(grid: &Grid, labels: &LabelField) -> Result<()> {
+    if (labels.width, labels.height) != (grid.width, grid.height)
+        || labels.label.len() != grid.cells()
+    {
+        return Err(Error::Usage(format!(
+            "a partition of {} x {} cells ({} labels) for the {} x {} grid",
+            labels.width,
+            labels.height,
+            labels.label.len(),
+            grid.width,
+            grid.height
+        )));
+    }
+    Ok(())
+}
+
+/// Checks that every home is a cell of `grid`.
+pub(crate) fn check_homes_in_grid(grid: &Grid, homes: &[u32]) -> Result<()> {
+    match homes.iter().find(|&&h| h as usize >= grid.cells()) {
+        Some(h) => Err(Error::Usage(format!(
+            "home cell {h} outside the {} x {} grid",
+            grid.width, grid.height
+        ))),
+        None => Ok(()),
     }
 }

@@ -261,13 +261,7 @@ pub fn compare(
 ) -> Result<CompareReport> {
     let sweep = &manifest.sweep;
     manifest.validate()?;
-    for name in &sweep.strategies {
-        let v = compare::Variant::parse(name).map_err(Error::Usage)?;
-        opts.registry
-            .make(v.strategy)
-            .map_err(|e| Error::Usage(e.to_string()))?;
-        v.apply(scenario)?;
-    }
+    compare::Variant::check_entries(&sweep.strategies, &opts.registry, scenario)?;
     let out = &opts.out;
     super::create_dir(out)?;
     let _lock = super::run::Lock::take(out)?;

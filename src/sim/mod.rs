@@ -365,6 +365,14 @@ impl Simulation {
         {
             return Err(bad(format!("the hop of robot {} does not fit", h.id)));
         }
+        if !(checkpoint.time.is_finite() && checkpoint.time >= 0.0) {
+            return Err(bad(format!("search time {}", checkpoint.time)));
+        }
+        let mut ids: Vec<u32> = checkpoint.hops.iter().map(|h| h.id).collect();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad(format!("two drives in progress of robot {}", w[0])));
+        }
         if !checkpoint.hops.is_empty() && scenario.params.execution == Execution::Sync {
             return Err(bad(
                 "it holds drives in progress of asynchronous execution, and the scenario's is synchronous (search.execution)".into(),

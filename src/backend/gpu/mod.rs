@@ -267,7 +267,7 @@ impl Backend for GpuBackend {
 
     fn set_labels(&mut self, labels: &LabelField) -> Result<()> {
         let res = resident(&self.resident, labels.boxes.len())?;
-        super::cpu::check_partition(&self.grid, labels)?;
+        super::check_partition(&self.grid, labels)?;
         let q = &self.ctx.queue;
         q.write_buffer(&res.labels, 0, bytemuck::cast_slice(&labels.label));
         if !labels.boxes.is_empty() {
@@ -283,7 +283,7 @@ impl Backend for GpuBackend {
         dist: &mut Vec<u32>,
     ) -> Result<()> {
         let res = resident(&self.resident, homes.len())?;
-        super::cpu::check_homes_in_grid(&self.grid, homes)?;
+        super::check_homes_in_grid(&self.grid, homes)?;
         self.geodesic
             .region(&self.ctx, res, &mut self.staging, homes, dist)
     }

@@ -72,17 +72,29 @@ struct HopBits {
 
 impl HopBits {
     fn of(h: &crate::sim::Hop) -> Self {
+        // every field by name: a field added to Hop does not compile here until it is stored
+        let crate::sim::Hop {
+            id,
+            goal,
+            cell,
+            steps,
+            homes,
+            track,
+            marks,
+            done,
+            reached,
+        } = h;
         let bits = |v: &[[f64; 2]]| v.iter().map(|p| [p[0].to_bits(), p[1].to_bits()]).collect();
         HopBits {
-            id: h.id,
-            goal: h.goal,
-            cell: h.cell,
-            steps: bits(&h.steps),
-            homes: h.homes.clone(),
-            track: bits(&h.track),
-            marks: h.marks.clone(),
-            done: h.done,
-            reached: h.reached,
+            id: *id,
+            goal: *goal,
+            cell: *cell,
+            steps: bits(steps),
+            homes: homes.clone(),
+            track: bits(track),
+            marks: marks.clone(),
+            done: *done,
+            reached: *reached,
         }
     }
 

@@ -143,7 +143,14 @@ pub(super) fn draw_first(
             &f.labels,
             &colours,
             &marks,
-            "Voronoi partition and iteration-0 trajectories",
+            match sc.params.partition {
+                crate::params::Partition::Euclidean => {
+                    "Voronoi partition and iteration-0 trajectories"
+                }
+                crate::params::Partition::Geodesic => {
+                    "Geodesic partition (white: reached by no robot) and iteration-0 trajectories"
+                }
+            },
         )
     })?;
     files.push(p);

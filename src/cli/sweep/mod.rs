@@ -208,13 +208,18 @@ impl Sweep {
                 crate::scenario::input::num(self.time_budget),
                 crate::scenario::input::num(other.time_budget),
             ),
-            (
-                "overrides",
-                self.overrides.join(" "),
-                other.overrides.join(" "),
-            ),
+            ("overrides", shown(&self.overrides), shown(&other.overrides)),
         ];
         fields.into_iter().find(|(_, a, b)| a != b)
+    }
+}
+
+/// A sweep's overrides as a message shows them: `KEY=V ...`, or `none`.
+fn shown(overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        "none".into()
+    } else {
+        overrides.join(" ")
     }
 }
 

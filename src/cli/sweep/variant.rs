@@ -61,6 +61,64 @@ impl<'a> Variant<'a> {
         Variant::parse(entry).map(|_| ())
     }
 
+    /// True when the entry sets `param` (`execution`, `partition`).
+    pub fn sets(&self, param: &str) -> bool {
+        self.modes.iter().any(|(p, _)| *p == param)
+    }
+
+    /// The runs this entry stands for on `scenario`, in one spelling: the strategy with the
+    /// execution and partition it runs with (`voronoi-mc` and `voronoi-mc@sync` on a
+    /// synchronous scenario are both `voronoi-mc@sync+euclidean`).
+    pub fn canonical(&self, scenario: &Scenario) -> Result<String> {
+        let p = self.apply(scenario)?.params;
+        Ok(format!(
+            "{}@{}+{}",
+            self.strategy,
+            p.execution.name(),
+            p.partition.name()
+        ))
+    }
+
+    /// Checks a compare's entries on `scenario`: each parses, names a strategy of `registry`
+    /// and sets valid modes, and no two stand for the same runs ([`Variant::canonical`]).
+    pub fn check_entries(
+        entries: &[String],
+        registry: &crate::strategy::Registry,
+        scenario: &Scenario,
+    ) -> Result<()> {
+        let mut runs_of: Vec<(String, &str)> = Vec::new();
+        for name in entries {
+            let v = Variant::parse(name).map_err(Error::Usage)?;
+            registry
+                .make(v.strategy)
+                .map_err(|e| Error::Usage(e.to_string()))?;
+            let same = v.canonical(scenario)?;
+            if let Some((_, other)) = runs_of.iter().find(|(c, _)| *c == same) {
+                return Err(Error::Usage(format!(
+                    "--strategies: `{other}` and `{name}` are the same runs ({same} on this scenario); give one"
+                )));
+            }
+            runs_of.push((same, name));
+        }
+        Ok(())
+    }
+
+    /// An error when a `--sweep` of `key` would not change the runs of one of `entries`
+    /// (an entry that sets the swept parameter itself, `voronoi-rate@async` with
+    /// `--sweep search.execution=...`).
+    pub fn check_sweep(key: &str, entries: &[String]) -> Result<()> {
+        let param = key.strip_prefix("search.").unwrap_or("");
+        match entries
+            .iter()
+            .find(|s| Variant::parse(s).is_ok_and(|v| v.sets(param)))
+        {
+            Some(s) => Err(Error::Usage(format!(
+                "--sweep {key}: the entry `{s}` of --strategies sets it itself, so the sweep would not change its runs"
+            ))),
+            None => Ok(()),
+        }
+    }
+
     /// `scenario` with this entry's modes set.
     pub fn apply(&self, scenario: &Scenario) -> Result<Scenario> {
         let mut sc = scenario.clone();
