@@ -174,33 +174,66 @@ pub fn label_boxes(field: &mut LabelField, n: usize) {
 
 /// Steps from each robot's home (`homes[i]`) to every cell labelled `i` in `labels`, moving
 /// through cells labelled `i` only; [`UNREACHED`] elsewhere (see the module docs). One
-/// multi-source breadth-first search: the regions are disjoint, so the searches do not meet.
+/// breadth-first search per robot, in parallel: the regions are disjoint, so the searches
+/// never meet, and the search of robot `i` reads and writes only the cells labelled `i`.
 pub fn region_distances(labels: &LabelField, homes: &[u32], dist: &mut Vec<u32>) {
     let (w, h) = (labels.width, labels.height);
     let label = &labels.label;
     dist.clear();
     dist.resize(label.len(), UNREACHED);
-    let mut level: Vec<u32> = Vec::with_capacity(homes.len());
-    for (i, &c) in homes.iter().enumerate() {
-        if label.get(c as usize) == Some(&(i as i32)) {
-            dist[c as usize] = 0;
-            level.push(c);
-        }
-    }
-    let mut next = Vec::new();
-    let mut d = 0u32;
-    while !level.is_empty() {
-        next.clear();
-        for &c in &level {
-            let l = label[c as usize];
-            for_neighbours(c as usize, w, h, |n| {
-                if label[n] == l && dist[n] == UNREACHED {
-                    dist[n] = d + 1;
-                    next.push(n as u32);
+    let out = Cells(dist.as_mut_ptr(), dist.len());
+    homes.par_iter().enumerate().for_each_init(
+        || (Vec::new(), Vec::new()),
+        |(level, next): &mut (Vec<u32>, Vec<u32>), (i, &home)| {
+            let l = i as i32;
+            if label.get(home as usize) != Some(&l) {
+                return; // a robot whose home is not its own reaches nothing
+            }
+            level.clear();
+            level.push(home);
+            // SAFETY: only this search touches the cells labelled `l` (below, every access is
+            // behind `label[n] == l`), and the searches of the other robots other labels.
+            unsafe { out.set(home as usize, 0) };
+            let mut d = 0u32;
+            while !level.is_empty() {
+                next.clear();
+                for &c in level.iter() {
+                    for_neighbours(c as usize, w, h, |n| {
+                        // SAFETY: as above, `n` is labelled `l`
+                        if label[n] == l && unsafe { out.get(n) } == UNREACHED {
+                            unsafe { out.set(n, d + 1) };
+                            next.push(n as u32);
+                        }
+                    });
                 }
-            });
-        }
-        std::mem::swap(&mut level, &mut next);
-        d += 1;
+                std::mem::swap(level, next);
+                d += 1;
+            }
+        },
+    );
+}
+
+/// The distance array, shared by the per-robot searches of [`region_distances`], each of which
+/// reads and writes the cells of its own label only.
+#[derive(Clone, Copy)]
+struct Cells(*mut u32, usize);
+
+// SAFETY: the searches that share it touch disjoint cells (see `region_distances`).
+unsafe impl Send for Cells {}
+unsafe impl Sync for Cells {}
+
+impl Cells {
+    /// # Safety
+    /// No other thread may access cell `i` meanwhile.
+    unsafe fn get(self, i: usize) -> u32 {
+        debug_assert!(i < self.1);
+        unsafe { *self.0.add(i) }
+    }
+
+    /// # Safety
+    /// No other thread may access cell `i` meanwhile.
+    unsafe fn set(self, i: usize, v: u32) {
+        debug_assert!(i < self.1);
+        unsafe { *self.0.add(i) = v }
     }
 }

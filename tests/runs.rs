@@ -548,7 +548,12 @@ fn an_interrupted_async_run_resumes_to_what_an_uninterrupted_one_writes() {
     let full = dir.path().join("full");
     let o = run_cpu(&sc, &full, &["--no-figures", "--execution", "async"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("async execution: robots busy 100%"));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("async execution (an iteration ends when any robot's drive ends")
+            && said.contains("robots busy 100%"),
+        "{said}"
+    );
     let part = dir.path().join("part");
     let (scs, parts) = (sc.to_str().unwrap(), part.to_str().unwrap());
     let args = [

@@ -146,7 +146,8 @@ where
                         + Circle::new((0, 0), 4, BLACK.filled())
                         + Text::new(
                             format!("{name} = {}", tick((t * 10.0).round() / 10.0)),
-                            (6, 4),
+                            // above and left of the point near the right edge (not cut off)
+                            if t > 0.8 * t_end { (-84, -18) } else { (6, 4) },
                             ("sans-serif", 13).into_font().color(&BLACK),
                         ),
                 ))

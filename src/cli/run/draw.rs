@@ -221,10 +221,14 @@ pub(super) fn draw_last(
             &curve.points,
             &curve.failures,
             &format!(
-                "{}: detected fraction ({} sensing, {} iterations{})",
+                "{}: detected fraction ({} sensing, {} iterations{}{})",
                 sc.name,
                 sc.params.sensing.name(),
                 done,
+                match sc.params.execution {
+                    crate::params::Execution::Sync => "",
+                    crate::params::Execution::Async => " of async execution",
+                },
                 if moving { ", moving targets" } else { "" }
             ),
         )
