@@ -13,51 +13,18 @@
 //! GPU adapter the GPU entries are skipped with a note, except under `PODSEARCH_REQUIRE_GPU=1`
 //! (CI), where that is a failure.
 
+mod common;
+
+use common::{backends, small};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use podsearch::backend::{Backend, CpuBackend};
 use podsearch::strategy::VoronoiMc;
 use podsearch::{Scenario, Simulation};
 use std::path::Path;
 use std::time::Duration;
 
-fn small() -> bool {
-    std::env::var("PODSEARCH_BENCH_SMALL").is_ok_and(|v| v == "1")
-}
-
 fn scenario(size: usize, robots: usize) -> Scenario {
     let text = podsearch::scenario::synthetic_toml(size, robots, 1, 50);
     Scenario::parse(&text, Path::new("generated.toml")).expect("generated scenario")
-}
-
-type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
-
-/// The backends to measure: `PODSEARCH_BENCH_BACKEND=cpu` or `gpu` picks one (default both).
-fn backends() -> Vec<(&'static str, Factory)> {
-    let want = std::env::var("PODSEARCH_BENCH_BACKEND").unwrap_or_default();
-    let mut v: Vec<(&'static str, Factory)> = Vec::new();
-    if want != "gpu" {
-        v.push(("cpu", Box::new(|| Box::new(CpuBackend::new()))));
-    }
-    if want == "cpu" {
-        return v;
-    }
-    #[cfg(feature = "gpu")]
-    match podsearch::backend::GpuBackend::new() {
-        Ok(b) => {
-            eprintln!("benchmarks: GPU adapter {}", b.info().device);
-            v.push((
-                "gpu",
-                Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter"))),
-            ));
-        }
-        Err(e) => {
-            if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
-            }
-            eprintln!("benchmarks: no GPU backend ({e}); CPU only")
-        }
-    }
-    v
 }
 
 fn stages(c: &mut Criterion) {

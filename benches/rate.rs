@@ -10,48 +10,15 @@
 //! GPU entries are skipped with a note, except under `PODSEARCH_REQUIRE_GPU=1` (CI), where
 //! that is a failure.
 
+mod common;
+
+use common::{backends, small};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use podsearch::backend::{Backend, CpuBackend};
 use podsearch::grid::Grid;
 use podsearch::rate::RateRobots;
 use podsearch::voronoi::LabelField;
 use rand::{Rng, SeedableRng};
 use std::time::Duration;
-
-fn small() -> bool {
-    std::env::var("PODSEARCH_BENCH_SMALL").is_ok_and(|v| v == "1")
-}
-
-type Factory = Box<dyn Fn() -> Box<dyn Backend>>;
-
-/// The backends to measure: `PODSEARCH_BENCH_BACKEND=cpu` or `gpu` picks one (default both).
-fn backends() -> Vec<(&'static str, Factory)> {
-    let want = std::env::var("PODSEARCH_BENCH_BACKEND").unwrap_or_default();
-    let mut v: Vec<(&'static str, Factory)> = Vec::new();
-    if want != "gpu" {
-        v.push(("cpu", Box::new(|| Box::new(CpuBackend::new()))));
-    }
-    if want == "cpu" {
-        return v;
-    }
-    #[cfg(feature = "gpu")]
-    match podsearch::backend::GpuBackend::new() {
-        Ok(b) => {
-            eprintln!("benchmarks: GPU adapter {}", b.info().device);
-            v.push((
-                "gpu",
-                Box::new(|| Box::new(podsearch::backend::GpuBackend::new().expect("adapter"))),
-            ));
-        }
-        Err(e) => {
-            if std::env::var("PODSEARCH_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("PODSEARCH_REQUIRE_GPU=1 but no GPU backend: {e}");
-            }
-            eprintln!("benchmarks: no GPU backend ({e}); CPU only")
-        }
-    }
-    v
-}
 
 /// A `size x size` free grid, a uniform random map, `n` distinct random homes (robots at
 /// their centres) and the robots' radii (2 to 3 cells) and overheads.

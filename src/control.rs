@@ -305,6 +305,13 @@ fn cell_segment(
     (t > 1e-12 && (vx != 0.0 || vy != 0.0)).then_some((vel, t, None))
 }
 
+/// The grid cell (row-major, grid of `width` columns) of `D_i` whose closed square holds the
+/// grid point `p` ([`cell_holding`] in grid coordinates): where a robot at `p` stands.
+pub fn home_cell(field: &NavField, p: [f64; 2], width: usize) -> Option<u32> {
+    let local = [p[0] - field.c0 as f64, p[1] - field.r0 as f64];
+    cell_holding(field, local).map(|(i, j)| ((i + field.r0) * width + j + field.c0) as u32)
+}
+
 /// A local cell of `D_i` (known field) whose closed square holds `p` (local coordinates).
 pub fn cell_holding(field: &NavField, p: [f64; 2]) -> Option<(usize, usize)> {
     for i in cells_at(p[1], field.rows) {

@@ -151,11 +151,8 @@ impl Simulation {
                         );
                         hop.reached = out.reached;
                         let mut home = r.home;
-                        for p in &hop.steps {
-                            let local = [p[0] - field.c0 as f64, p[1] - field.r0 as f64];
-                            if let Some((li, lj)) = control::cell_holding(field, local) {
-                                home = ((li + field.r0) * w + lj + field.c0) as u32;
-                            }
+                        for &p in &hop.steps {
+                            home = control::home_cell(field, p, w).unwrap_or(home);
                             hop.homes.push(home);
                         }
                     }

@@ -666,31 +666,21 @@ impl Simulation {
     pub fn step(&mut self) -> Result<&IterationRecord> {
         self.plan()?;
         let t3 = Instant::now();
-        if self.config.params.execution == Execution::Async {
-            self.start_hops();
-            let elapsed = self.advance_hops();
-            let t4 = Instant::now();
-            self.work.flags.clear();
-            let n = self.state.robots.len();
-            self.work.flags.resize(n, PathFlags::default());
-            let seconds = StageSeconds {
-                control: (t4 - t3).as_secs_f64(),
-                ..self.plan_seconds()
-            };
-            return self.finish(elapsed, seconds, t4);
-        }
-        self.stage_control();
-        self.work.finished.clear();
+        let elapsed = match self.config.params.execution {
+            Execution::Async => {
+                self.start_hops();
+                self.advance_hops()
+            }
+            Execution::Sync => {
+                self.stage_control();
+                self.work.finished.clear();
+                let work = &self.work;
+                let most_steps = work.outcomes.iter().map(|o| o.steps).max().unwrap_or(1);
+                // an iteration lasts at least one control step: sensing takes time (crate::bound)
+                most_steps.max(1) as f64 * self.config.params.dt
+            }
+        };
         let t4 = Instant::now();
-        let most_steps = self
-            .work
-            .outcomes
-            .iter()
-            .map(|o| o.steps)
-            .max()
-            .unwrap_or(1);
-        // an iteration lasts at least one control step: sensing takes time (crate::bound)
-        let elapsed = most_steps.max(1) as f64 * self.config.params.dt;
         self.work.flags.clear();
         let n = self.state.robots.len();
         self.work.flags.resize(n, PathFlags::default());

@@ -68,9 +68,8 @@ impl Simulation {
                         let ctl = &controls[robot.id as usize];
                         *outcome = control::drive(field, robot.position, centre, ctl, path, track);
                         let end = *path.last().expect("one step at least");
-                        let local = [end[0] - field.c0 as f64, end[1] - field.r0 as f64];
-                        if let Some((li, lj)) = control::cell_holding(field, local) {
-                            *home = ((li + field.r0) * w + lj + field.c0) as u32;
+                        if let Some(c) = control::home_cell(field, end, w) {
+                            *home = c;
                         }
                     }
                     None => {
