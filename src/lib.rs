@@ -40,6 +40,15 @@
 //! ([`geodesic`]), so that every cell of a region is reachable. Robots may fail mid-run ([`scenario::Failure`]) and a
 //! team may mix sensors and speeds ([`scenario::TeamParams`]).
 //!
+//! ## Decentralized robots
+//! With `coordination = "decentralized"` each robot is an [`agent::Agent`]: its own map (the
+//! prior decayed by the sensing records it holds, merged as a set so two agents with the same
+//! records hold the same map bit for bit), its own safe region from the positions it has heard
+//! (the Voronoi cell, shrunk by how far each unheard robot may have moved; proved disjoint in
+//! [`agent`]), its own strategy, and messages ([`agent::wire`], versioned) over a seeded link
+//! model of range, line of sight, latency and loss. With perfect links the run is the
+//! one-process run bit for bit.
+//!
 //! ## Strategies and hidden targets
 //! How each robot picks its goal is a [`Strategy`] (a trait; [`strategy`] lists the built-in
 //! ones by name: the paper's [`strategy::VoronoiMc`], [`strategy::VoronoiArgmax`] (exact
@@ -124,6 +133,7 @@
 #![deny(missing_docs)]
 
 pub mod admission;
+pub mod agent;
 pub mod backend;
 pub mod bound;
 #[cfg(feature = "cli")]

@@ -143,6 +143,8 @@ struct CompareArgs {
     /// (default: the scenario's `search.partition`).
     #[arg(long, value_parser = named::<Partition>(Partition::NAMES))]
     partition: Option<Partition>,
+    #[command(flatten)]
+    comm: podsearch::cli::run::comm::CompareCommFlags,
 }
 
 /// The arguments of `podsearch merge`.
@@ -181,10 +183,15 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let (mut sc, digest) = Scenario::load_with_digest(&a.scenario)?;
     // --execution and --partition: overrides of the file, recorded as such
     let mut fixed = Vec::new();
+    let (comm, sweep) = a.comm.resolve(a.sweep.as_deref())?;
+    let comm = comm.iter().map(|(k, v)| (*k, Some(v.as_str())));
     for (key, v) in [
         ("search.execution", a.execution.map(Execution::name)),
         ("search.partition", a.partition.map(Partition::name)),
-    ] {
+    ]
+    .into_iter()
+    .chain(comm)
+    {
         if let Some(v) = v {
             sc = sensitivity::apply(&sc, key, v)?;
             fixed.push(format!("{key}={v}"));
@@ -193,8 +200,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let abs = std::fs::canonicalize(&a.scenario).map_err(|e| Error::io(&a.scenario, e))?;
     // one compare of the file as it is, or one per value of --sweep (every value checked first)
     let mut plan = Vec::new();
-    let study = a
-        .sweep
+    let study = sweep
         .as_deref()
         .map(str::parse::<sensitivity::ParamSweep>)
         .transpose()?;
@@ -479,6 +485,8 @@ struct RunArgs {
     /// iteration ITERATION (0-based). Repeatable; added to the scenario's `[[failures]]`.
     #[arg(long = "fail", value_name = "ROBOT@ITERATION")]
     fail: Vec<String>,
+    #[command(flatten)]
+    comm: podsearch::cli::run::comm::CommFlags,
     /// The middle panel of Fig. 1: the map after K iterations (default 35, or half the run
     /// when it is shorter).
     #[arg(long, value_name = "K")]
@@ -573,7 +581,7 @@ fn fresh_manifest(
 ) -> Result<output::run::RunManifest> {
     let mut failures = Vec::new();
     for f in &a.fail {
-        failures.push(parse_failure(f)?);
+        failures.push(output::run::parse_failure(f)?);
     }
     let abs = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
     Ok(output::run::RunManifest {
@@ -600,6 +608,7 @@ fn fresh_manifest(
         scenario_sha256: String::new(),
         strategy: strategy.unwrap_or_default(),
         targets: a.targets.unwrap_or(0),
+        comm: a.comm.clone(),
     })
 }
 
@@ -644,6 +653,13 @@ fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Pat
         sum.goal_overhead_median
             .map_or("-".into(), |o| format!("{o:.2}"))
     );
+    if let Some(c) = &sum.comm {
+        say!(
+            "decentralized: {:.1} messages ({:.0} bytes) per robot and iteration, {} lost, {} dropped as invalid; after {} exchange rounds {} of {} agents' maps equal the simulation's bit for bit",
+            c.messages_per_robot_iteration, c.bytes_per_robot_iteration, c.totals.lost,
+            c.totals.rejected, c.settle_rounds, c.agents_equal_to_world, c.agents
+        );
+    }
     if !sum.hidden_targets.is_empty() || sum.strategy != BuiltIn::VoronoiMc.name() {
         let found = sum
             .hidden_targets
@@ -851,19 +867,6 @@ fn create_parent(out: &std::path::Path) -> Result<()> {
 fn parse_strategy(option: &str, text: &str) -> Result<BuiltIn> {
     text.parse()
         .map_err(|e: podsearch::strategy::UnknownStrategy| Error::Usage(format!("{option}: {e}")))
-}
-
-/// Parses `--fail ROBOT@ITERATION`.
-fn parse_failure(text: &str) -> Result<podsearch::scenario::Failure> {
-    let parsed = text
-        .split_once('@')
-        .and_then(|(r, i)| Some((r.trim().parse().ok()?, i.trim().parse().ok()?)));
-    match parsed {
-        Some((robot, iteration)) => Ok(podsearch::scenario::Failure { robot, iteration }),
-        None => Err(Error::Usage(format!(
-            "--fail `{text}`: expected ROBOT@ITERATION (two non-negative integers, e.g. 2@30)"
-        ))),
-    }
 }
 
 fn initial_labels(

@@ -75,6 +75,43 @@ pub struct SearchParams {
     pub execution: Execution,
     /// The regions the robots search in ([`Partition`]).
     pub partition: Partition,
+    /// Who plans: one planner for the team, or each robot on board from what it has heard
+    /// ([`Coordination`], [`crate::agent`]).
+    pub coordination: Coordination,
+    /// Decentralized: the range of a radio link, cells (`inf`: every robot hears every robot).
+    pub comm_range: f64,
+    /// Decentralized: whether walls block links ([`CommModel`]).
+    pub comm_model: CommModel,
+    /// Decentralized: the time a message takes to arrive, time units.
+    pub comm_latency: f64,
+    /// Decentralized: the probability that one message on one link is lost.
+    pub comm_loss: f64,
+    /// Decentralized: a robot not heard of for this long is taken for failed (time units;
+    /// `inf`: never).
+    pub comm_timeout: f64,
+}
+
+/// Who plans the robots' goals (`search.coordination`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Coordination {
+    /// One planner sees every robot and the one map (the simulation's own view).
+    #[default]
+    Central,
+    /// Each robot is an [`crate::agent::Agent`]: it plans from its own map and the positions
+    /// it has heard over the links (`comm_*`), and shares its sensing as messages.
+    Decentralized,
+}
+
+/// Which robots can hear each other (`search.comm_model`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CommModel {
+    /// Every pair within `comm_range` of each other.
+    #[default]
+    Disc,
+    /// Every pair within `comm_range` whose straight line crosses no obstacle cell.
+    Sight,
 }
 
 /// When robots replan (`search.execution`).
@@ -105,6 +142,8 @@ pub enum Partition {
 
 crate::error::named_choice!(Execution, "execution", [Sync => "sync", Async => "async"]);
 crate::error::named_choice!(Partition, "partition", [Euclidean => "euclidean", Geodesic => "geodesic"]);
+crate::error::named_choice!(Coordination, "coordination", [Central => "central", Decentralized => "decentralized"]);
+crate::error::named_choice!(CommModel, "comm model", [Disc => "disc", Sight => "sight"]);
 
 impl Default for SearchParams {
     /// The paper's parameters: beta 0.2, R 1, u_max 1, N 390, 75 iterations.
@@ -124,6 +163,12 @@ impl Default for SearchParams {
             sensing: SensingMode::Swept,
             execution: Execution::Sync,
             partition: Partition::Euclidean,
+            coordination: Coordination::Central,
+            comm_range: f64::INFINITY,
+            comm_model: CommModel::Disc,
+            comm_latency: 0.0,
+            comm_loss: 0.0,
+            comm_timeout: 30.0,
         }
     }
 }
@@ -313,6 +358,42 @@ pub const SEARCH_PARAMS: &[Param] = &[
         bounds: Bounds::Choice(Partition::NAMES),
         per_robot: false,
         doc: "the regions' partition: straight-line (euclidean) or along free cells (geodesic)",
+    },
+    Param {
+        name: "coordination",
+        bounds: Bounds::Choice(Coordination::NAMES),
+        per_robot: false,
+        doc: "who plans: one planner (central) or each robot from what it heard (decentralized)",
+    },
+    Param {
+        name: "comm_range",
+        bounds: float(0.0, false, f64::INFINITY, false),
+        per_robot: false,
+        doc: "decentralized: radio range, cells (inf: unlimited)",
+    },
+    Param {
+        name: "comm_model",
+        bounds: Bounds::Choice(CommModel::NAMES),
+        per_robot: false,
+        doc: "decentralized: links within range (disc) or within range and line of sight (sight)",
+    },
+    Param {
+        name: "comm_latency",
+        bounds: float(0.0, false, MAX_DT, false),
+        per_robot: false,
+        doc: "decentralized: time a message takes to arrive, time units",
+    },
+    Param {
+        name: "comm_loss",
+        bounds: float(0.0, false, 1.0, true),
+        per_robot: false,
+        doc: "decentralized: probability that a message on one link is lost",
+    },
+    Param {
+        name: "comm_timeout",
+        bounds: float(0.0, true, f64::INFINITY, false),
+        per_robot: false,
+        doc: "decentralized: a robot not heard of for this long is taken for failed, time units (inf: never)",
     },
 ];
 
@@ -542,6 +623,10 @@ pub fn set(
         "u_max" => params.u_max = p.number(value)?,
         "dt" => params.dt = p.number(value)?,
         "goal_tolerance" => params.goal_tolerance = p.number(value)?,
+        "comm_range" => params.comm_range = p.number(value)?,
+        "comm_latency" => params.comm_latency = p.number(value)?,
+        "comm_loss" => params.comm_loss = p.number(value)?,
+        "comm_timeout" => params.comm_timeout = p.number(value)?,
         "samples" => params.samples = p.integer(value)? as usize,
         "iterations" => params.iterations = p.integer(value)? as usize,
         "seed" => params.seed = p.integer(value)?,
@@ -563,6 +648,8 @@ pub fn set(
                 "sensing" => params.sensing = t.parse().map_err(|_| wrong())?,
                 "execution" => params.execution = t.parse().map_err(|_| wrong())?,
                 "partition" => params.partition = t.parse().map_err(|_| wrong())?,
+                "coordination" => params.coordination = t.parse().map_err(|_| wrong())?,
+                "comm_model" => params.comm_model = t.parse().map_err(|_| wrong())?,
                 other => unreachable!("a parameter without a field: {other}"),
             }
         }
@@ -580,6 +667,10 @@ pub fn check(params: &SearchParams) -> Result<(), ParamError> {
         ("u_max", p.u_max),
         ("dt", p.dt),
         ("goal_tolerance", p.goal_tolerance),
+        ("comm_range", p.comm_range),
+        ("comm_latency", p.comm_latency),
+        ("comm_loss", p.comm_loss),
+        ("comm_timeout", p.comm_timeout),
     ] {
         let spec = param(name).expect("a float parameter");
         spec.check_float(&spec.field(), v)?;
@@ -687,6 +778,8 @@ mod tests {
             let out = match spec.bounds {
                 Bounds::Int { hi, .. } => Value::Int(hi + 1),
                 Bounds::Seed => Value::Int(-1),
+                // an unbounded one (`inf` allowed): not a number
+                Bounds::Float { hi, .. } if hi.is_infinite() => Value::Float(f64::NAN),
                 Bounds::Float { hi, .. } => Value::Float(hi * 2.0 + 1.0),
                 Bounds::Choice(_) => Value::Text("nonsense"),
             };

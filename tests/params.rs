@@ -67,10 +67,15 @@ fn outside(bounds: Bounds) -> Vec<(String, Value<'static>)> {
             hi_open,
             ..
         } => {
-            let mut v = vec![(
-                format!("{:?}", hi * 2.0 + 1.0),
-                Value::Float(hi * 2.0 + 1.0),
-            )];
+            // above the bounds, or not a number where `inf` is allowed
+            let mut v = vec![if hi.is_infinite() {
+                ("nan".into(), Value::Float(f64::NAN))
+            } else {
+                (
+                    format!("{:?}", hi * 2.0 + 1.0),
+                    Value::Float(hi * 2.0 + 1.0),
+                )
+            }];
             if lo_open {
                 v.push((format!("{lo:?}"), Value::Float(lo)));
             } else {
@@ -131,14 +136,23 @@ fn a_scenario_built_in_code_is_held_to_the_same_bounds() {
             continue;
         };
         let mut sc = small();
-        let e = sc.set(p.name, Value::Float(hi * 2.0 + 1.0)).unwrap_err();
+        let bad = if hi.is_infinite() {
+            f64::NAN
+        } else {
+            hi * 2.0 + 1.0
+        };
+        let e = sc.set(p.name, Value::Float(bad)).unwrap_err();
         let mut raw = small();
         match p.name {
-            "beta" => raw.params.beta = hi * 2.0 + 1.0,
-            "sensing_radius" => raw.params.sensing_radius = hi * 2.0 + 1.0,
-            "u_max" => raw.params.u_max = hi * 2.0 + 1.0,
-            "dt" => raw.params.dt = hi * 2.0 + 1.0,
-            "goal_tolerance" => raw.params.goal_tolerance = hi * 2.0 + 1.0,
+            "beta" => raw.params.beta = bad,
+            "sensing_radius" => raw.params.sensing_radius = bad,
+            "u_max" => raw.params.u_max = bad,
+            "dt" => raw.params.dt = bad,
+            "goal_tolerance" => raw.params.goal_tolerance = bad,
+            "comm_range" => raw.params.comm_range = bad,
+            "comm_latency" => raw.params.comm_latency = bad,
+            "comm_loss" => raw.params.comm_loss = bad,
+            "comm_timeout" => raw.params.comm_timeout = bad,
             other => panic!("a float parameter this test does not know: {other}"),
         }
         let v = raw.validate().unwrap_err();

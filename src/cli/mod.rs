@@ -115,6 +115,9 @@ pub struct Metrics<'a> {
     pub utilisation: f64,
     /// The median overhead of a drive to a goal (time beyond its length at full speed).
     pub goal_overhead_median: Option<f64>,
+    /// Decentralized runs: the messages and the agents' maps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub comm: Option<run::comm::CommSummary>,
 }
 
 /// What a file that is not a regular file is, in words.

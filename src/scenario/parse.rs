@@ -168,6 +168,12 @@ struct FileSearch {
     sensing: Option<String>,
     execution: Option<String>,
     partition: Option<String>,
+    coordination: Option<String>,
+    comm_model: Option<String>,
+    comm_range: Option<f64>,
+    comm_latency: Option<f64>,
+    comm_loss: Option<f64>,
+    comm_timeout: Option<f64>,
 }
 fn int_field(file: &Path, field: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
     if v < lo || v > hi {
@@ -438,7 +444,14 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
     set("u_max", Float(s.u_max))?;
     set("iterations", Int(s.iterations))?;
     set("seed", UInt(s.seed))?;
-    for (name, v) in [("dt", s.dt), ("goal_tolerance", s.goal_tolerance)] {
+    for (name, v) in [
+        ("dt", s.dt),
+        ("goal_tolerance", s.goal_tolerance),
+        ("comm_range", s.comm_range),
+        ("comm_latency", s.comm_latency),
+        ("comm_loss", s.comm_loss),
+        ("comm_timeout", s.comm_timeout),
+    ] {
         if let Some(v) = v {
             set(name, Float(v))?;
         }
@@ -457,6 +470,8 @@ fn parse_search(s: &FileSearch, path: &Path) -> Result<SearchParams> {
         ("sensing", &s.sensing),
         ("execution", &s.execution),
         ("partition", &s.partition),
+        ("coordination", &s.coordination),
+        ("comm_model", &s.comm_model),
     ] {
         if let Some(m) = v {
             set(name, Text(m))?;

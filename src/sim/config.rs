@@ -10,7 +10,7 @@ use crate::sensing;
 impl Config {
     /// The configuration of `scenario` (validated; memory admission is the application's,
     /// [`crate::admission::admit`]).
-    pub(super) fn of(scenario: &Scenario) -> Result<Config> {
+    pub(crate) fn of(scenario: &Scenario) -> Result<Config> {
         let p = scenario.params.clone();
         let n = scenario.robots.len();
         let team: Vec<RobotParams> = (0..n).map(|i| scenario.robot_params(i)).collect();

@@ -229,6 +229,11 @@ impl Simulation {
 impl Simulation {
     /// An error in asynchronous execution, which drives with the built-in control law only.
     pub(crate) fn synchronous(&self, what: &str) -> Result<()> {
+        if self.swarm.is_some() {
+            return Err(Error::Usage(format!(
+                "cannot {what}() in a decentralized run (search.coordination = \"decentralized\"): its robots drive their agents' plans; use step()"
+            )));
+        }
         match self.config.params.execution {
             Execution::Sync => Ok(()),
             Execution::Async => Err(Error::Usage(format!(

@@ -22,12 +22,14 @@
 //! backend and the strategy, each in its own struct.
 
 mod config;
+mod decentral;
 mod events;
 mod onboard;
 mod paths;
 mod records;
 mod stages;
 
+pub use decentral::CommCounts;
 pub use onboard::{plan_robot, RobotPlan, RobotView};
 pub use paths::path_length;
 pub use records::{Checkpoint, Goal, Hop, IterationRecord, Robot, RobotRecord, StageSeconds};
@@ -49,22 +51,22 @@ use std::time::Instant;
 
 /// What a simulation is given and derives once: the grid, the parameters, each robot's own.
 pub(crate) struct Config {
-    grid: Grid,
-    params: SearchParams,
+    pub(crate) grid: Grid,
+    pub(crate) params: SearchParams,
     /// Per robot id: its parameters, control parameters and fixed-point squared radius.
-    team: Vec<RobotParams>,
-    controls: Vec<ControlParams>,
-    radius2: Vec<u32>,
+    pub(crate) team: Vec<RobotParams>,
+    pub(crate) controls: Vec<ControlParams>,
+    pub(crate) radius2: Vec<u32>,
     /// Per robot id: its group of equal `beta`; the groups' `beta`, ascending.
-    beta_group: Vec<usize>,
-    group_beta: Vec<f32>,
-    failures: Vec<Failure>,
+    pub(crate) beta_group: Vec<usize>,
+    pub(crate) group_beta: Vec<f32>,
+    pub(crate) failures: Vec<Failure>,
     /// Every robot as it started, by id.
-    initial: Vec<Robot>,
+    pub(crate) initial: Vec<Robot>,
     /// The map at the start of the search (the prior; a resumed search's too).
-    prior: Vec<f32>,
+    pub(crate) prior: Vec<f32>,
     /// The motion model's rates (`[pod.motion]`), uploaded to the backend once.
-    motion: Option<MotionRates>,
+    pub(crate) motion: Option<MotionRates>,
 }
 
 /// What changes from iteration to iteration and a checkpoint saves.
@@ -81,6 +83,8 @@ pub(crate) struct State {
     keep_history: Option<usize>,
     /// Asynchronous execution: each active robot's hop in progress (`None`: it plans next).
     hops: Vec<Option<Hop>>,
+    /// Decentralized: the sensing records made so far (one per active robot and iteration).
+    records_made: u64,
 }
 
 /// How an observed path went ([`Simulation::observe`]).
@@ -139,6 +143,8 @@ pub struct Simulation {
     strategy: Box<dyn Strategy>,
     /// Set by [`Simulation::plan`], cleared when the iteration is committed.
     planned: Option<PlanState>,
+    /// Decentralized runs: the agents and their messages ([`crate::agent`]).
+    swarm: Option<decentral::Swarm>,
 }
 
 impl Simulation {
@@ -172,6 +178,7 @@ impl Simulation {
             history: Vec::new(),
             keep_history: None,
             hops: Vec::new(),
+            records_made: 0,
         };
         Ok(Simulation {
             config,
@@ -180,6 +187,7 @@ impl Simulation {
             backend,
             strategy: BuiltIn::VoronoiMc.make(),
             planned: None,
+            swarm: decentral::swarm_of(scenario)?,
         })
     }
 
@@ -300,6 +308,11 @@ impl Simulation {
     /// Everything needed to continue this search exactly where it is (between iterations).
     pub fn checkpoint(&mut self) -> Result<Checkpoint> {
         self.between_iterations("checkpoint")?;
+        if self.swarm.is_some() {
+            return Err(Error::Usage(
+                "decentralized runs cannot be checkpointed yet (the agents' maps and messages are not saved)".into(),
+            ));
+        }
         Ok(Checkpoint {
             iteration: self.state.iteration,
             time: self.state.time,
@@ -416,7 +429,11 @@ impl Simulation {
     /// [`BuiltIn`] strategy or any `Box<dyn Strategy>` ([`crate::strategy`]).
     pub fn set_strategy(&mut self, strategy: impl IntoStrategy) -> Result<()> {
         self.between_iterations("change the strategy")?;
-        self.strategy = strategy.into_strategy();
+        let strategy = strategy.into_strategy();
+        if self.swarm.is_some() {
+            crate::agent::check_strategy(strategy.name())?;
+        }
+        self.strategy = strategy;
         Ok(())
     }
 
@@ -582,14 +599,18 @@ impl Simulation {
             self.work.replan.resize(self.state.robots.len(), true);
         }
         let t1 = Instant::now();
-        let mut ctx = context(
-            &self.config,
-            &self.state,
-            &mut self.work,
-            &mut *self.backend,
-        );
-        let choices = self.strategy.plan(&mut ctx)?;
-        let sampling = ctx.sampling_seconds;
+        let (choices, sampling) = if self.swarm.is_some() {
+            (self.plan_agents()?, 0.0)
+        } else {
+            let mut ctx = context(
+                &self.config,
+                &self.state,
+                &mut self.work,
+                &mut *self.backend,
+            );
+            let choices = self.strategy.plan(&mut ctx)?;
+            (choices, ctx.sampling_seconds)
+        };
         let t2 = Instant::now();
         self.set_choices(&choices)?;
         Ok((failed, [t0, t1, t2], sampling))
@@ -688,7 +709,9 @@ impl Simulation {
             control: (t4 - t3).as_secs_f64(),
             ..self.plan_seconds()
         };
-        self.finish(elapsed, seconds, t4)
+        self.finish(elapsed, seconds, t4)?;
+        self.exchange();
+        Ok(self.state.history.last().expect("just recorded"))
     }
 
     /// The plan's stage seconds (labels, sampling, navfn).
@@ -766,6 +789,7 @@ impl Simulation {
             looks: self.work.looks,
             cumulative_looks,
             seconds,
+            comm: None,
         };
         self.state.iteration += 1;
         self.state.history.push(record);

@@ -157,6 +157,9 @@ pub struct IterationRecord {
     pub cumulative_looks: u64,
     /// Per stage.
     pub seconds: StageSeconds,
+    /// Decentralized runs: the iteration's messages ([`crate::sim::CommCounts`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comm: Option<super::CommCounts>,
 }
 
 /// A search's state between iterations ([`Simulation::checkpoint`], [`Simulation::resume`]).

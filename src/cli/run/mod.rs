@@ -23,6 +23,7 @@
 //! `checkpoint.bin`; in `draw.rs` the figures and the animation frames a run draws.
 
 mod checkpoint;
+pub mod comm;
 mod dir;
 mod draw;
 
@@ -145,6 +146,9 @@ pub struct RunManifest {
     /// `--targets`.
     #[serde(default)]
     pub targets: usize,
+    /// `--decentralized` and the link flags.
+    #[serde(default)]
+    pub comm: comm::CommFlags,
 }
 
 impl RunManifest {
@@ -166,6 +170,7 @@ impl RunManifest {
                 })?;
             }
         }
+        self.comm.apply(&mut sc)?;
         sc.failures.extend(self.failures.iter().copied());
         sc.validate()?;
         Ok(sc)
@@ -211,6 +216,8 @@ pub struct RunSummary {
     /// The median time a drive to a goal took beyond its length at full speed
     /// ([`crate::sim::RobotRecord::overhead`]); `None` when no drive ended.
     pub goal_overhead_median: Option<f64>,
+    /// Decentralized runs: the messages and the agents' maps.
+    pub comm: Option<comm::CommSummary>,
 }
 
 /// The run's manifest file.
@@ -234,6 +241,8 @@ struct Curve {
     robot_time: f64,
     /// Every ended drive's overhead.
     overheads: Vec<f64>,
+    /// The active robots summed over the iterations.
+    robot_iterations: u64,
 }
 
 impl Curve {
@@ -247,6 +256,7 @@ impl Curve {
         self.seconds.push(r.seconds);
         self.busy += r.robots.iter().map(|x| x.busy).sum::<f64>();
         self.robot_time += r.time * r.robots.len() as f64;
+        self.robot_iterations += r.robots.len() as u64;
         self.overheads
             .extend(r.robots.iter().filter_map(|x| x.overhead));
     }
@@ -305,6 +315,12 @@ pub fn run(
 ) -> Result<RunSummary> {
     let out = &opts.out;
     check_size(sc, opts)?;
+    let decentralized = sc.params.coordination == crate::params::Coordination::Decentralized;
+    if decentralized && (opts.checkpoint_every.is_some() || opts.resume) {
+        return Err(Error::Usage(
+            "--checkpoint-every and --resume: decentralized runs cannot be checkpointed yet (the agents' maps and messages are not saved); an interrupted one keeps its records and metrics".into(),
+        ));
+    }
     crate::admission::admit(sc, &*opts.strategy.make())?;
     super::create_dir(out)?;
     let _lock = Lock::take(out)?;
@@ -557,7 +573,8 @@ fn drive(
         }
         let done = done as u32;
         let stop = opts.stop.load(Ordering::SeqCst) && (done as usize) < iterations;
-        if stop
+        let keep = sim.agents().is_empty(); // decentralized runs have no checkpoints
+        if (keep && stop)
             || opts
                 .checkpoint_every
                 .is_some_and(|k| k > 0 && done.is_multiple_of(k))
@@ -593,6 +610,13 @@ fn finish(
     let final_pod = sim.pod()?;
     write_npy(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
     u.files.push(out.join("final_pod.npy"));
+    let comm = match comm::finish_agents(sim, out, &final_pod, u.curve.robot_iterations)? {
+        Some((summary, files)) => {
+            u.files.extend(files);
+            Some(summary)
+        }
+        None => None,
+    };
     u.files.push(out.join(TRAJECTORIES));
     u.files.push(out.join(JSONL));
     let medians = super::stage_medians(&u.curve.seconds);
@@ -621,6 +645,7 @@ fn finish(
         hidden_targets: sim.hidden_targets(),
         utilisation: u.curve.utilisation(),
         goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
+        comm: comm.clone(),
     };
     write_json(&out.join("metrics.json"), &metrics)?;
     u.files.push(out.join("metrics.json"));
@@ -654,6 +679,7 @@ fn finish(
         hidden_targets: sim.hidden_targets().to_vec(),
         utilisation: u.curve.utilisation(),
         goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
+        comm,
     })
 }
 
@@ -753,4 +779,17 @@ fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::Progress
     );
     bar.set_position(done);
     bar
+}
+
+/// Parses `--fail ROBOT@ITERATION`.
+pub fn parse_failure(text: &str) -> Result<Failure> {
+    let parsed = text
+        .split_once('@')
+        .and_then(|(r, i)| Some((r.trim().parse().ok()?, i.trim().parse().ok()?)));
+    match parsed {
+        Some((robot, iteration)) => Ok(Failure { robot, iteration }),
+        None => Err(Error::Usage(format!(
+            "--fail `{text}`: expected ROBOT@ITERATION (two non-negative integers, e.g. 2@30)"
+        ))),
+    }
 }

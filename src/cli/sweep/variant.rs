@@ -3,11 +3,12 @@
 //! synchronous execution next to `voronoi-rate@async`.
 
 use crate::error::{Error, Result};
-use crate::params::{Execution, Partition, Value};
+use crate::params::{Coordination, Execution, Partition, Value};
 use crate::Scenario;
 
 /// A strategy entry `NAME[@MODE[+MODE]]`: `NAME` a registered strategy, each `MODE` one of
-/// [`Execution::NAMES`] (`search.execution`) or [`Partition::NAMES`] (`search.partition`),
+/// [`Execution::NAMES`] (`search.execution`), [`Partition::NAMES`] (`search.partition`) or
+/// [`Coordination::NAMES`] (`search.coordination`, e.g. `voronoi-mc@decentralized`),
 /// each parameter at most once: `voronoi-rate@async`, `voronoi-mc@async+geodesic`. The modes
 /// override the scenario's (and `compare --execution`/`--partition`) for this entry's runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -35,13 +36,16 @@ impl<'a> Variant<'a> {
                 ("execution", Execution::NAMES)
             } else if Partition::NAMES.contains(&m) {
                 ("partition", Partition::NAMES)
+            } else if Coordination::NAMES.contains(&m) {
+                ("coordination", Coordination::NAMES)
             } else {
                 return Err(format!(
-                    "strategy entry `{}`: unknown mode `{}` (modes: {} for search.execution, {} for search.partition; e.g. voronoi-rate@async+geodesic)",
+                    "strategy entry `{}`: unknown mode `{}` (modes: {} for search.execution, {} for search.partition, {} for search.coordination; e.g. voronoi-rate@async+geodesic)",
                     crate::scenario::input::quote(entry),
                     crate::scenario::input::quote(m),
                     Execution::NAMES.join(", "),
-                    Partition::NAMES.join(", ")
+                    Partition::NAMES.join(", "),
+                    Coordination::NAMES.join(", ")
                 ));
             };
             if v.modes.iter().any(|(p, _)| *p == param) {
