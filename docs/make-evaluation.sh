@@ -58,5 +58,18 @@ if [ $# -eq 0 ]; then
   done
 fi
 
+# Decentralized robots: voronoi-mc@decentralized against radio range and message loss on room-64,
+# 6 seeds, into docs/evaluation/room-64-comm-range/ and docs/evaluation/room-64-loss/.
+if [ $# -eq 0 ] || [[ " $* " == *" room-64 "* ]]; then
+  for flag in "--comm-range 8,16,32,64,inf:comm-range" "--loss 0,0.1,0.3,0.5:loss"; do
+    dest="docs/evaluation/room-64-${flag##*:}"
+    echo "== decentralized: room-64 ${flag%%:*}"
+    rm -rf "$dest"
+    # shellcheck disable=SC2086
+    "$bin" compare large-scenarios/room-64.toml --strategies voronoi-mc@decentralized \
+      ${flag%%:*} --seeds 6 --quiet --out "$dest" | tail -n 1
+  done
+fi
+
 # the tables of EVALUATION.md from the files just written (prose is written by hand)
 if [ $# -eq 0 ]; then python3 docs/evaluation-page.py; fi
