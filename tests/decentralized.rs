@@ -129,23 +129,6 @@ fn region_cells(labels: &podsearch::voronoi::LabelField) -> HashSet<usize> {
         .collect()
 }
 
-/// The cells whose closed squares hold `p`.
-fn squares(w: usize, h: usize, p: [f64; 2]) -> Vec<usize> {
-    let eps = 1e-9;
-    let mut out = Vec::new();
-    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
-        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
-            if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
-                let c = y as usize * w + x as usize;
-                if !out.contains(&c) {
-                    out.push(c);
-                }
-            }
-        }
-    }
-    out
-}
-
 /// Runs `sc` checking, every iteration, that the agents' safe regions are pairwise disjoint and
 /// that every robot's path stays inside its own (so no two robots are ever in one cell);
 /// returns the simulation.
@@ -170,7 +153,9 @@ fn run_checking_regions(sc: &Scenario, make: &common::Factory, iterations: usize
         }
         for (r, path) in sim.robots().iter().zip(sim.paths()) {
             for &p in path {
-                let inside = squares(w, h, p).iter().any(|c| regions[&r.id].contains(c));
+                let inside = common::squares(w, h, p)
+                    .iter()
+                    .any(|c| regions[&r.id].contains(c));
                 assert!(
                     inside,
                     "iteration {it}: robot {} at {p:?} outside its region",

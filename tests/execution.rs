@@ -17,19 +17,9 @@ fn asynchronous(mut sc: Scenario) -> Scenario {
 
 /// The cells (row-major) of `region` whose closed squares hold `p`.
 fn holding(region: &HashSet<usize>, w: usize, h: usize, p: [f64; 2]) -> Vec<usize> {
-    let eps = 1e-9;
-    let mut out = Vec::new();
-    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
-        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
-            if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
-                let c = y as usize * w + x as usize;
-                if region.contains(&c) && !out.contains(&c) {
-                    out.push(c);
-                }
-            }
-        }
-    }
-    out
+    let mut cells = common::squares(w, h, p);
+    cells.retain(|c| region.contains(c));
+    cells
 }
 
 /// Records the records without their wall-clock seconds, as JSON.

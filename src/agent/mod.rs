@@ -109,32 +109,16 @@ const ROUNDING: f64 = 2.0;
 /// Half a cell's diagonal, fixed-point units, with a margin.
 const HALF_DIAGONAL: f64 = 0.708 * 256.0;
 
-/// A digest of everything that decides a search: grid, prior, robots, parameters.
+/// A digest of everything that decides a search: [`crate::Scenario::digest`] (grid, prior,
+/// motion field) over the robots' positions and the parameters.
 pub fn scenario_digest(scenario: &crate::Scenario) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |b: &[u8]| {
-        for &x in b {
-            h ^= x as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    let g = &scenario.grid;
-    eat(&(g.width as u64).to_le_bytes());
-    eat(&(g.height as u64).to_le_bytes());
-    for r in 0..g.height {
-        for c in 0..g.width {
-            eat(&[g.is_free(r, c) as u8]);
-        }
-    }
-    for v in &scenario.pod {
-        eat(&v.to_bits().to_le_bytes());
-    }
+    let mut more = format!("{:?}{:?}", scenario.params, scenario.team).into_bytes();
     for p in &scenario.robots {
-        eat(&p[0].to_bits().to_le_bytes());
-        eat(&p[1].to_bits().to_le_bytes());
+        more.extend(p[0].to_bits().to_le_bytes());
+        more.extend(p[1].to_bits().to_le_bytes());
     }
-    eat(format!("{:?}{:?}", scenario.params, scenario.team).as_bytes());
-    h
+    let hex = scenario.digest(&more);
+    u64::from_str_radix(&hex[..16], 16).expect("a hex digest")
 }
 
 /// What an agent knows of one robot.
@@ -203,9 +187,7 @@ impl Agent {
             return Err(Error::Usage(format!("no robot {id} ({n} robots)")));
         }
         let mut backend = CpuBackend::new();
-        let p = &config.params;
-        let points = 4 * (p.max_control_steps as usize).max(16);
-        backend.prepare(&config.grid, &config.prior, 1, points, p.samples)?;
+        prepare_map(&mut backend, &config)?;
         let known = config
             .initial
             .iter()
@@ -353,10 +335,7 @@ impl Agent {
         let one_group = self.config.group_beta.len() == 1;
         let in_order = self.frontier.is_none_or(|f| (keys[0].0, keys[0].1) >= f);
         if !(one_group || in_order) {
-            let c = &self.config;
-            let points = 4 * (c.params.max_control_steps as usize).max(16);
-            self.backend
-                .prepare(&c.grid, &c.prior, 1, points, c.params.samples)?;
+            prepare_map(&mut self.backend, &self.config)?; // the prior again
             keys = self.records.keys().copied().collect();
             self.frontier = None;
         }
@@ -438,9 +417,7 @@ impl Agent {
             }
             if now - k.entry.time >= timeout {
                 k.dead_since = Some(now);
-                k.dead_radius =
-                    self.config.team[k.entry.id as usize].u_max * (now - k.entry.time) * 256.0
-                        + ROUNDING;
+                k.dead_radius = reach(&self.config, &k.entry, now);
             }
         }
     }
@@ -485,11 +462,7 @@ impl Agent {
             let q = to_fixed(k.entry.position);
             match k.dead_since {
                 Some(_) => tests.push((q, k.dead_radius, false)),
-                None if k.entry.time < now => {
-                    let rho =
-                        c.team[k.entry.id as usize].u_max * (now - k.entry.time) * 256.0 + ROUNDING;
-                    tests.push((q, rho, true));
-                }
+                None if k.entry.time < now => tests.push((q, reach(c, &k.entry, now), true)),
                 None => {}
             }
         }
@@ -596,6 +569,17 @@ impl Agent {
             records,
         }
     }
+}
+
+/// Makes `backend` an agent's: the prior as its map, room for one robot's sweeps.
+fn prepare_map(backend: &mut CpuBackend, c: &Config) -> Result<()> {
+    backend.prepare(&c.grid, &c.prior, 1, c.sweep_points(1), c.params.samples)
+}
+
+/// How far (fixed-point units, rounding included) the robot of report `e` may be from it at
+/// `now`: `rho` of the module docs.
+fn reach(c: &Config, e: &StateEntry, now: f64) -> f64 {
+    c.team[e.id as usize].u_max * (now - e.time) * 256.0 + ROUNDING
 }
 
 /// An error unless agents can run strategy `name`.

@@ -66,4 +66,10 @@ impl Config {
             motion,
         })
     }
+
+    /// Room for the sensing-path vertices of `robots` robots in one backend call (what
+    /// [`crate::backend::Backend::prepare`] is given; more grow its buffer).
+    pub(crate) fn sweep_points(&self, robots: usize) -> usize {
+        robots * 4 * (self.params.max_control_steps as usize).max(16)
+    }
 }

@@ -5,7 +5,7 @@
 //! agent sends one packet to every robot its links reach; packets arrive after
 //! `comm_latency` and are read when the next iteration starts.
 
-use super::{Config, Simulation};
+use super::{Config, Robot, Simulation};
 use crate::agent::links::Links;
 use crate::agent::{self, wire, Agent};
 use crate::error::{Error, Result};
@@ -104,19 +104,17 @@ impl Swarm {
         }
     }
 
-    /// Sends `bytes` from robot `from` at `positions[from]` to every other robot in
-    /// `positions` its links reach, at `now`; `round` keys the losses.
-    fn broadcast(
-        &mut self,
-        round: u32,
-        from: u32,
-        bytes: Vec<u8>,
-        now: f64,
-        at: &[(u32, [f64; 2])],
-    ) {
+    /// Sends `bytes` from robot `from` to every other robot of `at` its links reach, at `now`;
+    /// `round` keys the losses.
+    fn broadcast(&mut self, round: u32, from: u32, bytes: Vec<u8>, now: f64, at: &[Robot]) {
         let bytes = Arc::new(bytes);
-        let me = at.iter().find(|(id, _)| *id == from).expect("sender").1;
-        for &(to, p) in at {
+        let me = at.iter().find(|r| r.id == from).expect("sender").position;
+        for &Robot {
+            id: to,
+            position: p,
+            ..
+        } in at
+        {
             if to == from {
                 continue;
             }
@@ -164,12 +162,6 @@ impl Simulation {
         let Some(mut swarm) = self.swarm.take() else {
             return Ok((0, true));
         };
-        let at: Vec<(u32, [f64; 2])> = self
-            .state
-            .robots
-            .iter()
-            .map(|r| (r.id, r.position))
-            .collect();
         let step = swarm.links.latency + self.config.params.dt;
         let mut now = self.state.time;
         let mut rounds = 0;
@@ -190,7 +182,7 @@ impl Simulation {
                     continue;
                 };
                 let bytes = wire::encode(&a.resend_packet(now, *r));
-                swarm.broadcast(round, r.id, bytes, now, &at);
+                swarm.broadcast(round, r.id, bytes, now, &self.state.robots);
             }
         }
         swarm.deliver(f64::INFINITY);
@@ -255,12 +247,6 @@ impl Simulation {
         };
         let now = self.state.time;
         let seq = self.state.iteration - 1;
-        let at: Vec<(u32, [f64; 2])> = self
-            .state
-            .robots
-            .iter()
-            .map(|r| (r.id, r.position))
-            .collect();
         let record = self.state.history.last_mut().expect("just recorded");
         for (i, r) in self.state.robots.iter().enumerate() {
             let Some(a) = swarm.agents[r.id as usize].as_mut() else {
@@ -278,7 +264,7 @@ impl Simulation {
                 });
             }
             let bytes = wire::encode(&a.packet(now, seq, *r, points));
-            swarm.broadcast(seq, r.id, bytes, now, &at);
+            swarm.broadcast(seq, r.id, bytes, now, &self.state.robots);
         }
         self.state.records_made += self.state.robots.len() as u64;
         record.comm = Some(swarm.counts);

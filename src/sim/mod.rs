@@ -158,9 +158,14 @@ impl Simulation {
         scenario.validate()?;
         let config = Config::of(scenario)?;
         let n = scenario.robots.len();
-        let p = &config.params;
-        let max_points = n * 4 * (p.max_control_steps as usize).max(16);
-        backend.prepare(&config.grid, &scenario.pod, n, max_points, p.samples)?;
+        let max_points = config.sweep_points(n);
+        backend.prepare(
+            &config.grid,
+            &scenario.pod,
+            n,
+            max_points,
+            config.params.samples,
+        )?;
         if let Some(rates) = &config.motion {
             backend.prepare_motion(rates)?;
         }

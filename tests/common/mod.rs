@@ -325,3 +325,20 @@ pub fn swirl(w: usize, h: usize, seed: u64, strength: f64, noise: f64) -> Vec<[f
         })
         .collect()
 }
+
+/// The cells (row-major) of a `w x h` grid whose closed squares hold `p` (one to four).
+pub fn squares(w: usize, h: usize, p: [f64; 2]) -> Vec<usize> {
+    let eps = 1e-9;
+    let mut out = Vec::new();
+    for y in [(p[1] - eps).floor(), (p[1] + eps).floor()] {
+        for x in [(p[0] - eps).floor(), (p[0] + eps).floor()] {
+            if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
+                let c = y as usize * w + x as usize;
+                if !out.contains(&c) {
+                    out.push(c);
+                }
+            }
+        }
+    }
+    out
+}

@@ -4,7 +4,6 @@
 
 use crate::error::{Error, Result};
 use crate::params::Value;
-use crate::scenario::Scenario;
 use crate::sim::{CommCounts, Simulation};
 use std::path::{Path, PathBuf};
 
@@ -43,33 +42,31 @@ pub struct CommFlags {
 }
 
 impl CommFlags {
-    /// Applies the flags given to `sc`; errors name the flag.
-    pub fn apply(&self, sc: &mut Scenario) -> Result<()> {
-        let mut set = |flag: &str, name: &str, v: Value| {
-            sc.set(name, v)
-                .map_err(|e| Error::Usage(format!("--{flag} (`{}`): {}", e.field, e.message)))
-        };
+    /// The flags given, as (flag, `[search]` parameter, value), for
+    /// [`super::RunManifest::scenario`]'s one override loop.
+    pub fn overrides(&self) -> Vec<(&'static str, &'static str, Value<'static>)> {
+        let mut v = Vec::new();
         if self.decentralized {
-            set(
+            v.push((
                 "decentralized",
                 "coordination",
                 Value::Text("decentralized"),
-            )?;
+            ));
         }
         if self.line_of_sight {
-            set("line-of-sight", "comm_model", Value::Text("sight"))?;
+            v.push(("line-of-sight", "comm_model", Value::Text("sight")));
         }
-        for (flag, name, v) in [
+        for (flag, name, x) in [
             ("comm-range", "comm_range", self.comm_range),
             ("latency", "comm_latency", self.latency),
             ("loss", "comm_loss", self.loss),
             ("comm-timeout", "comm_timeout", self.comm_timeout),
         ] {
-            if let Some(v) = v {
-                set(flag, name, Value::Float(v))?;
+            if let Some(x) = x {
+                v.push((flag, name, Value::Float(x)));
             }
         }
-        Ok(())
+        v
     }
 }
 

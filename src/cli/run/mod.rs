@@ -163,14 +163,14 @@ impl RunManifest {
             ("execution", self.execution.map(|m| Text(m.name()))),
             ("partition", self.partition.map(|m| Text(m.name()))),
         ];
-        for (name, value) in flags {
-            if let Some(v) = value {
-                sc.set(name, v).map_err(|e| {
-                    Error::Usage(format!("--{name} (`{}`): {}", e.field, e.message))
-                })?;
-            }
+        let given = flags
+            .into_iter()
+            .filter_map(|(name, v)| v.map(|v| (name, name, v)))
+            .chain(self.comm.overrides());
+        for (flag, name, v) in given {
+            sc.set(name, v)
+                .map_err(|e| Error::Usage(format!("--{flag} (`{}`): {}", e.field, e.message)))?;
         }
-        self.comm.apply(&mut sc)?;
         sc.failures.extend(self.failures.iter().copied());
         sc.validate()?;
         Ok(sc)
