@@ -46,8 +46,10 @@
 //! records hold the same map bit for bit), its own safe region from the positions it has heard
 //! (the Voronoi cell, shrunk by how far each unheard robot may have moved; proved disjoint in
 //! [`agent`]), its own strategy, and messages ([`agent::wire`], versioned) over a seeded link
-//! model of range, line of sight, latency and loss. With perfect links the run is the
-//! one-process run bit for bit.
+//! model of range, line of sight, latency, loss and scheduled cuts. With perfect links the run
+//! is the one-process run bit for bit. Robots that plan and drive on board elsewhere report
+//! their drives to a world that [`Simulation::replay`]s them; with the feature `zenoh`,
+//! `podsearch swarm` runs one agent process per robot over Zenoh (`cli::swarm`).
 //!
 //! ## Strategies and hidden targets
 //! How each robot picks its goal is a [`Strategy`] (a trait; [`strategy`] lists the built-in
@@ -85,14 +87,18 @@
 //! src/sim/              Simulation: configuration (config.rs), state and workspace apart;
 //!                       stages.rs (labels, control, sensing, motion), events.rs
 //!                       (asynchronous execution), paths.rs (observed paths), records.rs,
-//!                       onboard.rs (plan_robot)
+//!                       onboard.rs (plan_robot), decentral.rs (agents in one process),
+//!                       replay.rs (the world of robots that drive on board)
+//! src/agent/            one robot's on-board loop (mod.rs), its messages (wire.rs), the
+//!                       link model (links.rs)
 //! src/bound.rs          the optimal-search bound (looks a team can make, their best
 //!                       allocation): the ceiling `compare` draws
 //! src/admission.rs      memory estimates and the host's limits
 //! src/cli/              the application side (feature `cli`): run directories (run/),
 //!                       sweeps, rows, statistics (EDT, Wilcoxon) and shards (sweep/), their
 //!                       files (compare.rs), parameter sweeps (sensitivity.rs), figures (figures/), animation, the one atomic writer and
-//!                       output guard (mod.rs)
+//!                       output guard (mod.rs); agent processes over Zenoh (swarm/,
+//!                       feature `zenoh`: agent.rs, the world gather.rs, keys bus.rs)
 //! src/main.rs           the `podsearch` command line (feature `cli`)
 //! ```
 //! One iteration, data flowing down: [`Simulation::plan`] applies the failures due, asks the

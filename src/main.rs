@@ -83,6 +83,14 @@ enum Cmd {
     /// Combine the directories of `compare --shard I/N` (all N of them) into exactly the
     /// compare.csv, summary.csv and compare.png that the unsharded compare writes.
     Merge(MergeArgs),
+    /// One robot as its own process: plans, drives and senses on board and talks to the other
+    /// robots' agents over Zenoh (feature `zenoh`).
+    #[cfg(feature = "zenoh")]
+    Agent(output::swarm::AgentArgs),
+    /// One agent process per robot on this machine over Zenoh (a router on localhost), their
+    /// search written into --out with the files of `run` (feature `zenoh`).
+    #[cfg(feature = "zenoh")]
+    Swarm(output::swarm::SwarmArgs),
 }
 
 /// The arguments of `podsearch compare`.
@@ -612,73 +620,9 @@ fn fresh_manifest(
     })
 }
 
-/// The lines a finished run prints: what it detected, the stage medians, the strategy and
-/// hidden targets (when not the defaults), and the files written into `out`.
+/// The lines a finished run prints ([`output::run::summary_lines`]).
 fn report_run(sc: &Scenario, sum: &output::run::RunSummary, out: &std::path::Path) -> Result<()> {
-    let m = &sum.medians;
-    say!(
-        "{}: POS {:.1}% (the detected fraction of the probability of containment) in {:.1} time units ({} iterations, {}, {} x {} grid, {} backend: {})",
-        podsearch::scenario::input::quote(&sc.name),
-        sum.detected_fraction * 100.0,
-        sum.search_time,
-        sum.iterations,
-        output::compare::plural(sc.robots.len(), "robot", "robots"),
-        sc.grid.width,
-        sc.grid.height,
-        sum.backend.kind,
-        sum.backend.device,
-    );
-    let motion = if sc.motion.is_some() {
-        format!("  motion {:.3}", m.motion * 1e3)
-    } else {
-        String::new()
-    };
-    say!(
-        "median ms per iteration: labels {:.3}  sampling {:.3}  navfn {:.3}  control {:.3}  sensing {:.3}{motion}  total {:.3}",
-        m.labels * 1e3,
-        m.sampling * 1e3,
-        m.navfn * 1e3,
-        m.control * 1e3,
-        m.sensing * 1e3,
-        m.total * 1e3
-    );
-    say!(
-        "{} execution{}: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max",
-        sc.params.execution.name(),
-        match sc.params.execution {
-            podsearch::Execution::Sync => "",
-            podsearch::Execution::Async => " (an iteration ends when any robot's drive ends, and --fail counts these iterations)",
-        },
-        sum.utilisation * 100.0,
-        sum.goal_overhead_median
-            .map_or("-".into(), |o| format!("{o:.2}"))
-    );
-    if let Some(c) = &sum.comm {
-        say!(
-            "decentralized: {:.1} messages ({:.0} bytes) per robot and iteration, {} lost, {} dropped as invalid; after {} exchange rounds {} of {} agents' maps equal the simulation's bit for bit",
-            c.messages_per_robot_iteration, c.bytes_per_robot_iteration, c.totals.lost,
-            c.totals.rejected, c.settle_rounds, c.agents_equal_to_world, c.agents
-        );
-    }
-    if !sum.hidden_targets.is_empty() || sum.strategy != BuiltIn::VoronoiMc.name() {
-        let found = sum
-            .hidden_targets
-            .iter()
-            .filter(|t| t.detected.is_some())
-            .count();
-        let targets = match sum.hidden_targets.len() {
-            0 => String::new(),
-            k => format!(
-                "; {found} of {k} hidden targets detected (detection times in metrics.json)"
-            ),
-        };
-        say!("strategy {}{targets}", sum.strategy);
-    }
-    say!(
-        "wrote into {}: {}",
-        out.display(),
-        output::compare::file_names(&sum.files)
-    );
+    say!("{}", output::run::summary_lines(sc, sum, out));
     Ok(())
 }
 
@@ -790,6 +734,26 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::Navfn(a) => cmd_navfn(a),
         Cmd::Compare(a) => cmd_compare(a),
         Cmd::Merge(a) => cmd_merge(a),
+        #[cfg(feature = "zenoh")]
+        Cmd::Agent(a) => {
+            eprintln!("{}", output::swarm::cmd_agent(a)?);
+            Ok(())
+        }
+        #[cfg(feature = "zenoh")]
+        Cmd::Swarm(a) => {
+            let out = a.out.clone();
+            let (sc, sum, lost) = output::swarm::cmd_swarm(a, stop_on_signals()?)?;
+            report_run(&sc, &sum, &out)?;
+            for l in lost {
+                let how = if l.killed { "killed" } else { "silent" };
+                say!(
+                    "lost robot {} at iteration {} ({how}): the others took over its region",
+                    l.robot,
+                    l.iteration
+                );
+            }
+            Ok(())
+        }
     }
 }
 

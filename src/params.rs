@@ -209,6 +209,20 @@ pub struct Failure {
     pub iteration: u32,
 }
 
+/// A scheduled radio partition of a decentralized run (`[[comm_cuts]]`): from search time
+/// `start` until `end`, no message crosses between the robots `robots` and the others (they
+/// still hear each other within each side).
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommCut {
+    /// When the cut begins (search time).
+    pub start: f64,
+    /// When it heals (search time; `inf`: never).
+    pub end: f64,
+    /// The robots on one side (ids).
+    pub robots: Vec<u32>,
+}
+
 /// How a parameter's values are bounded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Bounds {

@@ -417,3 +417,68 @@ fn decentralized_refuses_what_it_does_not_run() {
     assert!(sim.checkpoint().is_err());
     assert!(sim.drive().is_err());
 }
+
+#[test]
+fn a_scheduled_cut_stops_messages_across_it_until_it_heals() {
+    use podsearch::params::CommCut;
+    for (name, make) in common::backends("decentralized cut") {
+        let sc = common::random_scenario(90, 32, 28, 5, 0.15);
+        let mut dsc = decentralized(sc, &[("comm_latency", 0.5)]);
+        let (start, end) = (10.0, 40.0);
+        dsc.comm_cuts = vec![CommCut {
+            start,
+            end,
+            robots: vec![0, 1],
+        }];
+        dsc.validate().unwrap();
+        let side = |id: u32| id <= 1;
+        let mut sim = run_checking_regions(&dsc, &make, 0);
+        let mut during = 0;
+        while sim.time() < end + 20.0 {
+            sim.step().unwrap();
+            let now = sim.time();
+            if now >= end {
+                continue;
+            }
+            during += (now > start) as u32;
+            for a in sim.agents().iter().flatten() {
+                for r in a.records() {
+                    assert!(
+                        side(r.robot) == side(a.id()) || r.time < start,
+                        "{name}: at {now} agent {} holds robot {}'s record of time {} across the cut",
+                        a.id(),
+                        r.robot,
+                        r.time
+                    );
+                }
+            }
+        }
+        assert!(during >= 2, "{name}: iterations inside the cut");
+        let (_, settled) = sim.settle_agents(400).unwrap();
+        assert!(
+            settled,
+            "{name}: after the cut healed every agent holds every record"
+        );
+        let world = bits(&sim.pod().unwrap());
+        for id in 0..5 {
+            let m = sim.agent_map(id).unwrap().unwrap();
+            assert_eq!(bits(&m), world, "{name}: agent {id}'s map");
+        }
+    }
+    // a cut that ends before it starts is refused, naming the field
+    let mut sc = decentralized(common::random_scenario(91, 16, 16, 3, 0.1), &[]);
+    sc.comm_cuts = vec![CommCut {
+        start: 5.0,
+        end: 2.0,
+        robots: vec![0],
+    }];
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(e.contains("comm_cuts[0].end"), "{e}");
+    sc.comm_cuts[0].end = 9.0;
+    sc.comm_cuts[0].robots = vec![7];
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("comm_cuts[0].robots") && e.contains("robot 7"),
+        "{e}"
+    );
+}

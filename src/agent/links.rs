@@ -7,6 +7,8 @@
 //!   included, is free).
 //! * **Latency**: a message sent at time `t` arrives at `t + comm_latency`; the receiver reads
 //!   it when its next iteration starts at or after that.
+//! * **Cuts** (`[[comm_cuts]]`): from `start` until `end` no message crosses between the
+//!   robots a cut names and the others (judged at the time it is sent).
 //! * **Loss**: each message on each link is lost with probability `comm_loss`, drawn from the
 //!   counter-based generator with the counter (iteration, sender, receiver, stream), so a run
 //!   loses the same messages every time, whatever the order of the sends.
@@ -26,18 +28,27 @@ pub(crate) struct Links {
     pub(crate) latency: f64,
     loss: f64,
     key: [u32; 2],
+    cuts: Vec<crate::params::CommCut>,
 }
 
 impl Links {
-    /// The links of `params`.
-    pub(crate) fn of(params: &SearchParams) -> Self {
+    /// The links of `params` with the scheduled `cuts`.
+    pub(crate) fn of(params: &SearchParams, cuts: &[crate::params::CommCut]) -> Self {
         Links {
             range: params.comm_range,
             sight: params.comm_model == CommModel::Sight,
             latency: params.comm_latency,
             loss: params.comm_loss,
             key: rng::seed_key(params.seed),
+            cuts: cuts.to_vec(),
         }
+    }
+
+    /// Whether a scheduled cut separates robots `a` and `b` at search time `now`.
+    pub(crate) fn cut(&self, now: f64, a: u32, b: u32) -> bool {
+        self.cuts.iter().any(|c| {
+            c.start <= now && now < c.end && c.robots.contains(&a) != c.robots.contains(&b)
+        })
     }
 
     /// Whether robots at `a` and `b` can hear each other.

@@ -8,7 +8,9 @@
 //! driving sends one [`wire::Packet`]: its state table, a digest of the records it holds and
 //! records (its own newest, and those a neighbour's last digest showed missing).
 //! `search.coordination = "decentralized"` runs the whole team this way in one process over
-//! the link model of `comm_*` (see [`crate::sim`]).
+//! the link model of `comm_*` and `[[comm_cuts]]` (see [`crate::sim`]); with the feature
+//! `zenoh`, `podsearch agent` runs one agent as its own process and `podsearch swarm` one per
+//! robot, over Zenoh (`crate::cli::swarm`), with the same numbers.
 //!
 //! # The map: a function of the records held
 //! Every record is one robot's sweep in one iteration. An agent's map is the prior decayed by
@@ -75,7 +77,9 @@
 //! `voronoi-mc`, `voronoi-argmax`, `voronoi-rate` and `lloyd` (each plans from its own cell);
 //! others are refused with a message. Messages from another scenario or format version, with
 //! unknown robot ids, out-of-range values, malformed or over [`wire::MAX_PACKET`] bytes are
-//! dropped and counted ([`wire::decode`]).
+//! dropped and counted ([`wire::decode`]). A robot taken for failed keeps the disc it may
+//! have reached before it went silent (`u_max` times at most `comm_timeout` around its last
+//! report) out of every region for good: nobody can tell a dead robot from one out of touch.
 
 pub mod wire;
 
@@ -112,7 +116,11 @@ const HALF_DIAGONAL: f64 = 0.708 * 256.0;
 /// A digest of everything that decides a search: [`crate::Scenario::digest`] (grid, prior,
 /// motion field) over the robots' positions and the parameters.
 pub fn scenario_digest(scenario: &crate::Scenario) -> u64 {
-    let mut more = format!("{:?}{:?}", scenario.params, scenario.team).into_bytes();
+    let mut more = format!(
+        "{:?}{:?}{:?}{:?}",
+        scenario.params, scenario.team, scenario.comm_cuts, scenario.failures
+    )
+    .into_bytes();
     for p in &scenario.robots {
         more.extend(p[0].to_bits().to_le_bytes());
         more.extend(p[1].to_bits().to_le_bytes());
@@ -228,6 +236,11 @@ impl Agent {
     /// The robot's id.
     pub fn id(&self) -> u32 {
         self.id
+    }
+
+    /// The digest of the scenario it runs ([`scenario_digest`]).
+    pub fn digest(&self) -> u64 {
+        self.digest
     }
 
     /// What it knows of each robot, by id.

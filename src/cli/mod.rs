@@ -29,6 +29,8 @@ pub mod compare;
 pub mod figures;
 pub mod run;
 pub mod sensitivity;
+#[cfg(feature = "zenoh")]
+pub mod swarm;
 pub mod sweep;
 
 use crate::backend::BackendInfo;

@@ -29,6 +29,10 @@
 //! [[failures]]              # optional, any number: robot 2 stops before iteration 30
 //! robot = 2
 //! iteration = 30
+//! [[comm_cuts]]             # optional, decentralized runs: robots 0 and 1 cut off from the
+//! start = 20.0              #   others from search time 20 to 45 (crate::agent::links)
+//! end = 45.0
+//! robots = [0, 1]
 //! [pod.motion]              # optional: the targets move (crate::motion)
 //! drift = [0.3, -0.1]       # cells per time unit [vx, vy]; or: field = "current.npy"
 //! diffusion = 0.05          #   (float32 (H, W, 2), [vx, vy] per cell); cells^2 per time unit
@@ -90,6 +94,8 @@ pub struct Scenario {
     pub team: TeamParams,
     /// Robots that fail during the run.
     pub failures: Vec<Failure>,
+    /// Scheduled radio partitions of a decentralized run (`[[comm_cuts]]`).
+    pub comm_cuts: Vec<crate::params::CommCut>,
     /// The file it came from (for error messages); `None` when built in code.
     pub source: Option<PathBuf>,
     /// Where the grid lies in the world, for ROS maps.
@@ -188,6 +194,7 @@ impl Scenario {
             params,
             team: TeamParams::default(),
             failures: Vec::new(),
+            comm_cuts: Vec::new(),
             source: None,
             ros: None,
             motion: None,

@@ -39,6 +39,7 @@ pub(super) fn scenario(text: &str, path: &Path) -> Result<Scenario> {
     sc.random_robots = random.then_some(n);
     sc.team = team;
     sc.failures = f.failures;
+    sc.comm_cuts = f.comm_cuts;
     sc.name = f.name.unwrap_or_else(|| {
         path.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -63,6 +64,8 @@ struct FileScenario {
     search: FileSearch,
     #[serde(default)]
     failures: Vec<Failure>,
+    #[serde(default)]
+    comm_cuts: Vec<crate::params::CommCut>,
 }
 
 #[derive(Deserialize)]

@@ -23,6 +23,7 @@ impl Scenario {
         self.validate_pod(&file)?;
         self.validate_search(&file)?;
         self.validate_failures(&file)?;
+        self.validate_cuts(&file)?;
         if let Some(m) = &self.motion {
             check_motion(&file, m, &self.grid, &self.params)?;
         }
@@ -129,6 +130,45 @@ impl Scenario {
             ));
         }
         crate::params::check_team(&self.team, self.robots.len()).map_err(|e| e.in_file(file))
+    }
+
+    /// The `[[comm_cuts]]`: a start at or after 0, an end after it, existing robots.
+    fn validate_cuts(&self, file: &Path) -> Result<()> {
+        let n = self.robots.len();
+        for (k, c) in self.comm_cuts.iter().enumerate() {
+            let bad = |field: &str, message: String| {
+                Err(Error::invalid(
+                    file,
+                    format!("comm_cuts[{k}].{field}"),
+                    message,
+                ))
+            };
+            if !(c.start.is_finite() && c.start >= 0.0) {
+                return bad(
+                    "start",
+                    format!("{} must be a finite search time >= 0", c.start),
+                );
+            }
+            if c.end.is_nan() || c.end <= c.start {
+                return bad(
+                    "end",
+                    format!("{} must be after start ({})", c.end, c.start),
+                );
+            }
+            if c.robots.is_empty() {
+                return bad(
+                    "robots",
+                    "empty: name the robots on one side of the cut".into(),
+                );
+            }
+            if let Some(r) = c.robots.iter().find(|&&r| r as usize >= n) {
+                return bad(
+                    "robots",
+                    format!("robot {r} does not exist: the scenario has {n} robots"),
+                );
+            }
+        }
+        Ok(())
     }
 
     /// The `[[failures]]`: existing robots, each failing once, and at least one left.

@@ -24,7 +24,7 @@ pub struct CommCounts {
     pub bytes: u64,
     /// Packets lost on the way (`comm_loss`).
     pub lost: u64,
-    /// Receivers out of range (or out of sight) of a sender.
+    /// Receivers out of range (or out of sight, or cut off by a `[[comm_cuts]]`) of a sender.
     pub out_of_range: u64,
     /// Packets read at the start of the iteration.
     pub delivered: u64,
@@ -34,6 +34,20 @@ pub struct CommCounts {
     pub frozen: u32,
     /// Robots some agent takes for failed.
     pub taken_for_failed: u32,
+}
+
+impl CommCounts {
+    /// Adds iteration counts `c` to these totals (`taken_for_failed`: the most at once).
+    pub fn add(&mut self, c: &CommCounts) {
+        self.messages += c.messages;
+        self.bytes += c.bytes;
+        self.lost += c.lost;
+        self.out_of_range += c.out_of_range;
+        self.delivered += c.delivered;
+        self.rejected += c.rejected;
+        self.frozen += c.frozen;
+        self.taken_for_failed = self.taken_for_failed.max(c.taken_for_failed);
+    }
 }
 
 /// A packet on its way.
@@ -59,27 +73,12 @@ pub(crate) struct Swarm {
 impl Swarm {
     /// The swarm of `scenario`, or an error naming what decentralized runs do not support.
     pub(crate) fn new(scenario: &crate::Scenario) -> Result<Swarm> {
+        check_decentralized(scenario)?;
         let p = &scenario.params;
-        let refuse = |what: &str| {
-            Err(Error::Usage(format!(
-                "search.coordination = \"decentralized\" {what} (crate::agent, \"Limits\")"
-            )))
-        };
-        if p.execution != Execution::Sync {
-            return refuse("runs synchronous execution only, not search.execution = \"async\"");
-        }
-        if p.partition != Partition::Euclidean {
-            return refuse(
-                "runs the Euclidean partition only, not search.partition = \"geodesic\"",
-            );
-        }
-        if scenario.motion.is_some() {
-            return refuse("does not run moving targets ([pod.motion]) yet");
-        }
         let config = Arc::new(Config::of(scenario)?);
         Ok(Swarm {
             digest: agent::scenario_digest(scenario),
-            links: Links::of(p),
+            links: Links::of(p, &scenario.comm_cuts),
             agents: (0..scenario.robots.len()).map(|_| None).collect(),
             inflight: Vec::new(),
             counts: CommCounts::default(),
@@ -118,7 +117,7 @@ impl Swarm {
             if to == from {
                 continue;
             }
-            if !self.links.up(&self.config.grid, me, p) {
+            if !self.links.up(&self.config.grid, me, p) || self.links.cut(now, from, to) {
                 self.counts.out_of_range += 1;
                 continue;
             }
@@ -268,15 +267,8 @@ impl Simulation {
         }
         self.state.records_made += self.state.robots.len() as u64;
         record.comm = Some(swarm.counts);
-        let (t, c) = (&mut swarm.totals, swarm.counts);
-        t.messages += c.messages;
-        t.bytes += c.bytes;
-        t.lost += c.lost;
-        t.out_of_range += c.out_of_range;
-        t.delivered += c.delivered;
-        t.rejected += c.rejected;
-        t.frozen += c.frozen;
-        t.taken_for_failed = t.taken_for_failed.max(c.taken_for_failed);
+        let c = swarm.counts;
+        swarm.totals.add(&c);
         self.swarm = Some(swarm);
     }
 
@@ -285,6 +277,26 @@ impl Simulation {
     pub fn comm_totals(&self) -> Option<CommCounts> {
         self.swarm.as_ref().map(|s| s.totals)
     }
+}
+
+/// An error naming what decentralized runs do not support, if `scenario` asks for it.
+pub(crate) fn check_decentralized(scenario: &crate::Scenario) -> Result<()> {
+    let p = &scenario.params;
+    let refuse = |what: &str| {
+        Err(Error::Usage(format!(
+            "search.coordination = \"decentralized\" {what} (crate::agent, \"Limits\")"
+        )))
+    };
+    if p.execution != Execution::Sync {
+        return refuse("runs synchronous execution only, not search.execution = \"async\"");
+    }
+    if p.partition != Partition::Euclidean {
+        return refuse("runs the Euclidean partition only, not search.partition = \"geodesic\"");
+    }
+    if scenario.motion.is_some() {
+        return refuse("does not run moving targets ([pod.motion]) yet");
+    }
+    Ok(())
 }
 
 /// The swarm of `scenario` when it is decentralized.

@@ -27,12 +27,18 @@ mod events;
 mod onboard;
 mod paths;
 mod records;
+mod replay;
 mod stages;
 
+#[cfg(feature = "zenoh")]
+pub(crate) use decentral::check_decentralized;
 pub use decentral::CommCounts;
 pub use onboard::{plan_robot, RobotPlan, RobotView};
 pub use paths::path_length;
 pub use records::{Checkpoint, Goal, Hop, IterationRecord, Robot, RobotRecord, StageSeconds};
+pub use replay::Drive;
+#[cfg(feature = "zenoh")]
+pub(crate) use stages::drive_robot;
 
 use crate::backend::{Backend, BackendInfo, CpuBackend};
 use crate::control::{self, ControlParams};

@@ -12,6 +12,43 @@ use crate::sensing::{self, SensingMode};
 use crate::targets;
 use rayon::prelude::*;
 
+/// Stage 5 for one robot: its path (start, then one point per control step) and exact track
+/// into `path` and `track` (both cleared first) towards the centre of `cell` by the
+/// navigation field `field` ([`control::drive`]), or one step standing still without a cell;
+/// returns the outcome and the cell of its region it ends in. The one control stage of the
+/// simulation and of an agent driving on board.
+pub(crate) fn drive_robot(
+    field: &crate::navfn::NavField,
+    robot: &super::Robot,
+    cell: Option<u32>,
+    width: usize,
+    ctl: &control::ControlParams,
+    path: &mut Vec<[f64; 2]>,
+    track: &mut Vec<[f64; 2]>,
+) -> (control::DriveOutcome, u32) {
+    path.clear();
+    path.push(robot.position);
+    track.clear();
+    track.push(robot.position);
+    match cell {
+        Some(cell) => {
+            let centre = cell_centre(cell as usize, width);
+            let outcome = control::drive(field, robot.position, centre, ctl, path, track);
+            let end = *path.last().expect("one step at least");
+            let home = control::home_cell(field, end, width).unwrap_or(robot.home);
+            (outcome, home)
+        }
+        None => {
+            path.push(robot.position);
+            let stay = control::DriveOutcome {
+                steps: 1,
+                reached: false,
+            };
+            (stay, robot.home)
+        }
+    }
+}
+
 impl Simulation {
     /// Stage 1: labels for the current positions, of the scenario's partition
     /// ([`crate::params::Partition`]: Euclidean or geodesic). (One stage by hand, for benchmarks and
@@ -55,31 +92,8 @@ impl Simulation {
             .zip(work.next_homes.par_iter_mut())
             .enumerate()
             .for_each(|(i, ((((robot, path), track), outcome), home))| {
-                path.clear();
-                path.push(robot.position);
-                track.clear();
-                track.push(robot.position);
-                *home = robot.home;
-                let field = &fields[i];
-                match cells[i] {
-                    Some(cell) => {
-                        let c = cell as usize;
-                        let centre = cell_centre(c, w);
-                        let ctl = &controls[robot.id as usize];
-                        *outcome = control::drive(field, robot.position, centre, ctl, path, track);
-                        let end = *path.last().expect("one step at least");
-                        if let Some(c) = control::home_cell(field, end, w) {
-                            *home = c;
-                        }
-                    }
-                    None => {
-                        path.push(robot.position);
-                        *outcome = control::DriveOutcome {
-                            steps: 1,
-                            reached: false,
-                        };
-                    }
-                }
+                let ctl = &controls[robot.id as usize];
+                (*outcome, *home) = drive_robot(&fields[i], robot, cells[i], w, ctl, path, track);
             });
     }
 

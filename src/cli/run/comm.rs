@@ -89,6 +89,10 @@ pub struct CommSummary {
     pub agents: usize,
 }
 
+/// What the end of a run with agents gives: its message summary and the files written (`None`:
+/// no agents).
+pub type Agents = (CommSummary, Vec<PathBuf>);
+
 /// After a decentralized search: the exchange rounds, then each active agent's map as
 /// `out/agents/robot-I/final_pod.npy`; returns the summary and the files written.
 pub fn finish_agents(
@@ -96,7 +100,7 @@ pub fn finish_agents(
     out: &Path,
     world: &[f32],
     robot_iterations: u64,
-) -> Result<Option<(CommSummary, Vec<PathBuf>)>> {
+) -> Result<Option<Agents>> {
     let Some(totals) = sim.comm_totals() else {
         return Ok(None);
     };

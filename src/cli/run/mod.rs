@@ -26,6 +26,7 @@ mod checkpoint;
 pub mod comm;
 mod dir;
 mod draw;
+mod report;
 
 use super::figures;
 use super::{with_atomic_path, write_atomic, write_json, write_npy};
@@ -39,6 +40,7 @@ use checkpoint::{read_checkpoint, write_checkpoint, Mid};
 pub(crate) use dir::Lock;
 use dir::{clean_dir, Stream};
 use draw::{animate_iteration, draw_first, draw_last, FirstIteration, Moments};
+pub use report::summary_lines;
 use std::fs::File;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -313,6 +315,67 @@ pub fn run(
     opts: &RunOptions,
     manifest: &RunManifest,
 ) -> Result<RunSummary> {
+    run_world(sc, backend, opts, manifest, &mut OneProcess)
+}
+
+/// Where a run's iterations come from: the simulation's own [`Simulation::step`] in this
+/// process ([`OneProcess`]), or robots that plan and drive on board in processes of their
+/// own (`podsearch swarm`, [`Simulation::replay`]).
+pub(crate) trait World {
+    /// The simulation of `sc` on `backend` that this world steps.
+    fn build(&mut self, sc: &Scenario, backend: Box<dyn Backend>) -> Result<Simulation>;
+    /// Whether an interrupted run writes a checkpoint (a decentralized one cannot: the agents'
+    /// maps and messages are not saved).
+    fn checkpoints(&self, sim: &Simulation) -> bool;
+    /// The next iteration.
+    fn step(&mut self, sim: &mut Simulation) -> Result<IterationRecord>;
+    /// After the last iteration (`final_pod`: the true map): the agents' maps under
+    /// `out/agents/` and the message summary, `None` when the run had no agents.
+    fn finish(
+        &mut self,
+        sim: &mut Simulation,
+        out: &Path,
+        final_pod: &[f32],
+        robot_iterations: u64,
+    ) -> Result<Option<comm::Agents>>;
+}
+
+/// The whole team in this process: [`Simulation::step`] (with the agents of a decentralized
+/// run in it).
+pub(crate) struct OneProcess;
+
+impl World for OneProcess {
+    fn build(&mut self, sc: &Scenario, backend: Box<dyn Backend>) -> Result<Simulation> {
+        Simulation::with_backend(sc, backend)
+    }
+
+    fn checkpoints(&self, sim: &Simulation) -> bool {
+        sim.agents().is_empty()
+    }
+
+    fn step(&mut self, sim: &mut Simulation) -> Result<IterationRecord> {
+        Ok(sim.step()?.clone())
+    }
+
+    fn finish(
+        &mut self,
+        sim: &mut Simulation,
+        out: &Path,
+        final_pod: &[f32],
+        robot_iterations: u64,
+    ) -> Result<Option<comm::Agents>> {
+        comm::finish_agents(sim, out, final_pod, robot_iterations)
+    }
+}
+
+/// [`run`] with the iterations of `world`.
+pub(crate) fn run_world(
+    sc: &Scenario,
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+    manifest: &RunManifest,
+    world: &mut dyn World,
+) -> Result<RunSummary> {
     let out = &opts.out;
     check_size(sc, opts)?;
     let decentralized = sc.params.coordination == crate::params::Coordination::Decentralized;
@@ -324,17 +387,16 @@ pub fn run(
     crate::admission::admit(sc, &*opts.strategy.make())?;
     super::create_dir(out)?;
     let _lock = Lock::take(out)?;
-    let start = Instant::now();
     let plan = Plan::new(sc, opts);
     // (a resumed run animates from where it resumed: frames are not checkpointed)
     let mut anim = animation(sc, opts);
     let mut state = if opts.resume {
         resume(sc, backend, opts, manifest)?
     } else {
-        begin(sc, backend, opts, manifest)?
+        begin(sc, world.build(sc, backend)?, opts, manifest)?
     };
-    let interrupted = drive(sc, opts, &plan, &mut state, anim.as_mut())?;
-    finish(sc, opts, &plan, state, anim.as_ref(), start, interrupted)
+    let interrupted = drive(sc, opts, &plan, &mut state, anim.as_mut(), world)?;
+    finish(sc, opts, &plan, state, anim.as_ref(), interrupted, world)
 }
 
 /// Refuses a run before it starts when its hidden targets are too many or its
@@ -364,6 +426,8 @@ struct Plan {
     mid_at: usize,
     /// The iterations after which the animation takes a frame.
     frame_at: Vec<usize>,
+    /// When the run started.
+    start: Instant,
 }
 
 impl Plan {
@@ -379,6 +443,7 @@ impl Plan {
             iterations,
             mid_at,
             frame_at: super::anim::frame_iterations(iterations, 200),
+            start: Instant::now(),
         }
     }
 }
@@ -490,7 +555,7 @@ fn resume(
 /// strategy and hidden targets, `run.json` written, the streamed files created.
 fn begin(
     sc: &Scenario,
-    backend: Box<dyn Backend>,
+    mut sim: Simulation,
     opts: &RunOptions,
     manifest: &RunManifest,
 ) -> Result<Underway> {
@@ -502,7 +567,6 @@ fn begin(
     }
     manifest.strategy = opts.strategy;
     manifest.targets = opts.targets;
-    let mut sim = Simulation::with_backend(sc, backend)?;
     sim.set_strategy(opts.strategy)?;
     sim.hide_targets(opts.targets)
         .map_err(|e| Error::Usage(format!("--targets {}: {e}", opts.targets)))?;
@@ -535,6 +599,7 @@ fn drive(
     plan: &Plan,
     u: &mut Underway,
     mut anim: Option<&mut super::anim::Animation>,
+    world: &mut dyn World,
 ) -> Result<bool> {
     let out = &opts.out;
     let (iterations, mid_at) = (plan.iterations, plan.mid_at);
@@ -544,7 +609,7 @@ fn drive(
     let mut line = Vec::new();
     let mut interrupted = false;
     while (sim.iteration() as usize) < iterations {
-        let rec = sim.step()?.clone();
+        let rec = world.step(sim)?;
         stream_iteration(sc, sim, &rec, &mut u.jsonl, &mut u.trajectories, &mut line)?;
         if u.trajectories.len > opts.max_output_bytes {
             return Err(Error::Usage(format!(
@@ -573,7 +638,7 @@ fn drive(
         }
         let done = done as u32;
         let stop = opts.stop.load(Ordering::SeqCst) && (done as usize) < iterations;
-        let keep = sim.agents().is_empty(); // decentralized runs have no checkpoints
+        let keep = world.checkpoints(sim);
         if (keep && stop)
             || opts
                 .checkpoint_every
@@ -600,8 +665,8 @@ fn finish(
     plan: &Plan,
     mut u: Underway,
     anim: Option<&super::anim::Animation>,
-    start: Instant,
     interrupted: bool,
+    world: &mut dyn World,
 ) -> Result<RunSummary> {
     let out = &opts.out;
     let iterations = plan.iterations;
@@ -610,7 +675,7 @@ fn finish(
     let final_pod = sim.pod()?;
     write_npy(&out.join("final_pod.npy"), &[h, w], &final_pod)?;
     u.files.push(out.join("final_pod.npy"));
-    let comm = match comm::finish_agents(sim, out, &final_pod, u.curve.robot_iterations)? {
+    let comm = match world.finish(sim, out, &final_pod, u.curve.robot_iterations)? {
         Some((summary, files)) => {
             u.files.extend(files);
             Some(summary)
@@ -635,7 +700,7 @@ fn finish(
         initial_mass: sim.initial_mass(),
         search_time: sim.time(),
         stage_median_seconds: medians,
-        total_seconds: start.elapsed().as_secs_f64(),
+        total_seconds: plan.start.elapsed().as_secs_f64(),
         iterations_done: sim.iteration(),
         iterations_planned: iterations,
         detected_fraction: fraction,
