@@ -377,3 +377,66 @@ fn garbage_on_the_swarm_keys_is_dropped() {
     assert_eq!(m["iterations_done"], 25);
     assert_eq!(m["comm"]["agents_equal_to_world"], 4, "{}", m["comm"]);
 }
+
+#[test]
+fn an_interrupted_swarm_stops_its_agents_and_keeps_its_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("large-scenarios/room-64.toml");
+    let out = dir.path().join("s");
+    let child = bin()
+        .args([
+            "swarm",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--no-figures", "--iterations", "100000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    let at = || {
+        std::fs::read_to_string(out.join("metrics.jsonl"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+    };
+    while at() < 5 {
+        assert!(start.elapsed().as_secs() < 120, "the swarm never got going");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(start.elapsed().as_secs() < 60, "it stopped promptly");
+    let m = json(&out.join("metrics.json"));
+    assert_eq!(m["interrupted"], true);
+    let done = m["iterations_done"].as_u64().unwrap();
+    assert_eq!(
+        records(&out).len() as u64,
+        done,
+        "every iteration done is recorded"
+    );
+    assert!(
+        !out.join("checkpoint.bin").exists(),
+        "no checkpoint of a swarm"
+    );
+    // no agent process is left behind
+    let ps = Command::new("ps").args(["-eo", "args"]).output().unwrap();
+    let mine = out.join("run.json");
+    let left = String::from_utf8_lossy(&ps.stdout)
+        .lines()
+        .filter(|l| l.contains(mine.to_str().unwrap()))
+        .count();
+    assert_eq!(left, 0, "agent processes still running");
+}

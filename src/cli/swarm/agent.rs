@@ -405,7 +405,11 @@ impl Onboard {
 
     fn summary(&self, failed: bool) -> AgentSummary {
         AgentSummary {
-            iterations: self.iteration + (!failed) as u32,
+            iterations: if failed || self.config.params.iterations == 0 {
+                self.iteration
+            } else {
+                self.iteration + 1
+            },
             failed,
             lost: (0..self.inbox.lost.len() as u32)
                 .filter(|&id| self.inbox.lost[id as usize])

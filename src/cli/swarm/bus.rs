@@ -216,9 +216,13 @@ impl Inbox {
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
         set(&mut c, "listen/endpoints", json(&ends.listen))?;
         set(&mut c, "connect/endpoints", json(&ends.connect))?;
-        let session = zenoh::open(c)
-            .wait()
-            .map_err(|e| bad("opening the session", e))?;
+        let session = zenoh::open(c).wait().map_err(|e| {
+            let what = format!(
+                "opening a {} session (--listen {:?}, --connect {:?})",
+                ends.mode, ends.listen, ends.connect
+            );
+            bad(&what, e)
+        })?;
         let prefix = prefix(digest);
         let (tx, rx) = mpsc::channel();
         let heard = Arc::new(std::sync::Mutex::new(vec![None; robots + 1]));

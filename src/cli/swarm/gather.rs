@@ -17,8 +17,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// How long the agents may take to start and say hello.
-const START_TIMEOUT: Duration = Duration::from_secs(120);
 /// The longest one iteration (or settle round) may take before the swarm gives up.
 const STEP_TIMEOUT: Duration = Duration::from_secs(600);
 
@@ -103,7 +101,11 @@ impl Gatherer {
             .map_err(|e| Error::Usage(format!("swarm: finding its own executable: {e}")))?;
         for id in 0..n as u32 {
             let dir = self.out.join("agents").join(format!("robot-{id}"));
-            let child = Command::new(&exe)
+            let mut cmd = Command::new(&exe);
+            // its own process group: a Ctrl-C reaches the swarm, which stops its agents itself
+            #[cfg(unix)]
+            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            let child = cmd
                 .arg("agent")
                 .arg("--manifest")
                 .arg(self.out.join(MANIFEST))
@@ -134,10 +136,10 @@ impl Gatherer {
                     )));
                 }
             }
-            if start.elapsed() > START_TIMEOUT {
+            if start.elapsed().as_secs_f64() > super::START_TIMEOUT {
                 return Err(Error::Usage(format!(
                     "swarm: not every agent said hello within {} s",
-                    START_TIMEOUT.as_secs()
+                    super::START_TIMEOUT
                 )));
             }
             inbox.pump(Duration::from_millis(20));
@@ -317,8 +319,14 @@ impl World for Gatherer {
         c.taken_for_failed = dead.iter().filter(|&&d| d).count() as u32;
         for &id in &lost_now {
             let killed = self.kills.iter().any(|k| k.robot == id && k.iteration <= t);
+            let status = self
+                .children
+                .iter_mut()
+                .find(|(c, _)| *c == id)
+                .and_then(|(_, c)| c.try_wait().ok().flatten())
+                .map_or(String::new(), |s| format!(", its process ended: {s}"));
             eprintln!(
-                "swarm: robot {id} went silent (no heartbeat for {:.1} s) at iteration {t}; the others take over its region",
+                "swarm: robot {id} went silent (no heartbeat for {:.1} s{status}) at iteration {t}; the others take over its region",
                 self.timeout.as_secs_f64()
             );
             self.lost.push(Lost {

@@ -4,9 +4,11 @@
 //! search into a run directory with the same files as `podsearch run` ([`gather`]). Keys,
 //! payloads and heartbeats are in [`bus`].
 
-pub mod agent;
+pub(crate) mod agent;
 pub mod bus;
-pub mod gather;
+pub(crate) mod gather;
+
+pub use gather::Lost;
 
 use super::run::comm::CommFlags;
 use super::run::RunManifest;
@@ -20,6 +22,9 @@ use std::time::Duration;
 
 /// The default heartbeat timeout, seconds.
 pub const HEARTBEAT_TIMEOUT: f64 = 3.0;
+/// How long agents may take to start and say hello, seconds (the default of `agent
+/// --start-timeout`, and the swarm's wait for its agents).
+pub const START_TIMEOUT: f64 = 120.0;
 
 /// The scenario options `agent` and `swarm` share (each an override of the file, as in
 /// `podsearch run`).
@@ -78,7 +83,8 @@ pub struct AgentArgs {
     /// options (their messages carry its digest).
     #[arg(required_unless_present = "manifest", conflicts_with = "manifest")]
     pub scenario: Option<PathBuf>,
-    /// A run's `run.json` instead of a scenario and options (what `swarm` gives its agents).
+    /// A run's `run.json` instead of a scenario and options (what `swarm` gives its agents;
+    /// the scenario options below are then not used).
     #[arg(long, value_name = "RUN_JSON")]
     pub manifest: Option<PathBuf>,
     /// The robot this process is (its id: its index in the scenario).
@@ -100,7 +106,7 @@ pub struct AgentArgs {
     #[arg(long, value_name = "SECONDS", default_value_t = HEARTBEAT_TIMEOUT)]
     pub heartbeat_timeout: f64,
     /// How long to wait for every robot's agent to say hello, seconds.
-    #[arg(long, value_name = "SECONDS", default_value_t = 120.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = START_TIMEOUT)]
     pub start_timeout: f64,
     /// Started by `podsearch swarm` (waits for its start, settles when told).
     #[arg(long, hide = true)]
@@ -230,7 +236,7 @@ pub fn cmd_swarm(
 ) -> Result<(Scenario, super::run::RunSummary, Vec<gather::Lost>)> {
     let manifest = RunManifest {
         no_figures: a.no_figures,
-        navfn_figures: 16,
+        navfn_figures: super::run::RunOptions::new(&a.out).navfn_figures,
         ..a.flags.manifest(&a.scenario)?
     };
     let sc = manifest.scenario()?;
@@ -246,6 +252,13 @@ pub fn cmd_swarm(
             return Err(Error::Usage(format!(
                 "--kill `{k}`: the scenario has {} robots",
                 sc.robots.len()
+            )));
+        }
+        if f.iteration as usize >= sc.params.iterations {
+            return Err(Error::Usage(format!(
+                "--kill `{k}`: the search has {} iterations (0 to {}), so it would never happen",
+                sc.params.iterations,
+                sc.params.iterations.saturating_sub(1)
             )));
         }
         kills.push(f);
@@ -274,4 +287,4 @@ pub fn cmd_swarm(
 }
 
 /// A `--kill` entry, for the gatherer.
-pub type Kill = Failure;
+pub(crate) type Kill = Failure;
