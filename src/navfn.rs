@@ -68,16 +68,17 @@ pub struct NavField {
     pub cols: usize,
     /// Goal vertex `(col, row)` in grid coordinates.
     pub goal: (usize, usize),
-    /// Shortest-path length per vertex, `(rows + 1) x (cols + 1)`, row-major.
+    /// Shortest-path length per vertex, `rows + 1` rows of [`NavField::vertex_cols`] entries
+    /// (the `cols + 1` vertices of the row, then one that no search reaches), row-major.
     pub dist: Vec<u32>,
     /// Cells of `D_i`, with a one-cell border: `(rows + 2) x (cols + 2)`.
     own: Vec<u8>,
     /// BFS queue; after a search it holds every vertex it reached.
     queue: Vec<u32>,
     /// Vertices known to be in a component without the robot.
+    /// Vertices known to be in a component without the robot; empty until the first
+    /// [`NavField::mark_dead`] of the box (most boxes never need it).
     dead: Vec<u8>,
-    /// The vertices set in `dead` (to clear them cheaply).
-    dead_list: Vec<u32>,
 }
 
 /// What a search found.
@@ -96,16 +97,13 @@ impl NavField {
         self.c0 = bx.c0 as usize;
         self.rows = bx.rows();
         self.cols = bx.cols();
-        let (vr, vc) = (self.rows + 1, self.cols + 1);
-        // `dist` and `dead` are all UNREACHED / 0 once the last search's marks are undone, so
-        // a new box only needs them resized (no fill of the whole box).
-        self.reset();
-        for &v in &self.dead_list {
-            self.dead[v as usize] = 0;
-        }
-        self.dead_list.clear();
+        let (vr, vc) = (self.rows + 1, self.vertex_cols());
+        // `dist` filled afresh for the new box: one sequential pass, cheaper than undoing the
+        // last search's marks one by one in memory an iteration has gone cold
+        self.queue.clear();
+        self.dist.clear();
         self.dist.resize(vr * vc, UNREACHED);
-        self.dead.resize(vr * vc, 0);
+        self.dead.clear();
         let ow = self.cols + 2;
         self.own.clear();
         self.own.resize((self.rows + 2) * ow, 0);
@@ -119,10 +117,12 @@ impl NavField {
         }
     }
 
-    /// Vertices per row of the field.
+    /// The row stride of [`NavField::dist`]: the `cols + 1` vertices of a row and one more,
+    /// never reached, so that vertex `(a, b)` and the padded cell bitmap entry of the cell
+    /// up-left of it share one index (the search needs no division and no bounds tests).
     #[inline]
     pub fn vertex_cols(&self) -> usize {
-        self.cols + 1
+        self.cols + 2
     }
 
     /// True where local cell `(i, j)` (may be -1 or one past the end) is in `D_i`.
@@ -151,15 +151,18 @@ impl NavField {
 
     /// True when grid vertex `(col, row)` is known to be cut off from the robot.
     pub fn is_dead(&self, col: usize, row: usize) -> bool {
-        self.dead[(row - self.r0) * self.vertex_cols() + (col - self.c0)] != 0
+        let v = (row - self.r0) * self.vertex_cols() + (col - self.c0);
+        self.dead.get(v).is_some_and(|&d| d != 0)
     }
 
     /// Marks everything the last search reached as cut off from the robot.
     pub fn mark_dead(&mut self) {
+        if self.dead.is_empty() {
+            self.dead.resize(self.dist.len(), 0);
+        }
         for &v in &self.queue {
             self.dead[v as usize] = 1;
         }
-        self.dead_list.extend_from_slice(&self.queue);
     }
 
     /// Breadth-first search from grid vertex `goal = (col, row)` (which must be a corner of a
@@ -185,8 +188,7 @@ impl NavField {
             found += targets.iter().filter(|&&t| t == g).count();
         }
         let mut head = 0;
-        let (rows, cols) = (self.rows, self.cols);
-        let ow = self.cols + 2;
+        let ow = vc;
         let own = std::mem::take(&mut self.own);
         while head < self.queue.len() {
             let v = self.queue[head] as usize;
@@ -195,34 +197,18 @@ impl NavField {
             if d > limit {
                 break;
             }
-            let (a, b) = (v / vc, v % vc);
-            // The four cells around vertex (a, b), from the padded bitmap: up-left, up-right,
-            // down-left, down-right. An edge exists when one of the two cells beside it is in
-            // D_i: left = ul | dl, right = ur | dr, up = ul | ur, down = dl | dr.
-            let o = a * ow + b;
-            let (ul, ur) = (own[o] != 0, own[o + 1] != 0);
-            let (dl, dr) = (own[o + ow] != 0, own[o + ow + 1] != 0);
+            // The four cells around vertex v, from the padded bitmap (whose index for the cell
+            // up-left of v is v: the same stride): up-left, up-right, down-left, down-right.
+            // An edge exists when one of the two cells beside it is in D_i: left = ul | dl,
+            // right = ur | dr, up = ul | ur, down = dl | dr. On the box's border the cells
+            // outside are the bitmap's zero padding, so no edge leaves the box.
+            let (ul, ur) = (own[v] != 0, own[v + 1] != 0);
+            let (dl, dr) = (own[v + ow] != 0, own[v + ow + 1] != 0);
             let nb = [
-                if b > 0 && (ul || dl) {
-                    v - 1
-                } else {
-                    usize::MAX
-                },
-                if b < cols && (ur || dr) {
-                    v + 1
-                } else {
-                    usize::MAX
-                },
-                if a > 0 && (ul || ur) {
-                    v - vc
-                } else {
-                    usize::MAX
-                },
-                if a < rows && (dl || dr) {
-                    v + vc
-                } else {
-                    usize::MAX
-                },
+                if ul || dl { v - 1 } else { usize::MAX },
+                if ur || dr { v + 1 } else { usize::MAX },
+                if ul || ur { v - vc } else { usize::MAX },
+                if dl || dr { v + vc } else { usize::MAX },
             ];
             for u in nb {
                 if u != usize::MAX && self.dist[u] == UNREACHED {

@@ -140,8 +140,10 @@ fn prefetch<T>(v: &[T], i: usize) {
 }
 
 /// All `N` samples of one robot, in sample order: the same result as [`draw_sample`] for each
-/// `s`, computed in batches of 32 samples so that their memory probes (labels, then the map)
-/// are independent loads that the processor overlaps instead of one latency after another.
+/// `s`, computed in batches of [`BATCH`] samples, one attempt of every pending sample of the
+/// batch at a time, so that their memory probes (labels, then the map) are independent loads
+/// that the processor overlaps instead of one latency after another. An even attempt draws
+/// eight Philox counters per call and keeps words 2-3 for the sample's odd attempt.
 #[allow(clippy::too_many_arguments)]
 pub fn draw_samples(
     labels: &[i32],
@@ -153,7 +155,6 @@ pub fn draw_samples(
     pod: &[f32],
     out: &mut Vec<Sample>,
 ) {
-    const B: usize = 32;
     let n = p.samples as usize;
     out.clear();
     out.resize(n, Sample::VOID);
@@ -162,54 +163,61 @@ pub fn draw_samples(
     }
     let key = seed_key(p.seed);
     let (h, w) = (bx.r1 - bx.r0 + 1, bx.c1 - bx.c0 + 1);
-    let mut pending = [0u32; B];
-    let mut cells = [0u32; B];
-    let mut words = [[0u32; 4]; B];
-    for base in (0..n).step_by(B) {
-        let m = B.min(n - base);
+    let origin = bx.r0 * width as u32 + bx.c0;
+    let mut pending = [0u32; BATCH];
+    let mut cells = [0u32; BATCH];
+    // the (column, row) words of each pending sample's next odd attempt
+    let mut spare = [[0u32; 2]; BATCH];
+    for base in (0..n).step_by(BATCH) {
+        let m = BATCH.min(n - base);
         for (j, q) in pending.iter_mut().enumerate().take(m) {
             *q = (base + j) as u32;
         }
         let mut np = m;
         let mut attempt = 0;
         while np > 0 && attempt < p.attempts {
-            let o = (attempt % 2 * 2) as usize;
             if attempt % 2 == 0 {
                 // eight counters per Philox call (AVX2 where the processor has it)
                 for g in (0..np).step_by(8) {
                     let mut ctr = [[p.iteration; 8], [id; 8], [0; 8], [attempt / 2; 8]];
-                    let m = 8.min(np - g);
-                    ctr[2][..m].copy_from_slice(&pending[g..g + m]);
+                    let l8 = 8.min(np - g);
+                    ctr[2][..l8].copy_from_slice(&pending[g..g + l8]);
                     crate::rng::philox4x32_10_x8(&mut ctr, key);
-                    for l in 0..m {
-                        words[g + l] = [ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]];
+                    for (l, (cell, spare)) in cells[g..g + l8]
+                        .iter_mut()
+                        .zip(&mut spare[g..g + l8])
+                        .enumerate()
+                    {
+                        *cell = origin + below(ctr[1][l], h) * width as u32 + below(ctr[0][l], w);
+                        *spare = [ctr[2][l], ctr[3][l]];
                     }
                 }
+            } else {
+                for j in 0..np {
+                    let [c, r] = spare[j];
+                    cells[j] = origin + below(r, h) * width as u32 + below(c, w);
+                }
             }
-            for j in 0..np {
-                let r = &words[j];
-                let col = bx.c0 + below(r[o], w);
-                let row = bx.r0 + below(r[o + 1], h);
-                cells[j] = row * width as u32 + col;
-                prefetch(labels, cells[j] as usize);
-                prefetch(pod, cells[j] as usize);
+            for &cell in &cells[..np] {
+                prefetch(labels, cell as usize);
+                prefetch(pod, cell as usize);
             }
             // Branch-free, so that a mispredicted acceptance does not cancel the other
             // probes in flight: every probe loads its label and map value, writes its result
-            // (a void sample stays void) and stays pending unless accepted.
+            // through a mask (a void sample stays void) and stays pending unless accepted.
             let mut keep = 0;
             for j in 0..np {
                 let cell = cells[j];
                 let ok = labels[cell as usize] == robot as i32;
-                let key = pod[cell as usize].to_bits() + 1;
+                let mask = (ok as u32).wrapping_neg();
+                let value = pod[cell as usize].to_bits() + 1;
                 let q = pending[j];
-                out[q as usize] = if ok {
-                    Sample { key, cell }
-                } else {
-                    Sample::VOID
+                out[q as usize] = Sample {
+                    key: value & mask,
+                    cell: cell | !mask,
                 };
                 pending[keep] = q;
-                words[keep] = words[j];
+                spare[keep] = spare[j];
                 keep += !ok as usize;
             }
             np = keep;
@@ -218,6 +226,9 @@ pub fn draw_samples(
     }
 }
 
+/// Samples per batch of [`draw_samples`].
+const BATCH: usize = 128;
+
 /// CPU mirror of the `top_k` kernel: the sample indices of the best `k` samples (void ones
 /// excluded), best first. One pass that keeps the best `k` order keys sorted (insertion), so
 /// the usual case costs one comparison per sample.
@@ -225,6 +236,9 @@ pub fn top_k(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
     if k == 0 {
         out.clear();
         return;
+    }
+    if k <= SMALL_K {
+        return top_k_small(samples, k, out);
     }
     let mut best: Vec<u64> = Vec::with_capacity(k.min(samples.len()) + 1);
     for (i, s) in samples.iter().enumerate() {
@@ -243,6 +257,39 @@ pub fn top_k(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
     }
     out.clear();
     out.extend(best.iter().map(|&k| k as u32));
+}
+
+/// Largest `k` that [`top_k`] keeps in a fixed array.
+const SMALL_K: usize = 32;
+
+/// [`top_k`] for `k <= SMALL_K`: the best keys in a sorted array on the stack, a new one
+/// shifted in from the end (no allocation, no binary search; most samples cost one
+/// comparison with the k-th best).
+fn top_k_small(samples: &[Sample], k: usize, out: &mut Vec<u32>) {
+    let mut best = [u64::MAX; SMALL_K];
+    let mut len = 0;
+    for (i, s) in samples.iter().enumerate() {
+        if s.is_void() {
+            continue;
+        }
+        let key = order_key(s.key, i as u32);
+        if len == k {
+            if key >= best[k - 1] {
+                continue;
+            }
+        } else {
+            len += 1;
+        }
+        // shift the larger keys one place right (the last one drops out when full)
+        let mut j = len - 1;
+        while j > 0 && best[j - 1] > key {
+            best[j] = best[j - 1];
+            j -= 1;
+        }
+        best[j] = key;
+    }
+    out.clear();
+    out.extend(best[..len].iter().map(|&k| k as u32));
 }
 
 /// The ordered candidate lists of all robots, as the feasibility step reads them.

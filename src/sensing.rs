@@ -194,6 +194,18 @@ impl SweepList {
         });
     }
 
+    /// Appends the sweeps of `other` (their vertices after this list's): pushing paths into
+    /// lists of their own, in parallel, then appending them in order gives the list that
+    /// pushing them here one by one gives.
+    pub fn append(&mut self, other: &SweepList) {
+        let shift = self.points.len() as u32;
+        self.points.extend_from_slice(&other.points);
+        self.sweeps.extend(other.sweeps.iter().map(|s| Sweep {
+            first: s.first + shift,
+            ..*s
+        }));
+    }
+
     fn push_point(&mut self, first: usize, q: [i32; 2]) {
         let n = self.points.len() - first;
         if n > 0 && self.points[first + n - 1] == q {
@@ -303,18 +315,20 @@ pub fn sweep_cells(
         let (ay, by) = (a[1] as i64, b[1] as i64);
         let (ry0, ry1) = centre_range(ay.min(by) - m, ay.max(by) + m, usize::MAX >> 2);
         let (r_lo, r_hi) = (ry0.max(s.r0), ry1.min(s.r1));
+        let inv_dy = 1.0 / (by - ay) as f64;
+        let dx = (b[0] - a[0]) as f64;
         for r in r_lo..=r_hi {
             let yc = r as i64 * 256 + 128;
-            // the part of the segment within `m` of this row, on the x axis
+            // the part of the segment within `m` of this row, on the x axis (widened by one
+            // unit, more than the rounding of these products: the cells are tested exactly)
             let (xa, xb) = if a[1] == b[1] {
                 (a[0].min(b[0]) as i64, a[0].max(b[0]) as i64)
             } else {
-                let dy = (by - ay) as f64;
-                let dx = (b[0] - a[0]) as f64;
-                let t0 = ((yc - m - ay) as f64 / dy).clamp(0.0, 1.0);
-                let t1 = ((yc + m - ay) as f64 / dy).clamp(0.0, 1.0);
+                let t0 = ((yc - m - ay) as f64 * inv_dy).clamp(0.0, 1.0);
+                let t1 = ((yc + m - ay) as f64 * inv_dy).clamp(0.0, 1.0);
                 let (xa, xb) = (a[0] as f64 + dx * t0, a[0] as f64 + dx * t1);
-                (xa.min(xb).floor() as i64 - 1, xa.max(xb).ceil() as i64 + 1)
+                // truncation: the x coordinates of points on the grid are not negative
+                (xa.min(xb) as i64 - 1, xa.max(xb) as i64 + 2)
             };
             let (cx0, cx1) = centre_range(xa - m, xb + m, usize::MAX >> 2);
             let (c_lo, c_hi) = (cx0.max(s.c0), cx1.min(s.c1));
@@ -328,6 +342,20 @@ pub fn sweep_cells(
             }
         }
     }
+}
+
+/// The cells of every sweep of `list` ([`sweep_cells`]) into `out[j]` for sweep `j`, the sweeps
+/// in parallel (all CPU threads): the one place the CPU lists what each sweep saw, for the CPU
+/// backend's sensing, the looks and the detection shares.
+pub fn sweep_lists(width: usize, list: &SweepList, out: &mut Vec<Vec<u32>>) {
+    use rayon::prelude::*;
+    out.resize_with(list.sweeps.len(), Vec::new);
+    list.sweeps
+        .par_iter()
+        .zip(out.par_iter_mut())
+        .for_each_init(Vec::new, |seen, (s, cells)| {
+            sweep_cells(width, s, &list.points, seen, cells)
+        });
 }
 
 /// CPU mirror of the `scatter` kernel: for every sweep, every cell of its box, is any of its

@@ -11,9 +11,11 @@
 //! at most the smallest *largest* distance of any robot to the tile. That prunes the robots
 //! to a handful of candidates per tile, and each cell takes the exact argmin over them. The
 //! pruning is conservative (it never drops the true nearest robot), so the result is the
-//! brute-force result. On the CPU a first pass prunes for [`SUPER`] x [`SUPER`] super-tiles so
-//! that each tile only looks at the super-tile's candidates (cost ~ cells x candidates +
-//! robots x cells / SUPER^2 instead of cells x robots).
+//! brute-force result. On the CPU first passes prune for [`BLOCK`] x [`BLOCK`] blocks and
+//! [`SUPER`] x [`SUPER`] super-tiles, so that each tile only looks at its super-tile's
+//! candidates and each super-tile at its block's, and a tile with many candidates is labelled
+//! by quarters, each from its own (cost ~ cells x candidates + robots x cells / BLOCK^2
+//! instead of cells x robots).
 //!
 //! # The robot's own cell
 //! A discrete partition can give the cell a robot stands in to a neighbour (robot `i` at the
@@ -35,8 +37,10 @@ pub const OBSTACLE: i32 = -1;
 pub const NOBODY: i32 = -2;
 /// Tile side (cells) of the exact tiled search; also the GPU workgroup is TILE x TILE.
 pub const TILE: usize = 16;
-/// Super-tile side of the CPU's first pruning pass.
+/// Super-tile side of the CPU's pruning passes (and the rows of one parallel band).
 pub const SUPER: usize = 64;
+/// Block side of the CPU's first pruning pass (a multiple of [`SUPER`]).
+pub const BLOCK: usize = 4 * SUPER;
 
 /// Inclusive bounding box of cells, `r0..=r1` x `c0..=c1`; empty when `r0 > r1`.
 #[repr(C)]
@@ -166,12 +170,9 @@ pub fn rect_candidates(
 
 /// CPU mirror of the `label_tile` kernel: exact labels for the cells of one tile.
 /// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
-///
-/// The GPU compares 64-bit integers; here the same squared distances are computed in `f64`,
-/// which is exact for them (coordinates are integers below 2^25, so squares and their sum
-/// stay below 2^53) and lets the compiler vectorise the row loop. `candidates` is in
-/// ascending robot order, so a strict `<` keeps the lowest index on ties, as the GPU's
-/// `(distance, index)` comparison does.
+/// A tile with more than [`SPLIT`] candidates is labelled by quarters ([`QUARTER`] cells
+/// square), each from the candidates that can own one of its cells ([`rect_candidates`] once
+/// more): the same exact argmin over fewer robots. `scratch` holds a quarter's candidates.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
     grid: &Grid,
@@ -182,13 +183,52 @@ pub fn label_tile(
     out: &mut [i32],
     row0: usize,
     boxes: &mut [CellBox],
+    scratch: &mut Vec<u32>,
+) {
+    if candidates.len() <= SPLIT {
+        label_rect::<TILE>(grid, sites, candidates, tr0, tc0, out, row0, boxes);
+        return;
+    }
+    for qr0 in (tr0..(tr0 + TILE).min(grid.height)).step_by(QUARTER) {
+        for qc0 in (tc0..(tc0 + TILE).min(grid.width)).step_by(QUARTER) {
+            let qr1 = (qr0 + QUARTER).min(grid.height) - 1;
+            let qc1 = (qc0 + QUARTER).min(grid.width) - 1;
+            rect_candidates(qr0, qc0, qr1, qc1, sites, candidates, scratch);
+            label_rect::<QUARTER>(grid, sites, scratch, qr0, qc0, out, row0, boxes);
+        }
+    }
+}
+
+/// Candidates above which [`label_tile`] labels a tile by quarters.
+pub const SPLIT: usize = 2;
+/// Side of the quarters of a tile that [`label_tile`] labels apart.
+pub const QUARTER: usize = TILE / 2;
+
+/// Exact labels of the `S x S` cells from `(tr0, tc0)` (clipped to the grid) from
+/// `candidates`, and the owners' boxes grown to hold them.
+///
+/// The GPU compares 64-bit integers; here the same squared distances are computed in `f64`,
+/// which is exact for them (coordinates are integers below 2^25, so squares and their sum
+/// stay below 2^53) and lets the compiler vectorise the row loop. `candidates` is in
+/// ascending robot order, so a strict `<` keeps the lowest index on ties, as the GPU's
+/// `(distance, index)` comparison does.
+#[allow(clippy::too_many_arguments)]
+fn label_rect<const S: usize>(
+    grid: &Grid,
+    sites: &[[i32; 2]],
+    candidates: &[u32],
+    tr0: usize,
+    tc0: usize,
+    out: &mut [i32],
+    row0: usize,
+    boxes: &mut [CellBox],
 ) {
     let w = grid.width;
-    let tr1 = (tr0 + TILE).min(grid.height);
-    let tc1 = (tc0 + TILE).min(w);
+    let tr1 = (tr0 + S).min(grid.height);
+    let tc1 = (tc0 + S).min(w);
     let tw = tc1 - tc0;
     if candidates.len() == 1 {
-        // One robot can own this tile: no distances needed.
+        // One robot can own these cells: no distances needed.
         let s = candidates[0];
         let b = &mut boxes[s as usize];
         for r in tr0..tr1 {
@@ -209,20 +249,20 @@ pub fn label_tile(
         }
         return;
     }
-    let mut xs = [0f64; TILE];
+    let mut xs = [0f64; S];
     for (k, x) in xs.iter_mut().enumerate().take(tw) {
         *x = centre_fixed(tc0 + k) as f64;
     }
     for r in tr0..tr1 {
         let cy = centre_fixed(r) as f64;
-        let mut best = [f64::INFINITY; TILE];
-        let mut who = [0u32; TILE];
+        let mut best = [f64::INFINITY; S];
+        let mut who = [0u32; S];
         for &s in candidates {
             let site = sites[s as usize];
             let dy = cy - site[1] as f64;
             let dy2 = dy * dy;
             let sx = site[0] as f64;
-            for k in 0..TILE {
+            for k in 0..S {
                 let dx = xs[k] - sx;
                 let d = dx * dx + dy2;
                 let better = d < best[k];
@@ -258,7 +298,9 @@ pub fn label_tile(
 }
 
 /// Computes the labels of every cell for robots at fixed-point `sites` with home cells
-/// `homes` (row-major cell indices), on all CPU threads.
+/// `homes` (row-major cell indices), on all CPU threads. The candidates are pruned level by
+/// level: for [`BLOCK`]-square blocks from every robot, for [`SUPER`]-square super-tiles
+/// from their block's, for tiles from their super-tile's.
 pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) {
     let (w, h, n) = (grid.width, grid.height, sites.len());
     out.width = w;
@@ -272,18 +314,35 @@ pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut 
         .enumerate()
         .map(|(bi, rows)| {
             let mut boxes = vec![CellBox::EMPTY; n];
-            let (mut sup, mut cand) = (Vec::new(), Vec::new());
+            let (mut block, mut sup, mut cand, mut scratch) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let sr0 = bi * SUPER;
             let sr1 = (sr0 + SUPER).min(h) - 1;
+            let (br0, br1) = (sr0 / BLOCK * BLOCK, ((sr0 / BLOCK + 1) * BLOCK).min(h) - 1);
             for sc0 in (0..w).step_by(SUPER) {
+                if sc0 % BLOCK == 0 {
+                    let bc1 = (sc0 + BLOCK).min(w) - 1;
+                    rect_candidates(br0, sc0, br1, bc1, sites, &all, &mut block);
+                }
                 let sc1 = (sc0 + SUPER).min(w) - 1;
-                rect_candidates(sr0, sc0, sr1, sc1, sites, &all, &mut sup);
+                rect_candidates(sr0, sc0, sr1, sc1, sites, &block, &mut sup);
                 for tr0 in (sr0..=sr1).step_by(TILE) {
                     for tc0 in (sc0..=sc1).step_by(TILE) {
                         let tr1 = (tr0 + TILE).min(h) - 1;
                         let tc1 = (tc0 + TILE).min(w) - 1;
                         rect_candidates(tr0, tc0, tr1, tc1, sites, &sup, &mut cand);
-                        label_tile(grid, sites, &cand, tr0, tc0, rows, sr0, &mut boxes);
+                        let tile = (tr0, tc0);
+                        label_tile(
+                            grid,
+                            sites,
+                            &cand,
+                            tile.0,
+                            tile.1,
+                            rows,
+                            sr0,
+                            &mut boxes,
+                            &mut scratch,
+                        );
                     }
                 }
             }

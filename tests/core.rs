@@ -82,6 +82,29 @@ proptest! {
     }
 }
 
+/// Grids wider and taller than the CPU's pruning blocks (256 cells), crowded enough that most
+/// tiles have several candidates and are labelled by quarters: the labels are the brute-force
+/// ones and every box is exactly the bounding box of its robot's cells.
+#[test]
+fn labels_equal_brute_force_on_large_crowded_grids() {
+    for (seed, w, h, n) in [(5u64, 610, 300, 700), (6, 300, 530, 40), (7, 520, 520, 1)] {
+        let sc = random_scenario(seed, w, h, n, 0.15);
+        let lf = labels_of(&sc.grid, &sc.robots);
+        let mut expect = brute_force_labels(&sc.grid, &sc.robots);
+        for (i, hc) in homes_of(&sc.grid, &sc.robots).into_iter().enumerate() {
+            expect[hc as usize] = i as i32;
+        }
+        assert!(lf.label == expect, "seed {seed}: labels differ");
+        let mut boxes = vec![podsearch::voronoi::CellBox::EMPTY; n];
+        for (k, &l) in expect.iter().enumerate() {
+            if l >= 0 {
+                boxes[l as usize].add((k / w) as u32, (k % w) as u32);
+            }
+        }
+        assert_eq!(lf.boxes, boxes, "seed {seed}");
+    }
+}
+
 #[test]
 fn exact_ties_go_to_the_lowest_index() {
     let grid = Grid::new(11, 3);
@@ -454,7 +477,7 @@ fn top_k_is_the_sorted_prefix() {
             .map(|(i, s)| order_key(s.key, i as u32))
             .collect();
         all.sort();
-        for k in [1usize, 3, 16, 2000] {
+        for k in [1usize, 3, 16, 32, 33, 2000] {
             let mut got = Vec::new();
             top_k(&samples, k, &mut got);
             let expect: Vec<u32> = all.iter().take(k).map(|&x| x as u32).collect();

@@ -273,6 +273,8 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
             // random radii
             let beta = [0.2f32, 0.5, 0.01, 0.9, 1.0, 0.2][round];
             let mut list = podsearch::sensing::SweepList::default();
+            // odd rounds: each robot's sweep pushed into a list of its own, the lists appended
+            let mut parts = Vec::new();
             let mut reference = Vec::new();
             for k in 0..robots {
                 let r = [0.3, 0.5, 1.0, 2.0, 3.7, 9.0][(k + round) % 6];
@@ -283,10 +285,25 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
                 let s = list.sweeps.last().unwrap();
                 let pts = list.points[s.first as usize..(s.first + s.count) as usize].to_vec();
                 reference.push((pts, r2, beta));
+                let mut one = podsearch::sensing::SweepList::default();
+                one.push(path.iter().copied(), r2, w, h);
+                parts.push(one);
             }
+            let mut appended = podsearch::sensing::SweepList::default();
+            for part in &parts {
+                appended.append(part);
+            }
+            assert_eq!(appended, list, "appended lists equal one list");
             expect = brute_force_sensing(w, h, &expect, &reference);
+            // odd rounds: with the cells listed by the caller (the simulation's way)
+            let mut cells = Vec::new();
+            podsearch::sensing::sweep_lists(w, &list, &mut cells);
             for b in bs.iter_mut() {
-                b.sense(&list, beta).unwrap();
+                if round % 2 == 0 {
+                    b.sense(&list, beta).unwrap();
+                } else {
+                    b.sense_listed(&list, &cells, beta).unwrap();
+                }
             }
             maps.clear();
             for ((name, _), b) in all.iter().zip(bs.iter_mut()) {
@@ -305,6 +322,30 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
                 assert_eq!(&maps[0], m, "{}: block sums", all[k].0);
             }
         }
+    }
+}
+
+/// Cell lists that do not match the sweeps are refused, naming what is wrong, and the map is
+/// left as it was.
+#[test]
+fn sensing_with_wrong_cell_lists_is_refused() {
+    use podsearch::sensing::{radius2_fixed, SweepList};
+    let sc = scenarios().remove(0);
+    let (w, h) = (sc.grid.width, sc.grid.height);
+    let mut list = SweepList::default();
+    list.push([[1.5, 1.5], [3.5, 2.0]], radius2_fixed(1.0), w, h);
+    let mut b = podsearch::backend::CpuBackend::new();
+    b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap();
+    for (cells, what) in [
+        (vec![], "0 cell lists for 1 sweeps"),
+        (vec![vec![0], vec![1]], "2 cell lists for 1 sweeps"),
+        (vec![vec![(w * h) as u32]], "outside the"),
+    ] {
+        let err = b.sense_listed(&list, &cells, 0.5).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+        let mut map = Vec::new();
+        b.read_pod(&mut map).unwrap();
+        assert_eq!(map, sc.pod, "{what}: the map is unchanged");
     }
 }
 

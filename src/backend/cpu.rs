@@ -16,12 +16,15 @@ use rayon::prelude::*;
 pub struct CpuBackend {
     grid: Grid,
     pod: Vec<f32>,
-    counts: Vec<u32>,
     blocks: Vec<f32>,
     dirty: Vec<u32>,
     block_dirty: Vec<bool>,
     lists: Vec<Vec<u32>>,
-    touched: Vec<u32>,
+    /// [`Backend::sense_listed`]'s counting sort of the seen cells by mass block: each block's
+    /// first entry in `by_block`, a cursor per block, and the cells.
+    block_start: Vec<u32>,
+    cursor: Vec<u32>,
+    by_block: Vec<u32>,
     motion: Option<MotionRates>,
     /// The other buffer of the motion sub-steps (swapped with `pod`).
     scratch: Vec<f32>,
@@ -32,7 +35,14 @@ pub struct CpuBackend {
     dist: Vec<u32>,
     /// The rate goals' reused buffers.
     rate: RateScratch,
+    /// The candidates' robot order and their cells and values in that order.
+    order: Vec<u32>,
+    cand_cells: Vec<u32>,
+    cand_values: Vec<f32>,
 }
+
+/// Rows per band of the order in which [`Backend::candidates`] draws the robots.
+const ORDER_BAND: u32 = 32;
 
 impl CpuBackend {
     /// A CPU backend (allocates nothing until [`Backend::prepare`]).
@@ -77,7 +87,6 @@ impl Backend for CpuBackend {
     ) -> Result<()> {
         self.grid = grid.clone();
         self.pod = pod.to_vec();
-        self.counts = vec![0; grid.cells()];
         let nb = grid.cells().div_ceil(MASS_BLOCK);
         self.blocks = vec![0.0; nb];
         self.block_dirty = vec![false; nb];
@@ -155,16 +164,29 @@ impl Backend for CpuBackend {
     ) -> Result<()> {
         let n = ids.len();
         out.start(ids, params, k);
-        out.cells.resize(n * k, u32::MAX);
-        out.values.resize(n * k, f32::NAN);
+        // The robots in the order of their boxes (bands of rows, then columns), so that robots
+        // drawn one after another probe neighbouring memory; the results go back by index.
+        let order = &mut self.order;
+        order.clear();
+        order.extend(0..n as u32);
+        order.sort_unstable_by_key(|&i| {
+            let b = labels.boxes[i as usize];
+            (b.r0 / ORDER_BAND, b.c0, i)
+        });
+        let (cells, values) = (&mut self.cand_cells, &mut self.cand_values);
+        cells.clear();
+        cells.resize(n * k, u32::MAX);
+        values.clear();
+        values.resize(n * k, f32::NAN);
         let pod = &self.pod;
-        out.cells
+        cells
             .par_chunks_mut(k)
-            .zip(out.values.par_chunks_mut(k))
-            .enumerate()
+            .zip(values.par_chunks_mut(k))
+            .zip(order.par_iter())
             .for_each_init(
                 || (Vec::new(), Vec::new()),
-                |(samples, top), (i, (cells, values))| {
+                |(samples, top), ((cells, values), &i)| {
+                    let i = i as usize;
                     sampling::draw_samples(
                         &labels.label,
                         labels.width,
@@ -176,8 +198,6 @@ impl Backend for CpuBackend {
                         samples,
                     );
                     sampling::top_k(samples, k, top);
-                    cells.fill(u32::MAX);
-                    values.fill(f32::NAN);
                     for (j, &s) in top.iter().enumerate() {
                         let smp: Sample = samples[s as usize];
                         cells[j] = smp.cell;
@@ -185,6 +205,13 @@ impl Backend for CpuBackend {
                     }
                 },
             );
+        out.cells.resize(n * k, u32::MAX);
+        out.values.resize(n * k, f32::NAN);
+        for (pos, &i) in order.iter().enumerate() {
+            let (from, to) = (pos * k..(pos + 1) * k, i as usize * k..(i as usize + 1) * k);
+            out.cells[to.clone()].copy_from_slice(&cells[from.clone()]);
+            out.values[to].copy_from_slice(&values[from]);
+        }
         Ok(())
     }
 
@@ -209,35 +236,75 @@ impl Backend for CpuBackend {
     }
 
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()> {
-        let w = self.grid.width;
-        // each sweep's cells in parallel (each writes its own list), then the counts in order
-        self.lists.resize_with(list.sweeps.len(), Vec::new);
-        list.sweeps
-            .par_iter()
-            .zip(self.lists.par_iter_mut())
-            .for_each_init(Vec::new, |seen, (s, out)| {
-                sensing::sweep_cells(w, s, &list.points, seen, out)
-            });
-        self.touched.clear();
-        for cells in &self.lists[..list.sweeps.len()] {
-            for &i in cells {
-                let c = &mut self.counts[i as usize];
-                if *c == 0 {
-                    self.touched.push(i);
+        // each sweep's cells in parallel (each writes its own list)
+        let mut lists = std::mem::take(&mut self.lists);
+        sensing::sweep_lists(self.grid.width, list, &mut lists);
+        let done = self.sense_listed(list, &lists, beta);
+        self.lists = lists;
+        done
+    }
+
+    fn sense_listed(&mut self, list: &SweepList, cells: &[Vec<u32>], beta: f32) -> Result<()> {
+        if cells.len() != list.sweeps.len() {
+            return Err(Error::Usage(format!(
+                "sense_listed: {} cell lists for {} sweeps",
+                cells.len(),
+                list.sweeps.len()
+            )));
+        }
+        let n = self.pod.len();
+        if let Some(&i) = cells.iter().flatten().find(|&&i| i as usize >= n) {
+            return Err(Error::Usage(format!(
+                "sense_listed: cell {i} outside the {n} cells of the grid"
+            )));
+        }
+        // The seen cells by mass block (a counting sort), so that each block's cells are
+        // decayed and the block re-summed by one thread, in the block's own memory.
+        let nb = self.blocks.len();
+        let start = &mut self.block_start;
+        start.clear();
+        start.resize(nb + 1, 0);
+        for &i in cells.iter().flatten() {
+            start[i as usize / MASS_BLOCK + 1] += 1;
+        }
+        for b in 0..nb {
+            start[b + 1] += start[b];
+        }
+        let cursor = &mut self.cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&start[..nb]);
+        let by_block = &mut self.by_block;
+        by_block.resize(start[nb] as usize, 0);
+        for &i in cells.iter().flatten() {
+            let c = &mut cursor[i as usize / MASS_BLOCK];
+            by_block[*c as usize] = i;
+            *c += 1;
+        }
+        let (start, by_block) = (&self.block_start, &self.by_block);
+        self.pod
+            .par_chunks_mut(MASS_BLOCK)
+            .zip(self.blocks.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, (pod, sum))| {
+                let mine = &by_block[start[b] as usize..start[b + 1] as usize];
+                if mine.is_empty() {
+                    return;
                 }
-                *c += 1;
-            }
-        }
-        sensing::apply(&mut self.pod, &mut self.counts, &mut self.touched, beta);
-        self.dirty.clear();
-        for &i in &self.touched {
-            let b = i as usize / MASS_BLOCK;
-            if !self.block_dirty[b] {
-                self.block_dirty[b] = true;
-                self.dirty.push(b as u32);
-            }
-        }
-        self.resum_dirty();
+                let lo = b * MASS_BLOCK;
+                // k(c): the sweeps that saw cell c (each lists a cell once)
+                let mut k = [0u32; MASS_BLOCK];
+                for &i in mine {
+                    k[i as usize - lo] += 1;
+                }
+                for &i in mine {
+                    let j = i as usize - lo;
+                    if k[j] > 0 {
+                        pod[j] = sensing::decay(pod[j], beta, k[j]);
+                        k[j] = 0;
+                    }
+                }
+                *sum = sensing::block_sum(pod);
+            });
         Ok(())
     }
 

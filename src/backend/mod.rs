@@ -127,6 +127,15 @@ pub trait Backend: Send {
     /// ([`crate::sensing`]).
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()>;
 
+    /// [`Backend::sense`] when the caller has listed each sweep's cells already
+    /// (`cells[j]`: sweep `j`'s cells as [`crate::sensing::sweep_lists`] gives them): a
+    /// backend may use the lists instead of finding the cells again (the CPU does; the
+    /// default ignores them). The result is [`Backend::sense`]'s.
+    fn sense_listed(&mut self, list: &SweepList, cells: &[Vec<u32>], beta: f32) -> Result<()> {
+        let _ = cells;
+        self.sense(list, beta)
+    }
+
     /// Takes the motion model's rates ([`crate::motion`]), once after [`Backend::prepare`];
     /// on the GPU they stay resident.
     fn prepare_motion(&mut self, rates: &MotionRates) -> Result<()>;

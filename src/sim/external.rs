@@ -233,28 +233,20 @@ impl Simulation {
     /// Before the sweeps of `beta` are sensed (with [`Simulation::record_detection`]): adds to
     /// each sensing robot's raw detection (`robots[j]` is the active index of sweep `j`) its
     /// share of every cell it sees, `(m - m beta^k) / k` for a cell of map value `m` seen by
-    /// `k` sweeps, computed exactly as the backends decay it ([`sensing::decay`]). Returns the
-    /// cells each sweep saw ([`sensing::sweep_cells`]), for the looks.
-    pub(super) fn attribute(&mut self, robots: &[usize], beta: f32) -> Result<Vec<Vec<u32>>> {
+    /// `k` sweeps, computed exactly as the backends decay it ([`sensing::decay`]), from the
+    /// cells each sweep saw (the workspace's lists, [`sensing::sweep_lists`]).
+    pub(super) fn attribute(&mut self, robots: &[usize], beta: f32) -> Result<()> {
         let cells = self.config.grid.cells();
         let work = &mut self.work;
         self.backend.read_pod(&mut work.before)?;
         work.raw
             .resize(work.raw.len().max(self.state.robots.len()), 0.0);
         work.hits.resize(cells, 0);
-        let mut seen: Vec<Vec<u32>> = Vec::with_capacity(robots.len());
-        for s in &work.sweeps.sweeps {
-            sensing::sweep_cells(
-                self.config.grid.width,
-                s,
-                &work.sweeps.points,
-                &mut work.seen,
-                &mut work.seen_cells,
-            );
-            for &c in &work.seen_cells {
+        let seen = &work.seen;
+        for list in seen {
+            for &c in list {
                 work.hits[c as usize] += 1;
             }
-            seen.push(work.seen_cells.clone());
         }
         for (j, list) in seen.iter().enumerate() {
             let mut d = 0.0f64;
@@ -265,12 +257,12 @@ impl Simulation {
             work.raw[robots[j]] += d;
             work.sensed[robots[j]] = true;
         }
-        for list in &seen {
+        for list in seen {
             for &c in list {
                 work.hits[c as usize] = 0;
             }
         }
-        Ok(seen)
+        Ok(())
     }
 
     /// Each active robot's share of the detected fraction gained in the iteration just sensed

@@ -125,10 +125,10 @@ pub(crate) struct Workspace {
     homes: Vec<u32>,
     /// The map read back for strategies that read it whole.
     map: Vec<f32>,
-    /// Looks of this iteration ([`IterationRecord::looks`]), and the scratch that counts them.
+    /// Looks of this iteration ([`IterationRecord::looks`]), and the cells each sweep of the
+    /// group being sensed saw ([`crate::sensing::sweep_lists`]).
     looks: u64,
-    seen: Vec<bool>,
-    seen_cells: Vec<u32>,
+    seen: Vec<Vec<u32>>,
     /// Geodesic partition: each cell's steps from its robot.
     dist: Vec<u32>,
     /// Per active robot: true when it chooses a goal in this iteration.

@@ -132,9 +132,10 @@ impl Simulation {
         for g in 0..self.config.group_beta.len() {
             let beta = self.config.group_beta[g];
             let work = &mut self.work;
-            work.sweeps.clear();
             ids.clear();
             idx.clear();
+            // each sensing robot's points and radius, in partition order
+            let mut from: Vec<(&[[f64; 2]], u32)> = Vec::new();
             for (i, robot) in self.state.robots.iter().enumerate() {
                 let id = robot.id as usize;
                 if self.config.beta_group[id] != g {
@@ -146,25 +147,38 @@ impl Simulation {
                     (true, Some(Some(hop))) => (&hop.track, hop.steps.last()),
                     (true, _) => continue,
                 };
-                let r2 = self.config.radius2[id];
-                match self.config.params.sensing {
-                    SensingMode::Swept => work.sweeps.push(track.iter().copied(), r2, w, h),
-                    SensingMode::AtGoal => {
-                        let end = *end.expect("start at least");
-                        work.sweeps.push([end], r2, w, h)
-                    }
-                }
+                let points = match self.config.params.sensing {
+                    SensingMode::Swept => &track[..],
+                    SensingMode::AtGoal => std::slice::from_ref(end.expect("start at least")),
+                };
+                from.push((points, self.config.radius2[id]));
                 ids.push(robot.id);
                 idx.push(i);
             }
+            // the sweeps built in parallel, then put together in order
+            let parts: Vec<sensing::SweepList> = from
+                .par_iter()
+                .map(|&(points, r2)| {
+                    let mut one = sensing::SweepList::default();
+                    one.push(points.iter().copied(), r2, w, h);
+                    one
+                })
+                .collect();
+            drop(from);
+            work.sweeps.clear();
+            for part in &parts {
+                work.sweeps.append(part);
+            }
             if !work.sweeps.is_empty() {
-                // with detection recording, the cells each sweep sees are listed once, here
-                let seen = match work.detect {
-                    true => Some(self.attribute(&idx, beta)?),
-                    false => None,
-                };
-                self.backend.sense(&self.work.sweeps, beta)?;
-                self.count_looks(seen.as_deref());
+                // the cells each sweep sees, listed once (in parallel) for the looks, the
+                // detection shares and the CPU backend's sensing
+                sensing::sweep_lists(w, &work.sweeps, &mut work.seen);
+                if work.detect {
+                    self.attribute(&idx, beta)?;
+                }
+                let work = &mut self.work;
+                self.backend.sense_listed(&work.sweeps, &work.seen, beta)?;
+                self.count_looks();
                 self.detect_targets(g, &ids);
             }
         }
@@ -185,27 +199,12 @@ impl Simulation {
     }
 
     /// Adds the looks of the sweeps just sensed: the free cells each sweep saw, once per sweep
-    /// ([`sensing::sweep_cells`], the cells the backends decayed).
-    /// `seen`: the cells of each sweep when [`Simulation::attribute`] listed them already.
-    fn count_looks(&mut self, seen: Option<&[Vec<u32>]>) {
-        let w = self.config.grid.width;
+    /// (the lists [`sensing::sweep_lists`] made: the cells the backends decayed).
+    fn count_looks(&mut self) {
         let blocked = &self.config.grid.blocked;
-        let free = |cells: &[u32]| cells.iter().filter(|&&c| !blocked[c as usize]).count() as u64;
+        let free = |cells: &Vec<u32>| cells.iter().filter(|&&c| !blocked[c as usize]).count();
         let work = &mut self.work;
-        if let Some(seen) = seen {
-            work.looks += seen.iter().map(|cells| free(cells)).sum::<u64>();
-            return;
-        }
-        for s in &work.sweeps.sweeps {
-            sensing::sweep_cells(
-                w,
-                s,
-                &work.sweeps.points,
-                &mut work.seen,
-                &mut work.seen_cells,
-            );
-            work.looks += free(&work.seen_cells);
-        }
+        work.looks += work.seen.par_iter().map(free).sum::<usize>() as u64;
     }
 
     /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot `ids` of the
