@@ -98,10 +98,15 @@ impl NavField {
         self.rows = bx.rows();
         self.cols = bx.cols();
         let (vr, vc) = (self.rows + 1, self.vertex_cols());
-        // `dist` filled afresh for the new box: one sequential pass, cheaper than undoing the
-        // last search's marks one by one in memory an iteration has gone cold
-        self.queue.clear();
-        self.dist.clear();
+        // `dist` is UNREACHED except at the last search's vertices (its queue): undo those
+        // when they are few against the new box, else fill the box afresh (one sequential
+        // pass, cheaper than scattered writes to memory an iteration has gone cold)
+        if self.queue.len() * 4 < vr * vc {
+            self.reset();
+        } else {
+            self.queue.clear();
+            self.dist.clear();
+        }
         self.dist.resize(vr * vc, UNREACHED);
         self.dead.clear();
         let ow = self.cols + 2;

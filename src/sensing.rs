@@ -344,6 +344,9 @@ pub fn sweep_cells(
     }
 }
 
+/// Sweeps per parallel task of [`sweep_lists`] (fewer run on one thread).
+pub(crate) const SWEEPS_PER_TASK: usize = 16;
+
 /// The cells of every sweep of `list` ([`sweep_cells`]) into `out[j]` for sweep `j`, the sweeps
 /// in parallel (all CPU threads): the one place the CPU lists what each sweep saw, for the CPU
 /// backend's sensing, the looks and the detection shares.
@@ -353,6 +356,7 @@ pub fn sweep_lists(width: usize, list: &SweepList, out: &mut Vec<Vec<u32>>) {
     list.sweeps
         .par_iter()
         .zip(out.par_iter_mut())
+        .with_min_len(SWEEPS_PER_TASK)
         .for_each_init(Vec::new, |seen, (s, cells)| {
             sweep_cells(width, s, &list.points, seen, cells)
         });

@@ -116,6 +116,54 @@ fn exact_ties_go_to_the_lowest_index() {
     assert_eq!(lf.label[grid.index(1, 6)], 1);
 }
 
+/// One field reused robot after robot (boxes of every size, in both orders, early-stopped and
+/// whole searches, with and without dead marks) holds what a fresh field computes: the
+/// values, the outcome and the dead marks.
+#[test]
+fn a_reused_field_equals_a_fresh_one() {
+    for seed in [3u64, 4] {
+        let (w, h) = (70, 50);
+        let sc = random_scenario(seed, w, h, 9, 0.2);
+        let lf = labels_of(&sc.grid, &sc.robots);
+        let homes = homes_of(&sc.grid, &sc.robots);
+        let n = sc.robots.len();
+        let mut reused = NavField::default();
+        for round in 0..4 {
+            let order: Vec<usize> = match round % 2 {
+                0 => (0..n).collect(),
+                _ => (0..n).rev().collect(),
+            };
+            for i in order {
+                let cells: Vec<usize> = (0..lf.label.len())
+                    .filter(|&k| lf.label[k] == i as i32)
+                    .collect();
+                let cell = cells[(round * 131 + i * 17) % cells.len()];
+                let goal = (cell % w, cell / w);
+                let home = homes[i] as usize;
+                let stop = match round {
+                    3 => Stop::Never,
+                    _ => Stop::Robot(home / w, home % w),
+                };
+                let mut fresh = NavField::default();
+                for f in [&mut reused, &mut fresh] {
+                    f.prepare(&lf, i, lf.boxes[i]);
+                    if round == 2 {
+                        f.search(goal, stop);
+                        f.mark_dead();
+                    }
+                }
+                let (a, b) = (reused.search(goal, stop), fresh.search(goal, stop));
+                assert_eq!(a, b, "seed {seed} round {round} robot {i}");
+                assert_eq!(reused.to_grid(w, h), fresh.to_grid(w, h), "robot {i}");
+                assert_eq!(
+                    reused.is_dead(goal.0, goal.1),
+                    fresh.is_dead(goal.0, goal.1)
+                );
+            }
+        }
+    }
+}
+
 /// Fields for every robot, to a goal at a corner of a random cell of its region.
 fn fields_for(sc: &Scenario, lf: &LabelField, pick: u64) -> Vec<(usize, NavField)> {
     let w = sc.grid.width;

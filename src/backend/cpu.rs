@@ -41,6 +41,10 @@ pub struct CpuBackend {
     cand_values: Vec<f32>,
 }
 
+/// Seen cells below which [`Backend::sense_listed`] decays them on one thread (the parallel
+/// pass visits every block of the grid).
+const PARALLEL_CELLS: usize = 16 * 1024;
+
 /// Rows per band of the order in which [`Backend::candidates`] draws the robots.
 const ORDER_BAND: u32 = 32;
 
@@ -281,30 +285,42 @@ impl Backend for CpuBackend {
             *c += 1;
         }
         let (start, by_block) = (&self.block_start, &self.by_block);
-        self.pod
-            .par_chunks_mut(MASS_BLOCK)
-            .zip(self.blocks.par_iter_mut())
-            .enumerate()
-            .for_each(|(b, (pod, sum))| {
-                let mine = &by_block[start[b] as usize..start[b + 1] as usize];
-                if mine.is_empty() {
-                    return;
+        let one_block = |b: usize, pod: &mut [f32], sum: &mut f32| {
+            let mine = &by_block[start[b] as usize..start[b + 1] as usize];
+            if mine.is_empty() {
+                return;
+            }
+            let lo = b * MASS_BLOCK;
+            // k(c): the sweeps that saw cell c (each lists a cell once)
+            let mut k = [0u32; MASS_BLOCK];
+            for &i in mine {
+                k[i as usize - lo] += 1;
+            }
+            for &i in mine {
+                let j = i as usize - lo;
+                if k[j] > 0 {
+                    pod[j] = sensing::decay(pod[j], beta, k[j]);
+                    k[j] = 0;
                 }
-                let lo = b * MASS_BLOCK;
-                // k(c): the sweeps that saw cell c (each lists a cell once)
-                let mut k = [0u32; MASS_BLOCK];
-                for &i in mine {
-                    k[i as usize - lo] += 1;
+            }
+            *sum = sensing::block_sum(pod);
+        };
+        if by_block.len() < PARALLEL_CELLS {
+            // few cells: the blocks they fall in, on this thread
+            for b in 0..nb {
+                if start[b + 1] > start[b] {
+                    let pod = &mut self.pod[b * MASS_BLOCK..((b + 1) * MASS_BLOCK).min(n)];
+                    one_block(b, pod, &mut self.blocks[b]);
                 }
-                for &i in mine {
-                    let j = i as usize - lo;
-                    if k[j] > 0 {
-                        pod[j] = sensing::decay(pod[j], beta, k[j]);
-                        k[j] = 0;
-                    }
-                }
-                *sum = sensing::block_sum(pod);
-            });
+            }
+        } else {
+            self.pod
+                .par_chunks_mut(MASS_BLOCK)
+                .zip(self.blocks.par_iter_mut())
+                .enumerate()
+                .with_min_len(16)
+                .for_each(|(b, (pod, sum))| one_block(b, pod, sum));
+        }
         Ok(())
     }
 
@@ -360,5 +376,44 @@ impl Backend for CpuBackend {
         out.clear();
         out.extend_from_slice(&self.pod);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensing::{radius2_fixed, SweepList};
+
+    /// Both ways [`Backend::sense_listed`] decays (one thread below [`PARALLEL_CELLS`] seen
+    /// cells, all threads above) give what the GPU's loop structure gives: `scatter` (every
+    /// cell of every sweep's box) and `apply`, then the block sums of the whole map.
+    #[test]
+    fn sensing_on_one_thread_and_on_all_equals_scatter_and_apply() {
+        let (w, h) = (300, 200);
+        let grid = Grid::new(w, h);
+        let pod: Vec<f32> = (0..w * h).map(|i| 1.0 + (i % 97) as f32 * 0.25).collect();
+        for sweeps in [3usize, 400] {
+            let mut list = SweepList::default();
+            for k in 0..sweeps {
+                let (x, y) = ((k * 37 % w) as f64 + 0.3, (k * 53 % h) as f64 + 0.6);
+                let path = [[x, y], [(x + 9.5).min(w as f64), (y + 4.25).min(h as f64)]];
+                list.push(path, radius2_fixed(1.0 + (k % 4) as f64), w, h);
+            }
+            let mut b = CpuBackend::new();
+            b.prepare(&grid, &pod, sweeps, 8, 8).unwrap();
+            b.sense(&list, 0.3).unwrap();
+            let (mut got, mut blocks) = (Vec::new(), Vec::new());
+            b.read_pod(&mut got).unwrap();
+            b.mass_blocks(&mut blocks).unwrap();
+            let (mut expect, mut counts, mut touched) = (pod.clone(), vec![0; w * h], Vec::new());
+            sensing::scatter(w, &list.sweeps, &list.points, &mut counts, &mut touched);
+            let seen: usize = counts.iter().map(|&k| k as usize).sum();
+            assert_eq!(seen >= PARALLEL_CELLS, sweeps > 3, "{seen} cells seen");
+            sensing::apply(&mut expect, &mut counts, &mut touched, 0.3);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&expect), "{sweeps} sweeps: map");
+            let sums: Vec<f32> = expect.chunks(MASS_BLOCK).map(sensing::block_sum).collect();
+            assert_eq!(bits(&blocks), bits(&sums), "{sweeps} sweeps: block sums");
+        }
     }
 }

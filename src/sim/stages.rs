@@ -158,6 +158,7 @@ impl Simulation {
             // the sweeps built in parallel, then put together in order
             let parts: Vec<sensing::SweepList> = from
                 .par_iter()
+                .with_min_len(sensing::SWEEPS_PER_TASK)
                 .map(|&(points, r2)| {
                     let mut one = sensing::SweepList::default();
                     one.push(points.iter().copied(), r2, w, h);
@@ -204,7 +205,8 @@ impl Simulation {
         let blocked = &self.config.grid.blocked;
         let free = |cells: &Vec<u32>| cells.iter().filter(|&&c| !blocked[c as usize]).count();
         let work = &mut self.work;
-        work.looks += work.seen.par_iter().map(free).sum::<usize>() as u64;
+        let seen = work.seen.par_iter().with_min_len(sensing::SWEEPS_PER_TASK);
+        work.looks += seen.map(free).sum::<usize>() as u64;
     }
 
     /// Marks the hidden targets that the sweeps of `beta` group `g` (one per robot `ids` of the
