@@ -75,7 +75,6 @@ pub struct NavField {
     own: Vec<u8>,
     /// BFS queue; after a search it holds every vertex it reached.
     queue: Vec<u32>,
-    /// Vertices known to be in a component without the robot.
     /// Vertices known to be in a component without the robot; empty until the first
     /// [`NavField::mark_dead`] of the box (most boxes never need it).
     dead: Vec<u8>,
@@ -154,7 +153,8 @@ impl NavField {
         self.queue.clear();
     }
 
-    /// True when grid vertex `(col, row)` is known to be cut off from the robot.
+    /// True when grid vertex `(col, row)` is known to be cut off from the robot (false for a
+    /// vertex outside the box).
     pub fn is_dead(&self, col: usize, row: usize) -> bool {
         let v = (row - self.r0) * self.vertex_cols() + (col - self.c0);
         self.dead.get(v).is_some_and(|&d| d != 0)

@@ -15,8 +15,10 @@
 //!   read literally).
 //!
 //! Robots with different `beta` ([`crate::scenario::TeamParams`]) are sensed in groups of equal
-//! `beta`, in increasing order of `beta`, one [`crate::backend::Backend::sense`] call each, so
-//! the floating-point products happen in the same order on every backend.
+//! `beta`, in increasing order of `beta`, one [`crate::backend::Backend::sense_listed`] call
+//! each (the simulation lists each sweep's cells once, [`sweep_lists`], for the looks, the
+//! detection shares and the CPU backend), so the floating-point products happen in the same
+//! order on every backend.
 //!
 //! # Exact distances
 //! A path is handed to the backends as a [`Sweep`]: a polyline of fixed-point vertices
@@ -33,14 +35,16 @@
 //! exact integer points; control-law segments never come near that: each stays inside one
 //! cell) and a segment is only tested against the cells within its box widened by the radius.
 //!
-//! GPU twin: `shaders/sensing.wgsl`. Both sides work in two passes:
-//! 1. **scatter**: for every sweep add one to the hit count of each cell it saw (each cell
-//!    once per sweep). The GPU tests every cell of the sweep's box against the sweep's segments
-//!    ([`scatter`] is that loop); the CPU backend visits each segment's nearby rows and
-//!    columns instead ([`sweep_cells`]), the same set by the exact test.
-//! 2. **apply**: each hit cell is multiplied by `beta`, `k` times in a row ([`decay`]), and its
-//!    count is cleared. Results below `f32::MIN_POSITIVE` are flushed to zero on both sides
-//!    (GPUs may flush subnormals; this makes them all agree).
+//! GPU twin: `shaders/sensing.wgsl`. Both sides find, for every cell, the number `k` of sweeps
+//! that saw it, then multiply the cell by `beta`, `k` times in a row ([`decay`]); results below
+//! `f32::MIN_POSITIVE` are flushed to zero on both sides (GPUs may flush subnormals; this makes
+//! them all agree).
+//! * The GPU works in two passes: **scatter** tests every cell of each sweep's box against the
+//!   sweep's segments and adds one to the cell's hit count ([`scatter`] is that loop), then
+//!   **apply** decays each hit cell and clears its count ([`apply`]).
+//! * The CPU backend takes each sweep's cells from [`sweep_cells`] (it visits each segment's
+//!   nearby rows and columns: the same set by the exact test), groups them by mass block and
+//!   counts `k` per block, then decays and re-sums each block on one thread.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -319,15 +323,16 @@ pub fn sweep_cells(
         let dx = (b[0] - a[0]) as f64;
         for r in r_lo..=r_hi {
             let yc = r as i64 * 256 + 128;
-            // the part of the segment within `m` of this row, on the x axis (widened by one
-            // unit, more than the rounding of these products: the cells are tested exactly)
+            // the part of the segment within `m` of this row, on the x axis, widened to whole
+            // units: truncation minus one is below and truncation plus two above any x, of
+            // either sign, by far more than the rounding of these products (the cells in the
+            // range are tested exactly, so only a range that missed one could matter)
             let (xa, xb) = if a[1] == b[1] {
                 (a[0].min(b[0]) as i64, a[0].max(b[0]) as i64)
             } else {
                 let t0 = ((yc - m - ay) as f64 * inv_dy).clamp(0.0, 1.0);
                 let t1 = ((yc + m - ay) as f64 * inv_dy).clamp(0.0, 1.0);
                 let (xa, xb) = (a[0] as f64 + dx * t0, a[0] as f64 + dx * t1);
-                // truncation: the x coordinates of points on the grid are not negative
                 (xa.min(xb) as i64 - 1, xa.max(xb) as i64 + 2)
             };
             let (cx0, cx1) = centre_range(xa - m, xb + m, usize::MAX >> 2);
@@ -344,7 +349,8 @@ pub fn sweep_cells(
     }
 }
 
-/// Sweeps per parallel task of [`sweep_lists`] (fewer run on one thread).
+/// Sweeps per parallel task of the sensing stage's passes over sweeps ([`sweep_lists`], the
+/// simulation's building of the sweeps and counting of the looks; fewer run on one thread).
 pub(crate) const SWEEPS_PER_TASK: usize = 16;
 
 /// The cells of every sweep of `list` ([`sweep_cells`]) into `out[j]` for sweep `j`, the sweeps
@@ -401,8 +407,7 @@ pub fn decay(mut v: f32, beta: f32, k: u32) -> f32 {
 }
 
 /// CPU mirror of the `apply` kernel: decays the hit cells and clears their counts.
-/// The indices in `touched` stay (callers use them to find the changed blocks); clear it
-/// before the next [`scatter`].
+/// The indices in `touched` stay; clear it before the next [`scatter`].
 pub fn apply(pod: &mut [f32], counts: &mut [u32], touched: &mut [u32], beta: f32) {
     for &i in touched.iter() {
         let i = i as usize;

@@ -11,10 +11,10 @@
 //! at most the smallest *largest* distance of any robot to the tile. That prunes the robots
 //! to a handful of candidates per tile, and each cell takes the exact argmin over them. The
 //! pruning is conservative (it never drops the true nearest robot), so the result is the
-//! brute-force result. On the CPU first passes prune for [`BLOCK`] x [`BLOCK`] blocks and
+//! brute-force result. On the CPU first passes prune for 256 x 256 blocks and
 //! [`SUPER`] x [`SUPER`] super-tiles, so that each tile only looks at its super-tile's
 //! candidates and each super-tile at its block's, and a tile with many candidates is labelled
-//! by quarters, each from its own (cost ~ cells x candidates + robots x cells / BLOCK^2
+//! by quarters, each from its own (cost ~ cells x candidates + robots x cells / 256^2
 //! instead of cells x robots).
 //!
 //! # The robot's own cell
@@ -40,7 +40,7 @@ pub const TILE: usize = 16;
 /// Super-tile side of the CPU's pruning passes (and the rows of one parallel band).
 pub const SUPER: usize = 64;
 /// Block side of the CPU's first pruning pass (a multiple of [`SUPER`]).
-pub const BLOCK: usize = 4 * SUPER;
+pub(crate) const BLOCK: usize = 4 * SUPER;
 
 /// Inclusive bounding box of cells, `r0..=r1` x `c0..=c1`; empty when `r0 > r1`.
 #[repr(C)]
@@ -168,11 +168,13 @@ pub fn rect_candidates(
     );
 }
 
-/// CPU mirror of the `label_tile` kernel: exact labels for the cells of one tile.
+/// The CPU's counterpart of the `label_tile` kernel: exact labels for the cells of one tile
+/// from its `candidates` (ascending robot order), and the owners' `boxes` grown to hold them.
 /// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
-/// A tile with more than [`SPLIT`] candidates is labelled by quarters ([`QUARTER`] cells
-/// square), each from the candidates that can own one of its cells ([`rect_candidates`] once
-/// more): the same exact argmin over fewer robots. `scratch` holds a quarter's candidates.
+/// The kernel takes the argmin over the tile's candidates for every cell; here a tile with
+/// more than two candidates is labelled by 8 x 8 quarters, each from the candidates that can
+/// own one of its cells ([`rect_candidates`] once more): the same exact argmin, with the same
+/// ties, over fewer robots. `scratch` holds a quarter's candidates.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
     grid: &Grid,
@@ -200,9 +202,9 @@ pub fn label_tile(
 }
 
 /// Candidates above which [`label_tile`] labels a tile by quarters.
-pub const SPLIT: usize = 2;
+pub(crate) const SPLIT: usize = 2;
 /// Side of the quarters of a tile that [`label_tile`] labels apart.
-pub const QUARTER: usize = TILE / 2;
+pub(crate) const QUARTER: usize = TILE / 2;
 
 /// Exact labels of the `S x S` cells from `(tr0, tc0)` (clipped to the grid) from
 /// `candidates`, and the owners' boxes grown to hold them.
@@ -331,13 +333,12 @@ pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut 
                         let tr1 = (tr0 + TILE).min(h) - 1;
                         let tc1 = (tc0 + TILE).min(w) - 1;
                         rect_candidates(tr0, tc0, tr1, tc1, sites, &sup, &mut cand);
-                        let tile = (tr0, tc0);
                         label_tile(
                             grid,
                             sites,
                             &cand,
-                            tile.0,
-                            tile.1,
+                            tr0,
+                            tc0,
                             rows,
                             sr0,
                             &mut boxes,

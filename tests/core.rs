@@ -87,6 +87,20 @@ proptest! {
 /// ones and every box is exactly the bounding box of its robot's cells.
 #[test]
 fn labels_equal_brute_force_on_large_crowded_grids() {
+    // robots on a lattice of cell centres 10 cells apart (the centres midway between two or
+    // four of them are exactly equidistant), numbered against the lattice's order, so that the
+    // ties go through the quarters and the block pass
+    let (w, h) = (330, 290);
+    let lattice: Vec<[f64; 2]> = (0..29)
+        .flat_map(|i| (0..33).map(move |j| [325.5 - (10 * j) as f64, (10 * i) as f64 + 5.5]))
+        .collect();
+    let grid = Grid::new(w, h);
+    let lf = labels_of(&grid, &lattice);
+    let mut expect = brute_force_labels(&grid, &lattice);
+    for (i, hc) in homes_of(&grid, &lattice).into_iter().enumerate() {
+        expect[hc as usize] = i as i32;
+    }
+    assert!(lf.label == expect, "lattice: labels differ");
     for (seed, w, h, n) in [(5u64, 610, 300, 700), (6, 300, 530, 40), (7, 520, 520, 1)] {
         let sc = random_scenario(seed, w, h, n, 0.15);
         let lf = labels_of(&sc.grid, &sc.robots);
@@ -155,10 +169,13 @@ fn a_reused_field_equals_a_fresh_one() {
                 let (a, b) = (reused.search(goal, stop), fresh.search(goal, stop));
                 assert_eq!(a, b, "seed {seed} round {round} robot {i}");
                 assert_eq!(reused.to_grid(w, h), fresh.to_grid(w, h), "robot {i}");
-                assert_eq!(
-                    reused.is_dead(goal.0, goal.1),
-                    fresh.is_dead(goal.0, goal.1)
-                );
+                let bx = lf.boxes[i];
+                for row in bx.r0 as usize..=bx.r1 as usize + 1 {
+                    for col in bx.c0 as usize..=bx.c1 as usize + 1 {
+                        let dead = (reused.is_dead(col, row), fresh.is_dead(col, row));
+                        assert_eq!(dead.0, dead.1, "robot {i}: vertex ({col}, {row})");
+                    }
+                }
             }
         }
     }

@@ -273,7 +273,7 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
             // random radii
             let beta = [0.2f32, 0.5, 0.01, 0.9, 1.0, 0.2][round];
             let mut list = podsearch::sensing::SweepList::default();
-            // odd rounds: each robot's sweep pushed into a list of its own, the lists appended
+            // each robot's sweep also pushed into a list of its own, the lists appended
             let mut parts = Vec::new();
             let mut reference = Vec::new();
             for k in 0..robots {
@@ -326,7 +326,8 @@ fn sensing_and_mass_are_bit_identical_and_equal_brute_force() {
 }
 
 /// Cell lists that do not match the sweeps are refused, naming what is wrong, and the map is
-/// left as it was.
+/// left as it was: a wrong number of lists on every backend, a cell off the grid on the CPU
+/// (the only backend that reads the lists).
 #[test]
 fn sensing_with_wrong_cell_lists_is_refused() {
     use podsearch::sensing::{radius2_fixed, SweepList};
@@ -334,18 +335,23 @@ fn sensing_with_wrong_cell_lists_is_refused() {
     let (w, h) = (sc.grid.width, sc.grid.height);
     let mut list = SweepList::default();
     list.push([[1.5, 1.5], [3.5, 2.0]], radius2_fixed(1.0), w, h);
-    let mut b = podsearch::backend::CpuBackend::new();
-    b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap();
-    for (cells, what) in [
-        (vec![], "0 cell lists for 1 sweeps"),
-        (vec![vec![0], vec![1]], "2 cell lists for 1 sweeps"),
-        (vec![vec![(w * h) as u32]], "outside the"),
-    ] {
-        let err = b.sense_listed(&list, &cells, 0.5).unwrap_err().to_string();
-        assert!(err.contains(what), "{err}");
-        let mut map = Vec::new();
-        b.read_pod(&mut map).unwrap();
-        assert_eq!(map, sc.pod, "{what}: the map is unchanged");
+    for (name, make) in backends() {
+        let mut b = make();
+        b.prepare(&sc.grid, &sc.pod, 4, 8, 8).unwrap();
+        let mut cases = vec![
+            (vec![], "0 cell lists for 1 sweeps"),
+            (vec![vec![0], vec![1]], "2 cell lists for 1 sweeps"),
+        ];
+        if name == "cpu" {
+            cases.push((vec![vec![(w * h) as u32]], "outside the"));
+        }
+        for (cells, what) in cases {
+            let err = b.sense_listed(&list, &cells, 0.5).unwrap_err().to_string();
+            assert!(err.contains(what), "{name}: {err}");
+            let mut map = Vec::new();
+            b.read_pod(&mut map).unwrap();
+            assert_eq!(map, sc.pod, "{name}, {what}: the map is unchanged");
+        }
     }
 }
 

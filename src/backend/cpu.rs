@@ -17,8 +17,6 @@ pub struct CpuBackend {
     grid: Grid,
     pod: Vec<f32>,
     blocks: Vec<f32>,
-    dirty: Vec<u32>,
-    block_dirty: Vec<bool>,
     lists: Vec<Vec<u32>>,
     /// [`Backend::sense_listed`]'s counting sort of the seen cells by mass block: each block's
     /// first entry in `by_block`, a cursor per block, and the cells.
@@ -45,6 +43,9 @@ pub struct CpuBackend {
 /// pass visits every block of the grid).
 const PARALLEL_CELLS: usize = 16 * 1024;
 
+/// Mass blocks per parallel task of [`Backend::sense_listed`].
+const BLOCKS_PER_TASK: usize = 16;
+
 /// Rows per band of the order in which [`Backend::candidates`] draws the robots.
 const ORDER_BAND: u32 = 32;
 
@@ -54,22 +55,13 @@ impl CpuBackend {
         Self::default()
     }
 
-    /// Re-sums the blocks listed in `dirty`, in parallel (each writes its own entry), and
-    /// clears their dirty flags.
-    fn resum_dirty(&mut self) {
+    /// Re-sums every block, in parallel (each writes its own entry).
+    fn resum_all(&mut self) {
         let pod = &self.pod;
-        let sums: Vec<f32> = self
-            .dirty
-            .par_iter()
-            .map(|&b| {
-                let lo = b as usize * MASS_BLOCK;
-                sensing::block_sum(&pod[lo..(lo + MASS_BLOCK).min(pod.len())])
-            })
-            .collect();
-        for (&b, v) in self.dirty.iter().zip(sums) {
-            self.blocks[b as usize] = v;
-            self.block_dirty[b as usize] = false;
-        }
+        self.blocks.par_iter_mut().enumerate().for_each(|(b, sum)| {
+            let lo = b * MASS_BLOCK;
+            *sum = sensing::block_sum(&pod[lo..(lo + MASS_BLOCK).min(pod.len())]);
+        });
     }
 }
 
@@ -93,9 +85,7 @@ impl Backend for CpuBackend {
         self.pod = pod.to_vec();
         let nb = grid.cells().div_ceil(MASS_BLOCK);
         self.blocks = vec![0.0; nb];
-        self.block_dirty = vec![false; nb];
-        self.dirty = (0..nb as u32).collect();
-        self.resum_dirty();
+        self.resum_all();
         self.motion = None;
         self.stale = false;
         self.dist.clear();
@@ -249,13 +239,7 @@ impl Backend for CpuBackend {
     }
 
     fn sense_listed(&mut self, list: &SweepList, cells: &[Vec<u32>], beta: f32) -> Result<()> {
-        if cells.len() != list.sweeps.len() {
-            return Err(Error::Usage(format!(
-                "sense_listed: {} cell lists for {} sweeps",
-                cells.len(),
-                list.sweeps.len()
-            )));
-        }
+        super::check_cell_lists(list, cells)?;
         let n = self.pod.len();
         if let Some(&i) = cells.iter().flatten().find(|&&i| i as usize >= n) {
             return Err(Error::Usage(format!(
@@ -318,7 +302,7 @@ impl Backend for CpuBackend {
                 .par_chunks_mut(MASS_BLOCK)
                 .zip(self.blocks.par_iter_mut())
                 .enumerate()
-                .with_min_len(16)
+                .with_min_len(BLOCKS_PER_TASK)
                 .for_each(|(b, (pod, sum))| one_block(b, pod, sum));
         }
         Ok(())
@@ -362,9 +346,7 @@ impl Backend for CpuBackend {
 
     fn mass_blocks(&mut self, out: &mut Vec<f32>) -> Result<()> {
         if self.stale {
-            self.dirty.clear();
-            self.dirty.extend(0..self.blocks.len() as u32);
-            self.resum_dirty();
+            self.resum_all();
             self.stale = false;
         }
         out.clear();

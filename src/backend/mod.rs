@@ -127,12 +127,14 @@ pub trait Backend: Send {
     /// ([`crate::sensing`]).
     fn sense(&mut self, list: &SweepList, beta: f32) -> Result<()>;
 
-    /// [`Backend::sense`] when the caller has listed each sweep's cells already
-    /// (`cells[j]`: sweep `j`'s cells as [`crate::sensing::sweep_lists`] gives them): a
-    /// backend may use the lists instead of finding the cells again (the CPU does; the
-    /// default ignores them). The result is [`Backend::sense`]'s.
+    /// [`Backend::sense`] when the caller has listed each sweep's cells already: `cells[j]`
+    /// must be sweep `j`'s cells, each once, as [`crate::sensing::sweep_lists`] gives them;
+    /// then the result is [`Backend::sense`]'s. A backend may use the lists instead of finding
+    /// the cells again (the CPU does, and decays what it is given; the default ignores them).
+    /// A number of lists other than the number of sweeps is an error on every backend, as is
+    /// (on the CPU) a cell outside the grid; nothing changes then.
     fn sense_listed(&mut self, list: &SweepList, cells: &[Vec<u32>], beta: f32) -> Result<()> {
-        let _ = cells;
+        check_cell_lists(list, cells)?;
         self.sense(list, beta)
     }
 
@@ -296,6 +298,18 @@ pub fn create_for(
             Ok(Box::new(CpuBackend::new()))
         }
     }
+}
+
+/// The error of [`Backend::sense_listed`] for lists that cannot be the sweeps' (their number).
+pub(crate) fn check_cell_lists(list: &SweepList, cells: &[Vec<u32>]) -> Result<()> {
+    if cells.len() != list.sweeps.len() {
+        return Err(Error::Usage(format!(
+            "sense_listed: {} cell lists for {} sweeps",
+            cells.len(),
+            list.sweeps.len()
+        )));
+    }
+    Ok(())
 }
 
 /// Checks that `labels` is a partition of `grid`'s size.

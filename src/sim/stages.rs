@@ -165,7 +165,6 @@ impl Simulation {
                     one
                 })
                 .collect();
-            drop(from);
             work.sweeps.clear();
             for part in &parts {
                 work.sweeps.append(part);
