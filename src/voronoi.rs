@@ -301,7 +301,7 @@ fn label_rect<const S: usize>(
 
 /// Computes the labels of every cell for robots at fixed-point `sites` with home cells
 /// `homes` (row-major cell indices), on all CPU threads. The candidates are pruned level by
-/// level: for [`BLOCK`]-square blocks from every robot, for [`SUPER`]-square super-tiles
+/// level: for 256-square blocks (`BLOCK`) from every robot, for [`SUPER`]-square super-tiles
 /// from their block's, for tiles from their super-tile's.
 pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) {
     let (w, h, n) = (grid.width, grid.height, sites.len());

@@ -294,6 +294,10 @@ fn ends(dir: &Path) -> Vec<(u32, u32, [f64; 2])> {
     last.into_iter().map(|((i, r), p)| (i, r, p)).collect()
 }
 
+/// A stranger floods the swarm's keys from before the agents start until the run ends (junk
+/// under robots' keys, hellos with bytes, robots that do not exist): the run completes with
+/// every agent equal to the world. (Junk under robot 2's packet key once counted as its hello:
+/// the swarm started before robot 2's agent subscribed, and that agent never saw the start.)
 #[test]
 fn garbage_on_the_swarm_keys_is_dropped() {
     use podsearch::cli::swarm::bus::{Endpoints, From, Inbox};
@@ -368,6 +372,8 @@ fn garbage_on_the_swarm_keys_is_dropped() {
             let _ = stranger.put(&format!("robot/0/report/{}", t + 1000), junk.clone());
             let _ = stranger.put(&format!("robot/2/packet/{t}"), junk.clone());
             let _ = stranger.put("robot/x/hello", junk);
+            // a hello with bytes is no hello: it must not make robot 1 look alive
+            let _ = stranger.put("robot/1/hello", vec![1; 1 + (state % 7) as usize]);
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
@@ -375,7 +381,13 @@ fn garbage_on_the_swarm_keys_is_dropped() {
     ok(&o, "swarm with a stranger");
     let m = json(&out.join("metrics.json"));
     assert_eq!(m["iterations_done"], 25);
-    assert_eq!(m["comm"]["agents_equal_to_world"], 4, "{}", m["comm"]);
+    assert_eq!(
+        m["comm"]["agents_equal_to_world"],
+        4,
+        "{}\n{}",
+        m["comm"],
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]

@@ -33,10 +33,6 @@ pub struct CpuBackend {
     dist: Vec<u32>,
     /// The rate goals' reused buffers.
     rate: RateScratch,
-    /// The candidates' robot order and their cells and values in that order.
-    order: Vec<u32>,
-    cand_cells: Vec<u32>,
-    cand_values: Vec<f32>,
 }
 
 /// Seen cells below which [`Backend::sense_listed`] decays them on one thread (the parallel
@@ -45,9 +41,6 @@ const PARALLEL_CELLS: usize = 16 * 1024;
 
 /// Mass blocks per parallel task of [`Backend::sense_listed`].
 const BLOCKS_PER_TASK: usize = 16;
-
-/// Rows per band of the order in which [`Backend::candidates`] draws the robots.
-const ORDER_BAND: u32 = 32;
 
 impl CpuBackend {
     /// A CPU backend (allocates nothing until [`Backend::prepare`]).
@@ -158,29 +151,16 @@ impl Backend for CpuBackend {
     ) -> Result<()> {
         let n = ids.len();
         out.start(ids, params, k);
-        // The robots in the order of their boxes (bands of rows, then columns), so that robots
-        // drawn one after another probe neighbouring memory; the results go back by index.
-        let order = &mut self.order;
-        order.clear();
-        order.extend(0..n as u32);
-        order.sort_unstable_by_key(|&i| {
-            let b = labels.boxes[i as usize];
-            (b.r0 / ORDER_BAND, b.c0, i)
-        });
-        let (cells, values) = (&mut self.cand_cells, &mut self.cand_values);
-        cells.clear();
-        cells.resize(n * k, u32::MAX);
-        values.clear();
-        values.resize(n * k, f32::NAN);
+        out.cells.resize(n * k, u32::MAX);
+        out.values.resize(n * k, f32::NAN);
         let pod = &self.pod;
-        cells
+        out.cells
             .par_chunks_mut(k)
-            .zip(values.par_chunks_mut(k))
-            .zip(order.par_iter())
+            .zip(out.values.par_chunks_mut(k))
+            .enumerate()
             .for_each_init(
                 || (Vec::new(), Vec::new()),
-                |(samples, top), ((cells, values), &i)| {
-                    let i = i as usize;
+                |(samples, top), (i, (cells, values))| {
                     sampling::draw_samples(
                         &labels.label,
                         labels.width,
@@ -192,6 +172,8 @@ impl Backend for CpuBackend {
                         samples,
                     );
                     sampling::top_k(samples, k, top);
+                    cells.fill(u32::MAX);
+                    values.fill(f32::NAN);
                     for (j, &s) in top.iter().enumerate() {
                         let smp: Sample = samples[s as usize];
                         cells[j] = smp.cell;
@@ -199,13 +181,6 @@ impl Backend for CpuBackend {
                     }
                 },
             );
-        out.cells.resize(n * k, u32::MAX);
-        out.values.resize(n * k, f32::NAN);
-        for (pos, &i) in order.iter().enumerate() {
-            let (from, to) = (pos * k..(pos + 1) * k, i as usize * k..(i as usize + 1) * k);
-            out.cells[to.clone()].copy_from_slice(&cells[from.clone()]);
-            out.values[to].copy_from_slice(&values[from]);
-        }
         Ok(())
     }
 
@@ -241,18 +216,19 @@ impl Backend for CpuBackend {
     fn sense_listed(&mut self, list: &SweepList, cells: &[Vec<u32>], beta: f32) -> Result<()> {
         super::check_cell_lists(list, cells)?;
         let n = self.pod.len();
-        if let Some(&i) = cells.iter().flatten().find(|&&i| i as usize >= n) {
-            return Err(Error::Usage(format!(
-                "sense_listed: cell {i} outside the {n} cells of the grid"
-            )));
-        }
         // The seen cells by mass block (a counting sort), so that each block's cells are
-        // decayed and the block re-summed by one thread, in the block's own memory.
+        // decayed and the block re-summed by one thread, in the block's own memory. The
+        // counting pass also refuses a cell off the grid, before anything changes.
         let nb = self.blocks.len();
         let start = &mut self.block_start;
         start.clear();
         start.resize(nb + 1, 0);
         for &i in cells.iter().flatten() {
+            if i as usize >= n {
+                return Err(Error::Usage(format!(
+                    "sense_listed: cell {i} outside the {n} cells of the grid"
+                )));
+            }
             start[i as usize / MASS_BLOCK + 1] += 1;
         }
         for b in 0..nb {

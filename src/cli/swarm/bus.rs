@@ -171,9 +171,12 @@ pub struct Inbox {
     robots: usize,
     timeout: Duration,
     alive: Arc<AtomicBool>,
-    /// When each robot's agent, and the swarm (last entry), was last heard (any message;
-    /// `None`: never), set as messages arrive, on Zenoh's threads: a busy or flooded loop
-    /// never takes a robot whose heartbeats are queued for gone.
+    /// When each robot's agent, and the swarm (last entry), last said hello (an empty
+    /// payload on its hello key; `None`: never), set as messages arrive, on Zenoh's threads:
+    /// a busy or flooded loop never takes a robot whose heartbeats are queued for gone. Other
+    /// keys are no sign of life: a stranger's bytes under `robot/2/packet/0` before robot 2's
+    /// agent subscribed once made the swarm start without it (that agent then waited for a
+    /// start that had come and gone).
     heard: Arc<std::sync::Mutex<Vec<Option<Instant>>>>,
     /// Robots taken for gone: silent for `timeout` after they were heard.
     pub lost: Vec<bool>,
@@ -231,14 +234,16 @@ impl Inbox {
             .declare_subscriber(format!("{prefix}/**"))
             .callback(move |s| {
                 let key = s.key_expr().as_str().to_string();
-                if let Some(k) = key.strip_prefix(&p).and_then(|r| parse_key(r, robots)) {
-                    let slot = match k.sender() {
+                let bytes = s.payload().to_bytes().into_owned();
+                let hello = key.strip_prefix(&p).and_then(|r| parse_key(r, robots));
+                if let (Some(Key::Hello(from)), true) = (hello, bytes.is_empty()) {
+                    let slot = match from {
                         From::Robot(id) => id as usize,
                         _ => robots,
                     };
                     h.lock().expect("heard")[slot] = Some(Instant::now());
                 }
-                let _ = tx.send((key, s.payload().to_bytes().into_owned()));
+                let _ = tx.send((key, bytes));
             })
             .wait()
             .map_err(|e| bad("subscribing", e))?;
@@ -421,6 +426,7 @@ impl Inbox {
             }
             Key::Count(_, t) => window(t) && json::<Count>(bytes).is_some(),
             Key::Final(_) => json::<Final>(bytes).is_some(),
+            Key::Hello(_) => bytes.is_empty(),
             _ => true,
         }
     }
