@@ -13,9 +13,10 @@
 //! pruning is conservative (it never drops the true nearest robot), so the result is the
 //! brute-force result. On the CPU first passes prune for 256 x 256 blocks and
 //! [`SUPER`] x [`SUPER`] super-tiles, so that each tile only looks at its super-tile's
-//! candidates and each super-tile at its block's, and a tile with many candidates is labelled
-//! by quarters, each from its own (cost ~ cells x candidates + robots x cells / 256^2
-//! instead of cells x robots).
+//! candidates and each super-tile at its block's, a tile or quarter drops the candidates that
+//! its nearest one beats on all of its cells ([`drop_dominated`]), and a tile with many
+//! candidates is labelled by quarters, each from its own (cost ~ cells x candidates + robots
+//! x cells / 256^2 instead of cells x robots).
 //!
 //! # The robot's own cell
 //! A discrete partition can give the cell a robot stands in to a neighbour (robot `i` at the
@@ -168,13 +169,55 @@ pub fn rect_candidates(
     );
 }
 
+/// Drops from `cands` (ascending robot order, kept) every robot that one candidate beats on
+/// every cell of the rectangle `rows r0..=r1, cols c0..=c1`: such a robot owns none of its
+/// cells, so the argmin over what is left is the same, ties included. The one tested against
+/// is the candidate with the smallest largest distance to the rectangle (the lowest index
+/// among equals), most often the owner of every cell. A squared distance difference
+/// `|c - s'|^2 - |c - s|^2` is affine in the cell centre `c`, so its sign on the four corner
+/// centres bounds it on all of them: `s` beats `s'` everywhere when it is positive at every
+/// corner, or non-negative at every corner and `s` is the lower index (exact integers).
+pub fn drop_dominated(
+    r0: usize,
+    c0: usize,
+    r1: usize,
+    c1: usize,
+    sites: &[[i32; 2]],
+    cands: &mut Vec<u32>,
+) {
+    if cands.len() < 2 {
+        return;
+    }
+    let mut best = (u64::MAX, 0u32);
+    for &s in cands.iter() {
+        let far = rect_dist2(r0, c0, r1, c1, sites[s as usize]).1;
+        if far < best.0 {
+            best = (far, s);
+        }
+    }
+    let top = best.1;
+    let corners = [(r0, c0), (r0, c1), (r1, c0), (r1, c1)];
+    let near = corners.map(|(r, c)| dist2(r, c, sites[top as usize]));
+    cands.retain(|&s| {
+        if s == top {
+            return true;
+        }
+        let site = sites[s as usize];
+        let beaten = corners.iter().zip(&near).all(|(&(r, c), &d)| {
+            let e = dist2(r, c, site);
+            d < e || (d == e && top < s)
+        });
+        !beaten
+    });
+}
+
 /// The CPU's counterpart of the `label_tile` kernel: exact labels for the cells of one tile
 /// from its `candidates` (ascending robot order), and the owners' `boxes` grown to hold them.
 /// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
 /// The kernel takes the argmin over the tile's candidates for every cell; here a tile with
 /// more than two candidates is labelled by 8 x 8 quarters, each from the candidates that can
-/// own one of its cells ([`rect_candidates`] once more): the same exact argmin, with the same
-/// ties, over fewer robots. `scratch` holds a quarter's candidates.
+/// own one of its cells ([`rect_candidates`] once more, then [`drop_dominated`]): the same
+/// exact argmin, with the same ties, over fewer robots. `scratch` holds a quarter's candidates.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
     grid: &Grid,
@@ -196,6 +239,7 @@ pub fn label_tile(
             let qr1 = (qr0 + QUARTER).min(grid.height) - 1;
             let qc1 = (qc0 + QUARTER).min(grid.width) - 1;
             rect_candidates(qr0, qc0, qr1, qc1, sites, candidates, scratch);
+            drop_dominated(qr0, qc0, qr1, qc1, sites, scratch);
             label_rect::<QUARTER>(grid, sites, scratch, qr0, qc0, out, row0, boxes);
         }
     }
@@ -333,6 +377,7 @@ pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut 
                         let tr1 = (tr0 + TILE).min(h) - 1;
                         let tc1 = (tc0 + TILE).min(w) - 1;
                         rect_candidates(tr0, tc0, tr1, tc1, sites, &sup, &mut cand);
+                        drop_dominated(tr0, tc0, tr1, tc1, sites, &mut cand);
                         label_tile(
                             grid,
                             sites,
