@@ -94,7 +94,7 @@ pub(crate) fn floor(x: f64) -> f64 {
     }
 }
 
-/// `x.round()` (halves away from zero) by [`floor`].
+/// `x.round()` (halves away from zero) by `floor`.
 #[inline(always)]
 pub fn round(x: f64) -> f64 {
     if x >= 0.0 {

@@ -140,7 +140,7 @@ fn prefetch<T>(v: &[T], i: usize) {
 }
 
 /// All `N` samples of one robot, in sample order: the same result as [`draw_sample`] for each
-/// `s`, computed in batches of [`BATCH`] samples, one attempt of every pending sample of the
+/// `s`, computed in batches of `BATCH` samples, one attempt of every pending sample of the
 /// batch at a time, so that their memory probes (labels, then the map) are independent loads
 /// that the processor overlaps instead of one latency after another. An even attempt draws
 /// eight Philox counters per call and keeps words 2-3 for the sample's odd attempt.

@@ -14,7 +14,7 @@
 //! brute-force result. On the CPU first passes prune for 256 x 256 blocks and
 //! [`SUPER`] x [`SUPER`] super-tiles, so that each tile only looks at its super-tile's
 //! candidates and each super-tile at its block's, a tile or quarter drops the candidates that
-//! its nearest one beats on all of its cells ([`drop_dominated`]), and a tile with many
+//! its nearest one beats on all of its cells (`drop_dominated`), and a tile with many
 //! candidates is labelled by quarters, each from its own (cost ~ cells x candidates + robots
 //! x cells / 256^2 instead of cells x robots).
 //!
@@ -177,7 +177,7 @@ pub fn rect_candidates(
 /// `|c - s'|^2 - |c - s|^2` is affine in the cell centre `c`, so its sign on the four corner
 /// centres bounds it on all of them: `s` beats `s'` everywhere when it is positive at every
 /// corner, or non-negative at every corner and `s` is the lower index (exact integers).
-pub fn drop_dominated(
+pub(crate) fn drop_dominated(
     r0: usize,
     c0: usize,
     r1: usize,
@@ -216,7 +216,7 @@ pub fn drop_dominated(
 /// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
 /// The kernel takes the argmin over the tile's candidates for every cell; here a tile with
 /// more than two candidates is labelled by 8 x 8 quarters, each from the candidates that can
-/// own one of its cells ([`rect_candidates`] once more, then [`drop_dominated`]): the same
+/// own one of its cells ([`rect_candidates`] once more, then `drop_dominated`): the same
 /// exact argmin, with the same ties, over fewer robots. `scratch` holds a quarter's candidates.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
@@ -412,5 +412,77 @@ pub fn apply_homes(width: usize, homes: &[u32], out: &mut LabelField) {
         out.label[hcell as usize] = i as i32;
         let (r, c) = (hcell as usize / width, hcell as usize % width);
         out.boxes[i].add(r as u32, c as u32);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::drop_dominated;
+    use crate::grid::{to_fixed, FIXED_SCALE};
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, ..ProptestConfig::default() })]
+        /// `drop_dominated` keeps exactly the candidates that beat its nearest one (smallest
+        /// largest distance to the rectangle, lowest index on ties) on at least one cell of
+        /// the rectangle, and that one: brute force over every cell. With `ties`, the sites
+        /// lie on a half-cell lattice and about half of them mirror an earlier one across a
+        /// row or column of cell centres inside the rectangle, so that whole rows or columns
+        /// of cells are exactly equidistant from two candidates.
+        #[test]
+        fn dominated_candidates_are_those_beaten_on_every_cell(
+            seed in 0u64..1_000_000, r0 in 0usize..20, c0 in 0usize..20, hr in 0usize..12,
+            hc in 0usize..12, n in 1usize..9, ties in proptest::bool::ANY,
+        ) {
+            let mut state = seed;
+            let mut next = || {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                (state >> 33) as f64 / (1u64 << 31) as f64
+            };
+            let (r1, c1) = (r0 + hr, c0 + hc);
+            let mut positions: Vec<[f64; 2]> = Vec::new();
+            for i in 0..n {
+                let (x, y) = (next() * 40.0, next() * 40.0);
+                let p = if !ties {
+                    [x, y]
+                } else if i > 0 && next() < 0.5 {
+                    // a mirror of an earlier site across a line of cell centres
+                    let q = positions[(next() * i as f64) as usize];
+                    if next() < 0.5 {
+                        let c = c0 + (next() * (hc + 1) as f64) as usize;
+                        [2.0 * (c as f64 + 0.5) - q[0], q[1]]
+                    } else {
+                        let r = r0 + (next() * (hr + 1) as f64) as usize;
+                        [q[0], 2.0 * (r as f64 + 0.5) - q[1]]
+                    }
+                } else {
+                    [(x * 2.0).floor() / 2.0, (y * 2.0).floor() / 2.0]
+                };
+                positions.push(p);
+            }
+            let sites: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
+            let cands: Vec<u32> = (0..n as u32).filter(|_| next() < 0.8).collect();
+            let d = |r: usize, c: usize, s: u32| {
+                let [x, y] = sites[s as usize].map(|v| v as f64 / FIXED_SCALE);
+                (c as f64 + 0.5 - x).powi(2) + (r as f64 + 0.5 - y).powi(2)
+            };
+            let cells: Vec<(usize, usize)> =
+                (r0..=r1).flat_map(|r| (c0..=c1).map(move |c| (r, c))).collect();
+            let far = |s: u32| cells.iter().map(|&(r, c)| d(r, c, s)).fold(0.0, f64::max);
+            let mut expect = cands.clone();
+            let nearest = cands
+                .iter()
+                .min_by(|&&a, &&b| far(a).partial_cmp(&far(b)).unwrap().then(a.cmp(&b)));
+            if let Some(&top) = nearest {
+                expect.retain(|&s| {
+                    s == top || cells.iter().any(|&(r, c)| (d(r, c, s), s) < (d(r, c, top), top))
+                });
+            }
+            let mut got = cands.clone();
+            drop_dominated(r0, c0, r1, c1, &sites, &mut got);
+            prop_assert_eq!(got, expect);
+        }
     }
 }

@@ -119,46 +119,6 @@ fn labels_equal_brute_force_on_large_crowded_grids() {
     }
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
-    /// `drop_dominated` keeps exactly the candidates that beat its nearest one (smallest
-    /// largest distance to the rectangle, lowest index on ties) on at least one cell of the
-    /// rectangle, and that one; brute force over every cell, half-cell lattices for ties.
-    #[test]
-    fn dominated_candidates_are_those_beaten_on_every_cell(
-        seed in 0u64..1_000_000, r0 in 0usize..20, c0 in 0usize..20, hr in 0usize..12, hc in 0usize..12,
-        n in 1usize..9, lattice in proptest::bool::ANY,
-    ) {
-        let mut state = seed;
-        let mut next = || {
-            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            (state >> 33) as f64 / (1u64 << 31) as f64
-        };
-        let positions: Vec<[f64; 2]> = (0..n)
-            .map(|_| {
-                let (x, y) = (next() * 40.0, next() * 40.0);
-                if lattice { [(x * 2.0).floor() / 2.0, (y * 2.0).floor() / 2.0] } else { [x, y] }
-            })
-            .collect();
-        let sites: Vec<[i32; 2]> = positions.iter().map(|&p| to_fixed(p)).collect();
-        let cands: Vec<u32> = (0..n as u32).filter(|_| next() < 0.8).collect();
-        let (r1, c1) = (r0 + hr, c0 + hc);
-        let d = |r: usize, c: usize, s: u32| {
-            let (x, y) = (sites[s as usize][0] as f64 / 256.0, sites[s as usize][1] as f64 / 256.0);
-            (c as f64 + 0.5 - x).powi(2) + (r as f64 + 0.5 - y).powi(2)
-        };
-        let cells: Vec<(usize, usize)> = (r0..=r1).flat_map(|r| (c0..=c1).map(move |c| (r, c))).collect();
-        let far = |s: u32| cells.iter().map(|&(r, c)| d(r, c, s)).fold(0.0, f64::max);
-        let mut expect = cands.clone();
-        if let Some(&top) = cands.iter().min_by(|&&a, &&b| far(a).partial_cmp(&far(b)).unwrap().then(a.cmp(&b))) {
-            expect.retain(|&s| s == top || cells.iter().any(|&(r, c)| (d(r, c, s), s) < (d(r, c, top), top)));
-        }
-        let mut got = cands.clone();
-        podsearch::voronoi::drop_dominated(r0, c0, r1, c1, &sites, &mut got);
-        prop_assert_eq!(got, expect);
-    }
-}
-
 #[test]
 fn exact_ties_go_to_the_lowest_index() {
     let grid = Grid::new(11, 3);

@@ -294,8 +294,9 @@ fn ends(dir: &Path) -> Vec<(u32, u32, [f64; 2])> {
     last.into_iter().map(|((i, r), p)| (i, r, p)).collect()
 }
 
-/// A stranger floods the swarm's keys from before the agents start until the run ends (junk
-/// under robots' keys, hellos with bytes, robots that do not exist): the run completes with
+/// A stranger floods the swarm's keys from as soon as the swarm's router accepts it (most
+/// often before the agents subscribe) until the run ends (junk under robots' keys, hellos and
+/// ends with bytes, robots that do not exist, settle rounds far ahead): the run completes with
 /// every agent equal to the world. (Junk under robot 2's packet key once counted as its hello:
 /// the swarm started before robot 2's agent subscribed, and that agent never saw the start.)
 #[test]
@@ -374,6 +375,10 @@ fn garbage_on_the_swarm_keys_is_dropped() {
             let _ = stranger.put("robot/x/hello", junk);
             // a hello with bytes is no hello: it must not make robot 1 look alive
             let _ = stranger.put("robot/1/hello", vec![1; 1 + (state % 7) as usize]);
+            // the swarm's words with bytes, and rounds far ahead: none may crowd out or
+            // replace the real settle round and end
+            let _ = stranger.put("swarm/end", vec![2; 1 + (state % 5) as usize]);
+            let _ = stranger.put(&format!("swarm/round/{}", t + 1000), Vec::new());
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }

@@ -148,7 +148,7 @@ fn block(radius: f64) -> (usize, usize) {
 /// [`Lawnmower`]: the waypoints (cells) of `D_me` for a sensor of radius `radius` that sense
 /// every cell of `D_me` when the robot stops at each ([`crate::sensing::SensingMode::AtGoal`];
 /// a swept path through them senses more). The region's box is cut into strips of `2a + 1`
-/// rows, `(a, b)` the largest block a sensor covers whole ([`block`]); in each strip's middle
+/// rows, `(a, b)` the largest block a sensor covers whole (`block`); in each strip's middle
 /// row every run of own cells gets waypoints `2b + 1` cells apart, from its first cell to its
 /// last. Cells that no waypoint covers (beside obstacles and the region's border) become
 /// waypoints themselves, in their strip. Strips are visited in decreasing prior mass `pod`

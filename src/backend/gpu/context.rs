@@ -37,7 +37,7 @@ pub(super) fn gpu_err(e: impl std::fmt::Display) -> Error {
 impl GpuContext {
     /// Creates a device on the adapter chosen by `WGPU_ADAPTER_NAME` (a substring of the
     /// adapter name, case-insensitive) or else the default adapter, among the backends that
-    /// `WGPU_BACKEND` allows — by default Vulkan, Metal and DX12 only ([`exact_backends`]).
+    /// `WGPU_BACKEND` allows — by default Vulkan, Metal and DX12 only (`exact_backends`).
     /// Requests the adapter's own limits.
     pub fn new() -> Result<Self> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();

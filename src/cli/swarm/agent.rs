@@ -350,20 +350,16 @@ impl Onboard {
         )?;
         let step = self.links.latency + self.config.params.dt;
         let mut last = iterations.checked_sub(1);
-        let mut round = 0;
         loop {
             let what = format!("robot {id}: the swarm's next settle round");
             self.inbox
                 .wait(&what, true, Duration::MAX, |i| i.has_control())?;
+            // the next round or the end, never another round ([`bus::Inbox::control`])
             let c = self.inbox.control().expect("waited for it");
-            if c != Control::End && c != Control::Round(round + 1) {
-                continue; // not the next round: somebody else's words
-            }
             if let Some(k) = last {
                 self.take_packets(k)?;
             }
             let Control::Round(r) = c else { break };
-            round = r;
             // the same sum, in the same order, as the rounds of one process
             self.now += step;
             self.deliver(self.now);

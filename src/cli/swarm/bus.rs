@@ -153,7 +153,7 @@ pub struct Endpoints {
     pub connect: Vec<String>,
 }
 
-/// Control messages from the swarm, in the order they came.
+/// Control messages from the swarm, in the order the swarm sends them ([`Inbox::control`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Control {
     /// Settle round `r`.
@@ -192,8 +192,13 @@ pub struct Inbox {
     pub counts: BTreeMap<(u32, u32), Vec<u8>>,
     /// Finals by robot.
     pub finals: BTreeMap<u32, Vec<u8>>,
-    /// The swarm's control messages not yet taken.
-    control: std::collections::VecDeque<Control>,
+    /// Settle rounds announced and not yet taken: only the [`WINDOW`] rounds after the last
+    /// one taken, each once, so that no flood of other round numbers crowds the next one out.
+    rounds: std::collections::BTreeSet<u32>,
+    /// The last settle round taken (0: none).
+    round: u32,
+    /// The swarm said there are no more rounds.
+    ended: bool,
     /// Messages under the prefix that were not understood.
     pub junk: u64,
 }
@@ -254,6 +259,9 @@ impl Inbox {
             From::Observer => None,
         };
         let (s, a) = (session.clone(), Arc::clone(&alive));
+        // The heartbeat starts only once the subscriber is declared (Zenoh sends declarations
+        // ahead of data on a link): whoever hears this hello can count on this process hearing
+        // what it publishes next. The swarm's one `swarm/start` relies on it.
         if let Some(hello) = hello {
             std::thread::spawn(move || {
                 while a.load(Ordering::SeqCst) {
@@ -286,7 +294,9 @@ impl Inbox {
             packets: BTreeMap::new(),
             counts: BTreeMap::new(),
             finals: BTreeMap::new(),
-            control: Default::default(),
+            rounds: Default::default(),
+            round: 0,
+            ended: false,
             junk: 0,
         })
     }
@@ -324,12 +334,19 @@ impl Inbox {
 
     /// Whether a control message from the swarm is waiting.
     pub fn has_control(&self) -> bool {
-        !self.control.is_empty()
+        self.rounds.contains(&(self.round + 1)) || self.ended
     }
 
-    /// The next control message from the swarm, if one came.
+    /// The next control message from the swarm, if one came: the round after the last one
+    /// taken, else the end (the swarm ends after its last round, so a round it announced comes
+    /// first whatever the order of arrival).
     pub fn control(&mut self) -> Option<Control> {
-        self.control.pop_front()
+        if self.rounds.remove(&(self.round + 1)) {
+            self.round += 1;
+            Some(Control::Round(self.round))
+        } else {
+            self.ended.then_some(Control::End)
+        }
     }
 
     /// Whether the swarm process was heard within the timeout.
@@ -395,15 +412,12 @@ impl Inbox {
                 self.acked = self.acked.max(Some(t));
                 true
             }
-            Key::Round(r) if self.control.len() < KEPT_PER_ROBOT => {
-                self.control.push_back(Control::Round(r));
+            Key::Round(r) if r > self.round && r - self.round <= WINDOW => self.rounds.insert(r),
+            Key::Round(_) => false,
+            Key::End => {
+                self.ended = true;
                 true
             }
-            Key::End if self.control.len() < KEPT_PER_ROBOT => {
-                self.control.push_back(Control::End);
-                true
-            }
-            Key::Round(_) | Key::End => false,
         };
         self.junk += !taken as u64;
     }
@@ -426,8 +440,8 @@ impl Inbox {
             }
             Key::Count(_, t) => window(t) && json::<Count>(bytes).is_some(),
             Key::Final(_) => json::<Final>(bytes).is_some(),
-            Key::Hello(_) => bytes.is_empty(),
-            _ => true,
+            // hellos and the swarm's words are empty
+            Key::Hello(_) | Key::Start | Key::Ack(_) | Key::Round(_) | Key::End => bytes.is_empty(),
         }
     }
 
