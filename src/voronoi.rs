@@ -11,12 +11,12 @@
 //! at most the smallest *largest* distance of any robot to the tile. That prunes the robots
 //! to a handful of candidates per tile, and each cell takes the exact argmin over them. The
 //! pruning is conservative (it never drops the true nearest robot), so the result is the
-//! brute-force result. On the CPU first passes prune for 256 x 256 blocks and
+//! brute-force result. On the CPU first passes prune for `BLOCK`-square blocks and
 //! [`SUPER`] x [`SUPER`] super-tiles, so that each tile only looks at its super-tile's
 //! candidates and each super-tile at its block's, a tile or quarter drops the candidates that
 //! its nearest one beats on all of its cells (`drop_dominated`), and a tile with many
 //! candidates is labelled by quarters, each from its own (cost ~ cells x candidates + robots
-//! x cells / 256^2 instead of cells x robots).
+//! x cells / `BLOCK`^2 instead of cells x robots).
 //!
 //! # The robot's own cell
 //! A discrete partition can give the cell a robot stands in to a neighbour (robot `i` at the
@@ -173,10 +173,13 @@ pub fn rect_candidates(
 /// every cell of the rectangle `rows r0..=r1, cols c0..=c1`: such a robot owns none of its
 /// cells, so the argmin over what is left is the same, ties included. The one tested against
 /// is the candidate with the smallest largest distance to the rectangle (the lowest index
-/// among equals), most often the owner of every cell. A squared distance difference
-/// `|c - s'|^2 - |c - s|^2` is affine in the cell centre `c`, so its sign on the four corner
-/// centres bounds it on all of them: `s` beats `s'` everywhere when it is positive at every
-/// corner, or non-negative at every corner and `s` is the lower index (exact integers).
+/// among equals), most often the owner of every cell; it is found again here, among the few
+/// candidates left, rather than tracked in [`rect_candidates`] over all it is given (that
+/// measured 2 M more instructions in a 3-iteration run of `synthetic-1000-1024`). A squared
+/// distance difference `|c - s'|^2 - |c - s|^2` is affine in the cell centre `c`, so its sign
+/// on the four corner centres bounds it on all of them: `s` beats `s'` everywhere when it is
+/// positive at every corner, or non-negative at every corner and `s` is the lower index
+/// (exact integers).
 pub(crate) fn drop_dominated(
     r0: usize,
     c0: usize,
@@ -215,9 +218,10 @@ pub(crate) fn drop_dominated(
 /// from its `candidates` (ascending robot order), and the owners' `boxes` grown to hold them.
 /// `out` is the tile's rows of the label array (row stride `grid.width`, first row `row0`).
 /// The kernel takes the argmin over the tile's candidates for every cell; here a tile with
-/// more than two candidates is labelled by 8 x 8 quarters, each from the candidates that can
-/// own one of its cells ([`rect_candidates`] once more, then `drop_dominated`): the same
-/// exact argmin, with the same ties, over fewer robots. `scratch` holds a quarter's candidates.
+/// more than `SPLIT` candidates is labelled by `QUARTER`-square quarters, each from those
+/// that can own one of its cells ([`rect_candidates`] once more, then `drop_dominated`): the
+/// same exact argmin, with the same ties, over fewer robots. `scratch` holds a quarter's
+/// candidates.
 #[allow(clippy::too_many_arguments)]
 pub fn label_tile(
     grid: &Grid,
@@ -345,7 +349,7 @@ fn label_rect<const S: usize>(
 
 /// Computes the labels of every cell for robots at fixed-point `sites` with home cells
 /// `homes` (row-major cell indices), on all CPU threads. The candidates are pruned level by
-/// level: for 256-square blocks (`BLOCK`) from every robot, for [`SUPER`]-square super-tiles
+/// level: for `BLOCK`-square blocks from every robot, for [`SUPER`]-square super-tiles
 /// from their block's, for tiles from their super-tile's.
 pub fn compute_labels(grid: &Grid, sites: &[[i32; 2]], homes: &[u32], out: &mut LabelField) {
     let (w, h, n) = (grid.width, grid.height, sites.len());
