@@ -418,7 +418,18 @@ fn exit_with_suggestion(e: clap::Error) -> ! {
             }
         }
     }
-    e.exit()
+    // clap's own exit ignores a failed write (`--help > /dev/full` would exit 0)
+    let code = e.exit_code();
+    if let Err(w) = e.print() {
+        let to = if e.use_stderr() {
+            "<stderr>"
+        } else {
+            "<stdout>"
+        };
+        eprintln!("error: {to}: {w}");
+        std::process::exit(1);
+    }
+    std::process::exit(code)
 }
 
 /// The name nearest to `bad` by edit distance, if at most two edits and fewer than its length.
@@ -459,7 +470,7 @@ struct RunArgs {
     resume: Option<PathBuf>,
     /// Write a checkpoint every K iterations (a run stopped by SIGINT/SIGTERM writes one
     /// anyway).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     checkpoint_every: Option<u32>,
     /// Most bytes `trajectories.csv` may take (checked against an estimate before running).
     #[arg(long, value_name = "BYTES", default_value_t = 16u64 << 30)]

@@ -1133,6 +1133,9 @@ fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
             "search.samples=2.5",
             "search.samples=2.5: must be an integer",
         ),
+        // the same number written two ways is one value
+        ("search.beta=0.5,0.50", "value 0.50 given twice"),
+        ("search.beta=0.5,5e-1", "value 5e-1 given twice"),
     ] {
         let fresh = dir.path().join("bad");
         let e = fails(&compare(

@@ -588,6 +588,19 @@ fn missing_unknown_and_unsearchable_inputs_get_one_clear_line() {
         &GOOD.replace("sensing_radius = 1.0\n", ""),
         &["field `search.sensing_radius`: missing"],
     );
+    // a missing table of the top level is named alone (not after the key or table that
+    // happens to stand at the start of the file), whether or not the file starts with a table
+    for table in ["grid", "pod", "robots", "search"] {
+        let start = GOOD.find(&format!("[{table}]\n")).unwrap();
+        let end = GOOD[start + 1..]
+            .find("\n[")
+            .map_or(GOOD.len(), |i| start + 1 + i + 1);
+        let without = format!("{}{}", &GOOD[..start], &GOOD[end..]);
+        let field = format!("field `{table}`: missing");
+        expect_error(&without, &[&field, "s.toml"]);
+        expect_error(&format!("name = \"x\"\n{without}"), &[&field]);
+        expect_error(without.trim_start(), &[&field]);
+    }
     // an unknown key: the nearest key and every key of the table
     expect_error(
         &GOOD.replace("iterations = 3", "iteration = 3"),

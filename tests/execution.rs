@@ -350,3 +350,38 @@ fn observe_and_drive_are_refused_in_async_execution() {
     assert!(e.contains("asynchronous"), "{e}");
     sim.step().unwrap();
 }
+
+/// A map searched down to no mass: the run goes on, and a checkpoint taken after that resumes
+/// (the scenario's rule that a map must have mass to search holds for its starting map, not
+/// for the checkpoint's) and ends as the uninterrupted run does.
+#[test]
+fn a_run_searched_down_to_no_mass_resumes_like_the_uninterrupted_one() {
+    let mut sc = common::random_scenario(11, 10, 10, 4, 0.0);
+    sc.set("beta", Value::Float(1e-9)).unwrap();
+    for (name, make) in common::backends("execution") {
+        let mut full = Simulation::with_backend(&sc, make()).unwrap();
+        full.run(40, |_| {}).unwrap();
+        let empty = full
+            .history()
+            .iter()
+            .position(|r| r.mass == 0.0)
+            .expect("the map runs out of mass within 40 iterations");
+        let at = empty + 2;
+        assert!(at < 40, "{name}: room to resume after the mass is gone");
+        let mut part = Simulation::with_backend(&sc, make()).unwrap();
+        part.run(at, |_| {}).unwrap();
+        let ck = part.checkpoint().unwrap();
+        assert_eq!(part.history().last().unwrap().mass, 0.0, "{name}");
+        let mut resumed = Simulation::resume(&sc, make(), &ck).unwrap();
+        resumed.run(40 - at, |_| {}).unwrap();
+        let mut expect = history_json(&full);
+        expect.drain(..at);
+        assert_eq!(history_json(&resumed), expect, "{name}");
+        assert_eq!(resumed.pod().unwrap(), full.pod().unwrap(), "{name}");
+    }
+    // the scenario's own map must still have mass
+    let mut bare = sc.clone();
+    bare.pod.iter_mut().for_each(|v| *v = 0.0);
+    let e = Simulation::new(&bare).err().expect("refused").to_string();
+    assert!(e.contains("no probability mass"), "{e}");
+}

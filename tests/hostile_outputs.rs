@@ -531,6 +531,31 @@ fn with_address_limit(cmd: &mut Command, bytes: u64) -> Output {
     cmd.env_remove("PODSEARCH_MEMORY_LIMIT").output().unwrap()
 }
 
+/// `run SC --out OUT` on the CPU, without figures.
+fn run_cmd(sc: &Path, out: &Path) -> Command {
+    let mut c = bin();
+    c.args([
+        "run",
+        s(sc),
+        "--backend",
+        "cpu",
+        "--no-figures",
+        "--out",
+        s(out),
+    ]);
+    c
+}
+
+/// [`run_cmd`], run.
+fn run_cpu(sc: &Path, out: &Path) -> Output {
+    run_cmd(sc, out).output().unwrap()
+}
+
+/// [`run_cmd`] under an address space of `bytes`.
+fn run_with_address_limit(sc: &Path, out: &Path, bytes: u64) -> Output {
+    with_address_limit(&mut run_cmd(sc, out), bytes)
+}
+
 #[test]
 fn memory_admission_counts_the_address_space_limit() {
     let dir = tempfile::tempdir().unwrap();
@@ -551,17 +576,7 @@ fn memory_admission_counts_the_address_space_limit() {
         .unwrap();
     ok(&o);
     assert!(String::from_utf8_lossy(&o.stderr).contains("note: not loaded"));
-    let o = with_address_limit(
-        bin().args([
-            "run",
-            s(&sc),
-            "--backend",
-            "cpu",
-            "--out",
-            s(&dir.path().join("o")),
-        ]),
-        3_000_000_000,
-    );
+    let o = run_with_address_limit(&sc, &dir.path().join("o"), 3_000_000_000);
     let e = fails(&o);
     assert!(e.contains("needs about") && e.contains("available"), "{e}");
 }
@@ -745,4 +760,99 @@ fn pooled_target_times_equal_the_expanded_list() {
             }
         }
     }
+}
+
+/// A run's earlier files are checked before any goes: an input kept in the output folder under
+/// a name a run writes (the scenario as `run.json`, a POD map as `final_pod.npy`) is refused,
+/// and so is a directory under such a name, with the earlier run intact.
+#[test]
+fn a_fresh_run_checks_the_earlier_runs_files_before_removing_any() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small(dir.path());
+    let out = dir.path().join("o");
+    ok(&run_cpu(&sc, &out));
+    // the scenario under the manifest's name
+    std::fs::copy(&sc, out.join("run.json")).unwrap();
+    // a scenario whose POD map is the earlier run's final map
+    let next = dir.path().join("next.toml");
+    let text = SMALL.replace(
+        "gaussians = [{ x = 8.0, y = 8.0, sigma = 2.0, weight = 1.0 }]\nfloor = 0.01",
+        "file = \"o/final_pod.npy\"",
+    );
+    assert!(
+        text.contains("final_pod.npy"),
+        "SMALL has the gaussian line"
+    );
+    std::fs::write(&next, text).unwrap();
+    let before = snapshot(dir.path());
+    for scenario in [out.join("run.json"), next] {
+        let o = run_cpu(&scenario, &out);
+        let e = fails(&o);
+        assert!(e.contains("is an input of this command"), "{e}");
+        assert_eq!(snapshot(dir.path()), before, "{}", scenario.display());
+    }
+    // a directory under a run file's name
+    std::fs::copy(&sc, out.join("run.json")).unwrap();
+    ok(&run_cpu(&sc, &out));
+    std::fs::remove_file(out.join("metrics.json")).unwrap();
+    std::fs::create_dir(out.join("metrics.json")).unwrap();
+    let before = snapshot(dir.path());
+    let o = run_cpu(&sc, &out);
+    let e = fails(&o);
+    assert!(e.contains("exists and is a directory"), "{e}");
+    assert_eq!(snapshot(dir.path()), before);
+}
+
+/// An atomic write's temporary file is created new: a file already there under the name an
+/// older version used (`NAME.partial.EXT`), or any other, is left as it was, and nothing else
+/// stays behind.
+#[test]
+fn atomic_writes_leave_files_beside_the_output_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let mine = dir.path().join("g.partial.toml");
+    std::fs::write(&mine, "mine").unwrap();
+    let pid_like = dir.path().join("g.partial-1-0.toml");
+    std::fs::write(&pid_like, "mine too").unwrap();
+    let g = dir.path().join("g.toml");
+    ok(&bin()
+        .args(["generate", "--size", "10", "--robots", "1", "--out", s(&g)])
+        .output()
+        .unwrap());
+    assert_eq!(std::fs::read_to_string(&mine).unwrap(), "mine");
+    assert_eq!(std::fs::read_to_string(&pid_like).unwrap(), "mine too");
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 3, "{names:?}");
+    assert!(std::fs::read_to_string(&g).unwrap().contains("[grid]"));
+}
+
+/// A map file's size is admitted from its header, before its pixels are decoded or a grid
+/// or map of that size is allocated: a small PNG of 12000 x 12000 pixels under an address
+/// space of 1 GB is a clean error naming the image, not an abort.
+#[test]
+fn a_map_image_too_large_for_memory_is_refused_from_its_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("big.png");
+    image::GrayImage::from_pixel(12000, 12000, image::Luma([254]))
+        .save(&png)
+        .unwrap();
+    std::fs::write(
+        dir.path().join("big.yaml"),
+        "image: big.png\nmode: trinary\nresolution: 0.05\norigin: [0.0, 0.0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+    )
+    .unwrap();
+    let sc = dir.path().join("big.toml");
+    std::fs::write(
+        &sc,
+        "name = \"big\"\n[grid]\nmap = \"big.yaml\"\n[pod]\ngaussians = [{ x = 10.0, y = 10.0, sigma = 5.0, weight = 1.0 }]\n[robots]\nrandom = 1\n[search]\nbeta = 0.2\nsensing_radius = 1.0\nu_max = 1.0\nsamples = 20\niterations = 1\nseed = 3\n",
+    )
+    .unwrap();
+    let o = run_with_address_limit(&sc, &dir.path().join("o"), 1_000_000_000);
+    let e = fails(&o);
+    assert!(
+        e.contains("big.png") && e.contains("needs about") && e.contains("available"),
+        "{e}"
+    );
 }

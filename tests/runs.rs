@@ -324,6 +324,14 @@ fn write_errors_are_errors_that_name_the_file() {
         err.contains("<stdout>") && !err.contains("panicked"),
         "{err}"
     );
+    // so are help and version text that cannot be written
+    for flag in ["--help", "--version"] {
+        let full = std::fs::File::create("/dev/full").unwrap();
+        let o = bin().arg(flag).stdout(full).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{flag}: {err}");
+        assert!(err.contains("<stdout>"), "{flag}: {err}");
+    }
     // a full disk: a small tmpfs (needs root and mount; CI runs as root)
     let mnt = dir.path().join("mnt");
     std::fs::create_dir(&mnt).unwrap();
@@ -586,4 +594,19 @@ fn an_interrupted_async_run_resumes_to_what_an_uninterrupted_one_writes() {
     let m: serde_json::Value = serde_json::from_slice(&file(&full.join("metrics.json"))).unwrap();
     assert_eq!(m["params"]["execution"], "async");
     assert_eq!(m["utilisation"], 1.0);
+    // the drives the overhead median is over: every robot record with an overhead, and how
+    // many of them reached their goal
+    let robots: Vec<&serde_json::Value> = done
+        .iter()
+        .flat_map(|r| r["robots"].as_array().unwrap())
+        .filter(|x| !x["overhead"].is_null())
+        .collect();
+    let reached = robots.iter().filter(|x| x["reached"] == true).count();
+    assert_eq!(m["goals_ended"], robots.len(), "{m}");
+    assert_eq!(m["goals_reached"], reached, "{m}");
+    assert!(!robots.is_empty());
+    let mp: serde_json::Value = serde_json::from_slice(&file(&part.join("metrics.json"))).unwrap();
+    for k in ["goals_ended", "goals_reached", "goal_overhead_median"] {
+        assert_eq!(mp[k], m[k], "{k} after the resume");
+    }
 }

@@ -427,14 +427,15 @@ fn the_cli_fail_flag_stops_a_robot() {
             .unwrap();
         assert_eq!(o.status.code(), Some(1), "--fail {bad}");
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(
-            err.contains(if bad == "7@2" {
-                "failures[0].robot"
-            } else {
-                bad
-            }),
-            "{err}"
-        );
+        assert!(err.contains(bad), "{err}");
+        if bad == "7@2" {
+            // the flag is named, not the scenario file (which has no [[failures]])
+            assert!(
+                err.contains("--fail 7@2") && err.contains("does not exist"),
+                "{err}"
+            );
+            assert!(!err.contains("paper-30x30.toml"), "{err}");
+        }
     }
 }
 

@@ -541,7 +541,7 @@ pub fn report_text(manifest: &ShardManifest, report: &CompareReport, out: &Path)
     };
     format!(
         "{head}\nwrote into {}: {} ({} now, {} from before in {RUNS}/)",
-        out.display(),
+        crate::scenario::input::escaped(&out.display().to_string(), usize::MAX),
         file_names(&report.files),
         plural(report.ran, "run", "runs"),
         plural(report.reused, "run", "runs"),

@@ -115,8 +115,13 @@ pub struct Metrics<'a> {
     pub hidden_targets: &'a [crate::targets::HiddenTarget],
     /// The share of robot-time spent driving towards a goal.
     pub utilisation: f64,
-    /// The median overhead of a drive to a goal (time beyond its length at full speed).
+    /// The median overhead of a drive to a goal (time beyond its length at full speed), over
+    /// every drive that ended (`goals_ended`), cut off or not.
     pub goal_overhead_median: Option<f64>,
+    /// Drives to a goal that ended.
+    pub goals_ended: u64,
+    /// How many of them reached their goal (the rest were cut off by `max_control_steps`).
+    pub goals_reached: u64,
     /// Decentralized runs: the messages and the agents' maps.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub comm: Option<run::comm::CommSummary>,
@@ -170,9 +175,9 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
-/// Creates (or truncates) the temporary file `tmp` for writing, refusing a `tmp` that is not
-/// a regular file and never following a link there.
-fn create_temporary(tmp: &Path) -> std::io::Result<std::fs::File> {
+/// Creates (or truncates) `tmp` for writing, refusing a `tmp` that is not a regular file and
+/// never following a link there.
+fn open_truncated(tmp: &Path) -> std::io::Result<std::fs::File> {
     if let Ok(md) = std::fs::symlink_metadata(tmp) {
         if !md.file_type().is_file() {
             return Err(std::io::Error::new(
@@ -199,56 +204,71 @@ fn create_temporary(tmp: &Path) -> std::io::Result<std::fs::File> {
 /// [`check_target`].
 pub fn create_file(path: &Path) -> Result<std::fs::File> {
     check_target(path)?;
-    create_temporary(path).map_err(|e| Error::io(path, e))
+    open_truncated(path).map_err(|e| Error::io(path, e))
 }
 
-/// Writes `bytes` to `path` atomically: into a temporary file beside it, flushed and synced,
-/// then renamed over `path` (a reader never sees a half-written file; a full disk is an error
-/// naming the file, and the old file, if any, stays). `path` must pass [`check_target`].
+/// Writes `bytes` to `path` atomically: into a new temporary file beside it
+/// (`reserve_temporary`: created exclusively), flushed and synced, then renamed over `path` (a reader never sees a
+/// half-written file; a full disk is an error naming the file, and the old file, if any,
+/// stays). `path` must pass [`check_target`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     check_target(path)?;
-    let tmp = partial_path(path);
-    check_target(&tmp)?;
-    let io = |e| Error::io(path, e);
+    let (tmp, mut f) = reserve_temporary(path)?;
     let result = (|| {
-        let mut f = create_temporary(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
+        drop(f);
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result.map_err(io)
+    result.map_err(|e| Error::io(path, e))
 }
 
-/// The temporary name [`write_atomic`] uses for `path`: `NAME.partial.EXT` (the extension
-/// kept, for writers that pick the format by it).
-pub fn partial_path(path: &Path) -> std::path::PathBuf {
+/// Creates a new temporary file beside `path` for an atomic write: `NAME.partial-PID-N.EXT`
+/// (this process's id, the first free `N`, the extension kept for writers that pick the
+/// format by it). It is created exclusively (`O_EXCL`: never an existing file, never through a
+/// link), so no file already there, a user's or an interrupted run's, is truncated or
+/// replaced.
+fn reserve_temporary(path: &Path) -> Result<(std::path::PathBuf, std::fs::File)> {
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy())
         .unwrap_or_default();
-    match path.extension() {
-        Some(ext) => path.with_file_name(format!("{stem}.partial.{}", ext.to_string_lossy())),
-        None => path.with_file_name(format!("{stem}.partial")),
-    }
-}
-
-/// Runs `draw` on the temporary path of `path`, then renames the result over `path`
-/// (figures are written by libraries that take a path); `path` must pass [`check_target`].
-pub fn with_atomic_path(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    check_target(path)?;
-    let tmp = partial_path(path);
-    check_target(&tmp)?;
-    if let Ok(md) = std::fs::symlink_metadata(&tmp) {
-        if !md.file_type().is_file() {
-            return Err(Error::Output {
-                path: tmp,
-                message: format!("exists and is {}; remove it", kind_of(&md.file_type())),
-            });
+    let pid = std::process::id();
+    for n in 0..1000 {
+        let name = match path.extension() {
+            Some(ext) => format!("{stem}.partial-{pid}-{n}.{}", ext.to_string_lossy()),
+            None => format!("{stem}.partial-{pid}-{n}"),
+        };
+        let tmp = path.with_file_name(name);
+        let mut opts = std::fs::OpenOptions::new();
+        opts.write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            opts.custom_flags(libc::O_NOFOLLOW);
+        }
+        match opts.open(&tmp) {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(Error::io(path, e)),
         }
     }
+    Err(Error::Output {
+        path: path.to_path_buf(),
+        message: "no free name for a temporary file beside it (1000 taken)".into(),
+    })
+}
+
+/// Runs `draw` on a new temporary path beside `path` (created exclusively), then renames the
+/// result over `path` (figures are written by libraries that take a path); `path` must pass
+/// [`check_target`].
+pub fn with_atomic_path(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    check_target(path)?;
+    let (tmp, f) = reserve_temporary(path)?;
+    drop(f);
     let r = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);

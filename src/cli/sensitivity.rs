@@ -48,8 +48,12 @@ impl std::str::FromStr for ParamSweep {
                 quote(s)
             )));
         }
+        // the same number written twice (`0.5,0.50`) is the same value
+        let same = |a: &str, b: &str| {
+            a == b || matches!((a.parse::<f64>(), b.parse::<f64>()), (Ok(x), Ok(y)) if x == y)
+        };
         for (i, v) in values.iter().enumerate() {
-            if values[..i].contains(v) {
+            if values[..i].iter().any(|w| same(w, v)) {
                 return Err(Error::Usage(format!(
                     "--sweep: value {} given twice",
                     quote(v)

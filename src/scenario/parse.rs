@@ -52,6 +52,10 @@ pub(super) fn scenario(text: &str, path: &Path) -> Result<Scenario> {
     Ok(sc)
 }
 
+/// The tables every scenario file has (the required fields of its top level; no table below
+/// has a key of these names).
+pub(super) const TOP_LEVEL_TABLES: [&str; 4] = ["grid", "pod", "robots", "search"];
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileScenario {

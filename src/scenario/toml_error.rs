@@ -23,6 +23,12 @@ pub(super) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error 
         .strip_prefix("missing field `")
         .and_then(|r| r.strip_suffix('`'))
     {
+        // a missing table of the top level: the error's span is the whole document, from
+        // offset 0, whatever key or table stands there
+        if e.span().is_some_and(|s| s.start == 0) && super::parse::TOP_LEVEL_TABLES.contains(&name)
+        {
+            return Error::invalid(path, quote(name), "missing: the scenario needs this table");
+        }
         let msg = match &at {
             Some(at) if !within.is_empty() => format!("missing (in the table at {at})"),
             _ => "missing".to_string(),

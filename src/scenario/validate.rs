@@ -15,12 +15,18 @@ use std::path::{Path, PathBuf};
 impl Scenario {
     /// Checks every value; errors name the file, the field and the value.
     pub fn validate(&self) -> Result<()> {
+        self.validate_with(true)
+    }
+
+    /// [`Scenario::validate`], with `require_mass = false` accepting a map without mass on a
+    /// free cell: a resumed run's map, which may have been searched down to nothing.
+    pub(crate) fn validate_with(&self, require_mass: bool) -> Result<()> {
         let file = self
             .source
             .clone()
             .unwrap_or_else(|| PathBuf::from("<scenario>"));
         self.validate_grid(&file)?;
-        self.validate_pod(&file)?;
+        self.validate_pod(&file, require_mass)?;
         self.validate_search(&file)?;
         self.validate_failures(&file)?;
         self.validate_cuts(&file)?;
@@ -59,9 +65,9 @@ impl Scenario {
         Ok(())
     }
 
-    /// The POD map: its size, its values, a total the `f32` sums can hold, and some mass on
-    /// a free cell to search for.
-    fn validate_pod(&self, file: &Path) -> Result<()> {
+    /// The POD map: its size, its values, a total the `f32` sums can hold, and (when
+    /// `require_mass`) some mass on a free cell to search for.
+    fn validate_pod(&self, file: &Path, require_mass: bool) -> Result<()> {
         let g = &self.grid;
         let inv = |msg: String| Err(Error::invalid(file, "pod", msg));
         if self.pod.len() != g.cells() {
@@ -98,7 +104,7 @@ impl Scenario {
             .iter()
             .zip(&g.blocked)
             .any(|(&v, &b)| !b && v > 0.0);
-        if !mass {
+        if require_mass && !mass {
             return inv(
                 "the map has no probability mass on free cells (values below about 1.2e-38, the \
                  smallest normal float32, count as 0): nothing to search"

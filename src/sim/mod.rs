@@ -184,8 +184,18 @@ impl Simulation {
     }
 
     /// A simulation of `scenario` on `backend` (validates the scenario first).
-    pub fn with_backend(scenario: &Scenario, mut backend: Box<dyn Backend>) -> Result<Self> {
-        scenario.validate()?;
+    pub fn with_backend(scenario: &Scenario, backend: Box<dyn Backend>) -> Result<Self> {
+        Self::build(scenario, backend, true)
+    }
+
+    /// [`Simulation::with_backend`]; `require_mass = false` accepts a map without mass (a
+    /// resumed run's, searched down to nothing: the run it continues went on with it).
+    fn build(
+        scenario: &Scenario,
+        mut backend: Box<dyn Backend>,
+        require_mass: bool,
+    ) -> Result<Self> {
+        scenario.validate_with(require_mass)?;
         let config = Config::of(scenario)?;
         let n = scenario.robots.len();
         let max_points = config.sweep_points(n);
@@ -444,9 +454,10 @@ impl Simulation {
                 strategy.name()
             )));
         }
+        scenario.validate()?;
         let mut sc = scenario.clone();
         sc.pod.clone_from(&checkpoint.pod);
-        let mut sim = Simulation::with_backend(&sc, backend)?;
+        let mut sim = Simulation::build(&sc, backend, false)?;
         sim.config.prior.clone_from(&scenario.pod);
         sim.set_strategy(strategy)?;
         sim.strategy.restore(&checkpoint.progress);

@@ -77,7 +77,10 @@ fn is_run_file(name: &str) -> bool {
 }
 
 /// Makes `dir` ready for a fresh run: created, or emptied of an earlier run's files; refuses a
-/// non-empty directory that is not a podsearch run.
+/// non-empty directory that is not a podsearch run. Every earlier file is checked before any
+/// goes: one that is a directory or another special file, or that this run reads as input (a
+/// scenario or map kept under a name a run writes), is refused with the earlier run intact
+/// ([`crate::cli::check_target`]); a link is removed, never followed.
 pub(super) fn clean_dir(dir: &Path) -> Result<()> {
     let entries: Vec<String> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
@@ -92,9 +95,19 @@ pub(super) fn clean_dir(dir: &Path) -> Result<()> {
             dir.display()
         )));
     }
-    for n in entries.iter().filter(|n| is_run_file(n)) {
-        let p = dir.join(n);
-        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+    let earlier: Vec<PathBuf> = entries
+        .iter()
+        .filter(|n| is_run_file(n))
+        .map(|n| dir.join(n))
+        .collect();
+    for p in &earlier {
+        let md = std::fs::symlink_metadata(p).map_err(|e| Error::io(p, e))?;
+        if !md.file_type().is_symlink() {
+            crate::cli::check_target(p)?;
+        }
+    }
+    for p in &earlier {
+        std::fs::remove_file(p).map_err(|e| Error::io(p, e))?;
     }
     Ok(())
 }

@@ -26,6 +26,7 @@ mod checkpoint;
 pub mod comm;
 mod dir;
 mod draw;
+mod fail;
 mod report;
 
 use super::figures;
@@ -40,6 +41,8 @@ use checkpoint::{read_checkpoint, write_checkpoint, Mid};
 pub(crate) use dir::Lock;
 use dir::{clean_dir, Stream};
 use draw::{animate_iteration, draw_first, draw_last, FirstIteration, Moments};
+use fail::fail_flag_error;
+pub use fail::parse_failure;
 pub use report::summary_lines;
 use std::fs::File;
 use std::io::{BufRead, Write};
@@ -173,8 +176,10 @@ impl RunManifest {
             sc.set(name, v)
                 .map_err(|e| Error::Usage(format!("--{flag} (`{}`): {}", e.field, e.message)))?;
         }
+        let from_file = sc.failures.len();
         sc.failures.extend(self.failures.iter().copied());
-        sc.validate()?;
+        sc.validate()
+            .map_err(|e| fail_flag_error(e, from_file, &self.failures))?;
         Ok(sc)
     }
 
@@ -216,8 +221,14 @@ pub struct RunSummary {
     /// The share of robot-time spent driving towards a goal.
     pub utilisation: f64,
     /// The median time a drive to a goal took beyond its length at full speed
-    /// ([`crate::sim::RobotRecord::overhead`]); `None` when no drive ended.
+    /// ([`crate::sim::RobotRecord::overhead`]), over every drive that ended, at its goal or cut
+    /// off by `max_control_steps` (which drove at about full speed: see
+    /// [`RunSummary::goals_reached`]); `None` when no drive ended.
     pub goal_overhead_median: Option<f64>,
+    /// Drives to a goal that ended.
+    pub goals_ended: u64,
+    /// How many of them reached their goal (the rest were cut off by `max_control_steps`).
+    pub goals_reached: u64,
     /// Decentralized runs: the messages and the agents' maps.
     pub comm: Option<comm::CommSummary>,
 }
@@ -243,6 +254,9 @@ struct Curve {
     robot_time: f64,
     /// Every ended drive's overhead.
     overheads: Vec<f64>,
+    /// How many of those drives reached their goal (the others were cut off by
+    /// `max_control_steps`).
+    reached: u64,
     /// The active robots summed over the iterations.
     robot_iterations: u64,
 }
@@ -259,8 +273,12 @@ impl Curve {
         self.busy += r.robots.iter().map(|x| x.busy).sum::<f64>();
         self.robot_time += r.time * r.robots.len() as f64;
         self.robot_iterations += r.robots.len() as u64;
-        self.overheads
-            .extend(r.robots.iter().filter_map(|x| x.overhead));
+        for x in &r.robots {
+            if let Some(o) = x.overhead {
+                self.overheads.push(o);
+                self.reached += x.reached as u64;
+            }
+        }
     }
 
     /// The share of robot-time spent driving towards a goal (0 before any iteration).
@@ -710,6 +728,8 @@ fn finish(
         hidden_targets: sim.hidden_targets(),
         utilisation: u.curve.utilisation(),
         goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
+        goals_ended: u.curve.overheads.len() as u64,
+        goals_reached: u.curve.reached,
         comm: comm.clone(),
     };
     write_json(&out.join("metrics.json"), &metrics)?;
@@ -744,6 +764,8 @@ fn finish(
         hidden_targets: sim.hidden_targets().to_vec(),
         utilisation: u.curve.utilisation(),
         goal_overhead_median: crate::cli::sweep::median(&u.curve.overheads),
+        goals_ended: u.curve.overheads.len() as u64,
+        goals_reached: u.curve.reached,
         comm,
     })
 }
@@ -844,17 +866,4 @@ fn progress_bar(iterations: usize, show: bool, done: u64) -> indicatif::Progress
     );
     bar.set_position(done);
     bar
-}
-
-/// Parses `--fail ROBOT@ITERATION`.
-pub fn parse_failure(text: &str) -> Result<Failure> {
-    let parsed = text
-        .split_once('@')
-        .and_then(|(r, i)| Some((r.trim().parse().ok()?, i.trim().parse().ok()?)));
-    match parsed {
-        Some((robot, iteration)) => Ok(Failure { robot, iteration }),
-        None => Err(Error::Usage(format!(
-            "--fail `{text}`: expected ROBOT@ITERATION (two non-negative integers, e.g. 2@30)"
-        ))),
-    }
 }
