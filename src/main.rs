@@ -421,12 +421,11 @@ fn exit_with_suggestion(e: clap::Error) -> ! {
     // clap's own exit ignores a failed write (`--help > /dev/full` would exit 0)
     let code = e.exit_code();
     if let Err(w) = e.print() {
-        let to = if e.use_stderr() {
-            "<stderr>"
-        } else {
-            "<stdout>"
-        };
-        eprintln!("error: {to}: {w}");
+        // a broken stderr takes no message (eprintln! would panic on it)
+        if !e.use_stderr() {
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "error: <stdout>: {w}");
+        }
         std::process::exit(1);
     }
     std::process::exit(code)
@@ -702,7 +701,10 @@ fn cmd_navfn(a: NavfnArgs) -> Result<()> {
     field.search((gc, gr), Stop::Never);
     create_parent(&out)?;
     output::write_npy(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
-    eprintln!("wrote {}", out.display());
+    eprintln!(
+        "wrote {}",
+        podsearch::scenario::input::shown(&out.display().to_string())
+    );
     Ok(())
 }
 
@@ -739,7 +741,10 @@ fn real_main(cli: Cli) -> Result<()> {
             let (labels, _) = initial_labels(&sc, backend)?;
             create_parent(&out)?;
             output::write_npy(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
-            eprintln!("wrote {}", out.display());
+            eprintln!(
+                "wrote {}",
+                podsearch::scenario::input::shown(&out.display().to_string())
+            );
             Ok(())
         }
         Cmd::Navfn(a) => cmd_navfn(a),
@@ -818,7 +823,10 @@ fn cmd_generate(
     }
     create_parent(out)?;
     output::write_atomic(out, text.as_bytes())?;
-    eprintln!("wrote {}", out.display());
+    eprintln!(
+        "wrote {}",
+        podsearch::scenario::input::shown(&out.display().to_string())
+    );
     if !loadable {
         eprintln!(
             "note: not loaded to check it: a run of this {size} x {size} scenario needs about {}, more than this machine has",

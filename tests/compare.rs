@@ -1136,6 +1136,11 @@ fn a_parameter_sweep_runs_one_compare_per_value_and_plots_the_edt() {
         // the same number written two ways is one value
         ("search.beta=0.5,0.50", "value 0.50 given twice"),
         ("search.beta=0.5,5e-1", "value 5e-1 given twice"),
+        // two integers one apart above 2^53 are two values (the bad third one is refused)
+        (
+            "search.seed=9007199254740993,9007199254740992,x",
+            "search.seed=x",
+        ),
     ] {
         let fresh = dir.path().join("bad");
         let e = fails(&compare(

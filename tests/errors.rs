@@ -601,6 +601,11 @@ fn missing_unknown_and_unsearchable_inputs_get_one_clear_line() {
         expect_error(&format!("name = \"x\"\n{without}"), &[&field]);
         expect_error(without.trim_start(), &[&field]);
     }
+    // a table written first that lacks a key named like a top-level table is that table's
+    expect_error(
+        &format!("[[comm_cuts]]\nstart = 0.0\nend = 1.0\n{GOOD}"),
+        &["field `comm_cuts", "robots`: missing"],
+    );
     // an unknown key: the nearest key and every key of the table
     expect_error(
         &GOOD.replace("iterations = 3", "iteration = 3"),

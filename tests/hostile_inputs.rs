@@ -282,6 +282,18 @@ fn map_and_pgm_headers_claiming_more_than_the_file_has_are_refused() {
         &read_movingai(&m).unwrap_err().to_string(),
         &["wide.map", "70000"],
     );
+    // a size given twice is refused, not the last one taken
+    for twice in ["height 2\nheight 3\nwidth 2", "height 2\nwidth 2\nwidth 2"] {
+        let m = write(
+            d,
+            "twice.map",
+            format!("type octile\n{twice}\nmap\n..\n..\n"),
+        );
+        assert_has(
+            &read_movingai(&m).unwrap_err().to_string(),
+            &["twice.map", "given twice"],
+        );
+    }
 }
 
 // ---------------------------------------------------------------- ROS yaml

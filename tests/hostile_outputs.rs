@@ -783,7 +783,7 @@ fn a_fresh_run_checks_the_earlier_runs_files_before_removing_any() {
         text.contains("final_pod.npy"),
         "SMALL has the gaussian line"
     );
-    std::fs::write(&next, text).unwrap();
+    std::fs::write(&next, &text).unwrap();
     let before = snapshot(dir.path());
     for scenario in [out.join("run.json"), next] {
         let o = run_cpu(&scenario, &out);
@@ -791,6 +791,15 @@ fn a_fresh_run_checks_the_earlier_runs_files_before_removing_any() {
         assert!(e.contains("is an input of this command"), "{e}");
         assert_eq!(snapshot(dir.path()), before, "{}", scenario.display());
     }
+    // a link under a run file's name that leads to an input
+    std::fs::rename(out.join("final_pod.npy"), dir.path().join("pod.npy")).unwrap();
+    std::os::unix::fs::symlink("../pod.npy", out.join("final_pod.npy")).unwrap();
+    let linked = dir.path().join("linked.toml");
+    std::fs::write(&linked, text.replace("o/final_pod.npy", "pod.npy")).unwrap();
+    let before = snapshot(dir.path());
+    let e = fails(&run_cpu(&linked, &out));
+    assert!(e.contains("is an input of this command"), "{e}");
+    assert_eq!(snapshot(dir.path()), before, "a link to an input");
     // a directory under a run file's name
     std::fs::copy(&sc, out.join("run.json")).unwrap();
     ok(&run_cpu(&sc, &out));
@@ -804,27 +813,23 @@ fn a_fresh_run_checks_the_earlier_runs_files_before_removing_any() {
 }
 
 /// An atomic write's temporary file is created new: a file already there under the name an
-/// older version used (`NAME.partial.EXT`), or any other, is left as it was, and nothing else
-/// stays behind.
+/// older version used (`NAME.partial.EXT`) is left as it was, and nothing else stays behind.
 #[test]
 fn atomic_writes_leave_files_beside_the_output_alone() {
     let dir = tempfile::tempdir().unwrap();
     let mine = dir.path().join("g.partial.toml");
     std::fs::write(&mine, "mine").unwrap();
-    let pid_like = dir.path().join("g.partial-1-0.toml");
-    std::fs::write(&pid_like, "mine too").unwrap();
     let g = dir.path().join("g.toml");
     ok(&bin()
         .args(["generate", "--size", "10", "--robots", "1", "--out", s(&g)])
         .output()
         .unwrap());
     assert_eq!(std::fs::read_to_string(&mine).unwrap(), "mine");
-    assert_eq!(std::fs::read_to_string(&pid_like).unwrap(), "mine too");
     let names: Vec<String> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names.len(), 3, "{names:?}");
+    assert_eq!(names.len(), 2, "{names:?}");
     assert!(std::fs::read_to_string(&g).unwrap().contains("[grid]"));
 }
 

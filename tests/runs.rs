@@ -287,9 +287,27 @@ fn a_run_owns_its_directory() {
         err.contains("another podsearch run") && err.contains(&std::process::id().to_string()),
         "{err}"
     );
-    // a stale lock (no such process) is taken over
+    // the same with the process's start time, as a run writes its lock
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let started: u64 = stat[stat.rfind(')').unwrap() + 1..]
+        .split_whitespace()
+        .nth(19)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let me = std::process::id();
+    std::fs::write(out.join("podsearch.lock"), format!("{me} {started}\n")).unwrap();
+    assert_eq!(run(&[]).status.code(), Some(1), "a live lock");
+    // a stale lock (no such process) is taken over, and so is one whose process id a later
+    // process took (another start time: a reboot or a container restart)
     std::fs::write(out.join("podsearch.lock"), "4194303\n").unwrap();
     assert!(run(&[]).status.success());
+    std::fs::write(
+        out.join("podsearch.lock"),
+        format!("{me} {}\n", started + 1),
+    )
+    .unwrap();
+    assert!(run(&[]).status.success(), "a reused process id");
     // a directory with other files is not a run directory: refused, untouched
     let other = dir.path().join("mine");
     std::fs::create_dir(&other).unwrap();

@@ -152,13 +152,21 @@ pub fn check_target(path: &Path) -> Result<()> {
             kind_of(&md.file_type())
         ));
     }
-    if let Some(read) = crate::scenario::input::is_input(path) {
-        return refuse(format!(
-            "is an input of this command (read as {}); podsearch never overwrites its inputs: choose another output path",
-            crate::scenario::input::quote(&read.to_string_lossy())
-        ));
+    refuse_input(path)
+}
+
+/// Refuses `path` when it is (or, for a link, leads to) a file this process read as input.
+pub(crate) fn refuse_input(path: &Path) -> Result<()> {
+    match crate::scenario::input::is_input(path) {
+        Some(read) => Err(Error::Output {
+            path: path.to_path_buf(),
+            message: format!(
+                "is an input of this command (read as {}); podsearch never overwrites its inputs: choose another output path",
+                crate::scenario::input::quote(&read.to_string_lossy())
+            ),
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Creates the output directory `dir` and its parents, refusing a path that exists and is not

@@ -49,9 +49,7 @@ impl std::str::FromStr for ParamSweep {
             )));
         }
         // the same number written twice (`0.5,0.50`) is the same value
-        let same = |a: &str, b: &str| {
-            a == b || matches!((a.parse::<f64>(), b.parse::<f64>()), (Ok(x), Ok(y)) if x == y)
-        };
+        let same = |a: &str, b: &str| a == b || value_of(a) == value_of(b);
         for (i, v) in values.iter().enumerate() {
             if values[..i].iter().any(|w| same(w, v)) {
                 return Err(Error::Usage(format!(
@@ -102,17 +100,22 @@ pub fn apply(sc: &Scenario, key: &str, value: &str) -> Result<Scenario> {
         out.random_robots = Some(n);
     } else {
         let name = key.strip_prefix("search.").unwrap_or(key);
-        let v = match value.parse::<i64>() {
-            Ok(i) => Value::Int(i),
-            Err(_) => match value.parse::<f64>() {
-                Ok(f) => Value::Float(f),
-                Err(_) => Value::Text(value),
-            },
-        };
-        out.set(name, v).map_err(|e| bad(e.message))?;
+        out.set(name, value_of(value)).map_err(|e| bad(e.message))?;
     }
     out.validate().map_err(|e| bad(e.to_string()))?;
     Ok(out)
+}
+
+/// A `--sweep` value as the scenario's parameter path takes it: an integer when it reads as
+/// one, else a number, else a word.
+fn value_of(text: &str) -> Value<'_> {
+    match text.parse::<i64>() {
+        Ok(i) => Value::Int(i),
+        Err(_) => match text.parse::<f64>() {
+            Ok(f) => Value::Float(f),
+            Err(_) => Value::Text(text),
+        },
+    }
 }
 
 /// The directory of one value: `OUT/KEY=VALUE`.

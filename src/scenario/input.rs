@@ -185,7 +185,7 @@ pub fn quote(s: &str) -> String {
 /// `s` cut to at most `most` characters (with `…` when cut), control characters written as
 /// escapes so that no input can drive the terminal.
 pub fn escaped(s: &str, most: usize) -> String {
-    let mut out = String::with_capacity(s.len().min(4 * most));
+    let mut out = String::with_capacity(s.len().min(most.saturating_mul(4)));
     for (k, c) in s.chars().enumerate() {
         if k == most {
             out.push('…');
@@ -198,6 +198,12 @@ pub fn escaped(s: &str, most: usize) -> String {
         }
     }
     out
+}
+
+/// `s` whole, control characters written as escapes: a path or name from the user in a
+/// message that must show all of it (where it wrote, on success).
+pub fn shown(s: &str) -> String {
+    escaped(s, usize::MAX)
 }
 
 /// The Levenshtein distance of `a` and `b` in characters (for "did you mean").

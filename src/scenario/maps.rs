@@ -62,11 +62,10 @@ pub fn read_movingai(path: &Path) -> Result<Grid> {
     movingai_from_bytes(&bytes, path)
 }
 
-/// Parses the bytes of a MovingAI map as if read from `path` (errors name it). A leading
-/// byte-order mark is ignored; the body must hold at least the `W x H` cells the header
-/// claims before the grid is allocated, and nothing but blank lines may follow the rows.
-pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
-    let text = text(path, bytes)?;
+/// The header of a MovingAI map (`type`, `height H`, `width W`, `map`): the width, the
+/// height, the number of header lines and the text after the `map` line. Each size must be
+/// given once.
+fn movingai_header<'t>(text: &'t str, path: &Path) -> Result<(usize, usize, usize, &'t str)> {
     let mut rest = text;
     let (mut w, mut h) = (None, None);
     let dim = |v: Option<&str>, line: &str| -> Result<Option<usize>> {
@@ -94,8 +93,16 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
                 saw_map = true;
                 break;
             }
-            (Some("height"), v, None) => h = dim(v, line)?,
-            (Some("width"), v, None) => w = dim(v, line)?,
+            (Some(key @ ("height" | "width")), v, None) => {
+                let slot = if key == "height" { &mut h } else { &mut w };
+                if slot.is_some() {
+                    return Err(Error::format(
+                        path,
+                        format!("header line `{}`: `{key}` given twice", quote(line)),
+                    ));
+                }
+                *slot = dim(v, line)?;
+            }
             (Some("type"), _, _) | (None, _, _) => {}
             _ => {
                 return Err(Error::format(
@@ -111,6 +118,15 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
     if !saw_map {
         return Err(Error::format(path, "header lacks the `map` line"));
     }
+    Ok((w, h, header_lines, rest))
+}
+
+/// Parses the bytes of a MovingAI map as if read from `path` (errors name it). A leading
+/// byte-order mark is ignored; the body must hold at least the `W x H` cells the header
+/// claims before the grid is allocated, and nothing but blank lines may follow the rows.
+pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
+    let text = text(path, bytes)?;
+    let (w, h, header_lines, rest) = movingai_header(text, path)?;
     check_size(path, w, h)?;
     // Each row is W bytes plus a line break (none needed after the last).
     let need = w * h + (h - 1);

@@ -52,8 +52,8 @@ pub(super) fn scenario(text: &str, path: &Path) -> Result<Scenario> {
     Ok(sc)
 }
 
-/// The tables every scenario file has (the required fields of its top level; no table below
-/// has a key of these names).
+/// The tables every scenario file has: the required fields of its top level, which a message
+/// names alone when one is missing.
 pub(super) const TOP_LEVEL_TABLES: [&str; 4] = ["grid", "pod", "robots", "search"];
 
 #[derive(Deserialize)]

@@ -23,9 +23,16 @@ pub(super) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error 
         .strip_prefix("missing field `")
         .and_then(|r| r.strip_suffix('`'))
     {
-        // a missing table of the top level: the error's span is the whole document, from
-        // offset 0, whatever key or table stands there
-        if e.span().is_some_and(|s| s.start == 0) && super::parse::TOP_LEVEL_TABLES.contains(&name)
+        // a missing table of the top level: the error's span starts at offset 0, whatever key
+        // or table stands there (a table written first, such as `[[comm_cuts]]` without its
+        // `robots`, starts there too: the document itself tells them apart)
+        let top_missing = || {
+            text.parse::<toml::Table>()
+                .is_ok_and(|t| !t.contains_key(name))
+        };
+        if e.span().is_some_and(|s| s.start == 0)
+            && super::parse::TOP_LEVEL_TABLES.contains(&name)
+            && top_missing()
         {
             return Error::invalid(path, quote(name), "missing: the scenario needs this table");
         }

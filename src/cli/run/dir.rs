@@ -13,7 +13,9 @@ use std::path::{Path, PathBuf};
 pub(crate) struct Lock(PathBuf);
 
 impl Lock {
-    /// Takes `dir`'s lock, or the lock of a run whose process is gone; refuses a live one.
+    /// Takes `dir`'s lock, or the lock of a run whose process is gone; refuses a live one. The
+    /// lock holds the process id and its start time (`/proc/PID/stat`), so a process id that
+    /// a later process reuses (after a reboot or a container restart) is not taken for the run.
     pub(crate) fn take(dir: &Path) -> Result<Lock> {
         let p = dir.join(LOCK);
         let me = std::process::id();
@@ -24,15 +26,22 @@ impl Lock {
                 .open(&p)
             {
                 Ok(mut f) => {
-                    writeln!(f, "{me}").map_err(|e| Error::io(&p, e))?;
+                    let line = match start_time(me) {
+                        Some(t) => format!("{me} {t}"),
+                        None => format!("{me}"),
+                    };
+                    writeln!(f, "{line}").map_err(|e| Error::io(&p, e))?;
                     return Ok(Lock(p));
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let pid: Option<u32> = std::fs::read_to_string(&p)
-                        .ok()
-                        .and_then(|t| t.trim().parse().ok());
+                    let text = std::fs::read_to_string(&p).unwrap_or_default();
+                    let mut words = text.split_whitespace();
+                    let pid: Option<u32> = words.next().and_then(|w| w.parse().ok());
+                    let started: Option<u64> = words.next().and_then(|w| w.parse().ok());
                     let alive = pid.is_some_and(|pid| {
-                        pid != me && Path::new(&format!("/proc/{pid}")).exists()
+                        pid != me
+                            && Path::new(&format!("/proc/{pid}")).exists()
+                            && started.is_none_or(|t| start_time(pid) == Some(t))
                     });
                     if alive {
                         return Err(Error::Usage(format!(
@@ -52,6 +61,15 @@ impl Lock {
             dir.display()
         )))
     }
+}
+
+/// When process `pid` started (field 22 of `/proc/PID/stat`, clock ticks since boot), where
+/// the system says.
+fn start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // the command name (field 2) is in parentheses and may hold spaces: count after it
+    let after = &stat[stat.rfind(')')? + 1..];
+    after.split_whitespace().nth(19)?.parse().ok()
 }
 
 impl Drop for Lock {
@@ -80,7 +98,8 @@ fn is_run_file(name: &str) -> bool {
 /// non-empty directory that is not a podsearch run. Every earlier file is checked before any
 /// goes: one that is a directory or another special file, or that this run reads as input (a
 /// scenario or map kept under a name a run writes), is refused with the earlier run intact
-/// ([`crate::cli::check_target`]); a link is removed, never followed.
+/// ([`crate::cli::check_target`]); a link is removed, never followed, unless it leads to an
+/// input.
 pub(super) fn clean_dir(dir: &Path) -> Result<()> {
     let entries: Vec<String> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
@@ -102,7 +121,11 @@ pub(super) fn clean_dir(dir: &Path) -> Result<()> {
         .collect();
     for p in &earlier {
         let md = std::fs::symlink_metadata(p).map_err(|e| Error::io(p, e))?;
-        if !md.file_type().is_symlink() {
+        if md.file_type().is_symlink() {
+            // removed, never followed; but one that leads to an input would hand the input's
+            // name to this run's output: refused like the input itself
+            crate::cli::refuse_input(p)?;
+        } else {
             crate::cli::check_target(p)?;
         }
     }

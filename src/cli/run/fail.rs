@@ -28,9 +28,12 @@ pub(super) fn fail_flag_error(e: Error, from_file: usize, flags: &[Failure]) -> 
         .and_then(|r| r.split(']').next())
         .and_then(|k| k.parse::<usize>().ok());
     match index {
-        Some(k) if k >= from_file => {
-            let f = flags[k - from_file];
-            Error::Usage(format!("--fail {}@{}: {message}", f.robot, f.iteration))
+        Some(k) if k >= from_file => match flags.get(k - from_file) {
+            Some(f) => Error::Usage(format!("--fail {}@{}: {message}", f.robot, f.iteration)),
+            None => e,
+        },
+        None if field == "failures" && !flags.is_empty() && from_file == 0 => {
+            Error::Usage(format!("--fail: {message}"))
         }
         None if field == "failures" && !flags.is_empty() => Error::Usage(format!(
             "--fail (with the scenario's [[failures]]): {message}"

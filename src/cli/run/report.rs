@@ -41,7 +41,7 @@ pub fn summary_lines(sc: &Scenario, sum: &RunSummary, out: &Path) -> String {
         m.total * 1e3
     ));
     line(&mut s, format!(
-        "{} execution{}: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max ({} of {} drives reached their goal; the others, cut off by max_control_steps, count too)",
+        "{} execution{}: robots busy {:.0}% of the time; median goal overhead {} time units beyond distance / u_max{}",
         sc.params.execution.name(),
         match sc.params.execution {
             crate::Execution::Sync => "",
@@ -50,8 +50,14 @@ pub fn summary_lines(sc: &Scenario, sum: &RunSummary, out: &Path) -> String {
         sum.utilisation * 100.0,
         sum.goal_overhead_median
             .map_or("-".into(), |o| format!("{o:.2}")),
-        sum.goals_reached,
-        sum.goals_ended
+        if sum.goals_reached < sum.goals_ended {
+            format!(
+                " ({} of {} drives reached their goal; the others, cut off by max_control_steps, count too)",
+                sum.goals_reached, sum.goals_ended
+            )
+        } else {
+            String::new()
+        }
     ));
     if let Some(c) = &sum.comm {
         line(&mut s, format!(
@@ -79,7 +85,7 @@ pub fn summary_lines(sc: &Scenario, sum: &RunSummary, out: &Path) -> String {
         &mut s,
         format!(
             "wrote into {}: {}",
-            crate::scenario::input::escaped(&out.display().to_string(), usize::MAX),
+            crate::scenario::input::shown(&out.display().to_string()),
             crate::cli::compare::file_names(&sum.files)
         ),
     );
