@@ -141,6 +141,12 @@ pub fn human(bytes: u64) -> String {
     }
 }
 
+/// [`check`] for a grid of `cells` cells alone, before its robots and samples are known (a
+/// scenario's `width x height`, a map file's header): field `grid` of `file`.
+pub fn check_grid(file: &std::path::Path, cells: u64) -> Result<()> {
+    check(file, "grid", estimate(cells, 0, 0))
+}
+
 /// An error when a run of `what` needing about `need` bytes does not fit in the memory
 /// available (`PODSEARCH_MEMORY_LIMIT`, in bytes, overrides the measured value: for tests and
 /// for leaving room to other programs).

@@ -701,10 +701,7 @@ fn cmd_navfn(a: NavfnArgs) -> Result<()> {
     field.search((gc, gr), Stop::Never);
     create_parent(&out)?;
     output::write_npy(&out, &[h + 1, w + 1], &field.to_grid(w, h))?;
-    eprintln!(
-        "wrote {}",
-        podsearch::scenario::input::shown(&out.display().to_string())
-    );
+    eprintln!("wrote {}", podsearch::scenario::input::shown(out.display()));
     Ok(())
 }
 
@@ -741,10 +738,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let (labels, _) = initial_labels(&sc, backend)?;
             create_parent(&out)?;
             output::write_npy(&out, &[sc.grid.height, sc.grid.width], &labels.label)?;
-            eprintln!(
-                "wrote {}",
-                podsearch::scenario::input::shown(&out.display().to_string())
-            );
+            eprintln!("wrote {}", podsearch::scenario::input::shown(out.display()));
             Ok(())
         }
         Cmd::Navfn(a) => cmd_navfn(a),
@@ -823,10 +817,7 @@ fn cmd_generate(
     }
     create_parent(out)?;
     output::write_atomic(out, text.as_bytes())?;
-    eprintln!(
-        "wrote {}",
-        podsearch::scenario::input::shown(&out.display().to_string())
-    );
+    eprintln!("wrote {}", podsearch::scenario::input::shown(out.display()));
     if !loadable {
         eprintln!(
             "note: not loaded to check it: a run of this {size} x {size} scenario needs about {}, more than this machine has",

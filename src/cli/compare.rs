@@ -541,7 +541,7 @@ pub fn report_text(manifest: &ShardManifest, report: &CompareReport, out: &Path)
     };
     format!(
         "{head}\nwrote into {}: {} ({} now, {} from before in {RUNS}/)",
-        crate::scenario::input::shown(&out.display().to_string()),
+        crate::scenario::input::shown(out.display()),
         file_names(&report.files),
         plural(report.ran, "run", "runs"),
         plural(report.reused, "run", "runs"),

@@ -183,16 +183,16 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
-/// Creates (or truncates) `tmp` for writing, refusing a `tmp` that is not a regular file and
-/// never following a link there.
-fn open_truncated(tmp: &Path) -> std::io::Result<std::fs::File> {
-    if let Ok(md) = std::fs::symlink_metadata(tmp) {
+/// Creates (or truncates) `path` for writing, refusing a `path` that is not a regular file
+/// and never following a link there.
+fn open_truncated(path: &Path) -> std::io::Result<std::fs::File> {
+    if let Ok(md) = std::fs::symlink_metadata(path) {
         if !md.file_type().is_file() {
             return Err(std::io::Error::new(
                 std::io::ErrorKind::AlreadyExists,
                 format!(
                     "the temporary file {} exists and is {}",
-                    tmp.display(),
+                    path.display(),
                     kind_of(&md.file_type())
                 ),
             ));
@@ -205,7 +205,7 @@ fn open_truncated(tmp: &Path) -> std::io::Result<std::fs::File> {
         use std::os::unix::fs::OpenOptionsExt;
         opts.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
     }
-    opts.open(tmp)
+    opts.open(path)
 }
 
 /// Creates `path` for writing from the start (a stream appended to as a run goes), after

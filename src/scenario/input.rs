@@ -202,8 +202,8 @@ pub fn escaped(s: &str, most: usize) -> String {
 
 /// `s` whole, control characters written as escapes: a path or name from the user in a
 /// message that must show all of it (where it wrote, on success).
-pub fn shown(s: &str) -> String {
-    escaped(s, usize::MAX)
+pub fn shown(s: impl std::fmt::Display) -> String {
+    escaped(&s.to_string(), usize::MAX)
 }
 
 /// The Levenshtein distance of `a` and `b` in characters (for "did you mean").

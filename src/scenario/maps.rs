@@ -44,15 +44,6 @@ fn check_size(path: &Path, w: usize, h: usize) -> Result<()> {
     Ok(())
 }
 
-/// A map of `w x h` cells (its header checked against the file) against the memory
-/// available, before its cells are decoded or a grid of that size is allocated
-/// ([`crate::admission::check_bytes`]; the run's own admission, with the robots and samples,
-/// comes later).
-fn admit_size(path: &Path, w: usize, h: usize) -> Result<()> {
-    let need = crate::admission::estimate((w * h) as u64, 0, 0);
-    crate::admission::check_bytes(path, "grid", need, &format!("a run on its {w} x {h} cells"))
-}
-
 /// Reads a MovingAI map (`type`, `height H`, `width W`, `map`, then H lines of W characters;
 /// `.`, `G`, `S` are free, `@`, `O`, `T`, `W` blocked, any other character refused with its
 /// line and column). The file is admitted first ([`super::input`]); see
@@ -140,7 +131,9 @@ pub fn movingai_from_bytes(bytes: &[u8], path: &Path) -> Result<Grid> {
             ),
         ));
     }
-    admit_size(path, w, h)?;
+    // against the memory available before the grid is allocated (the run's own admission,
+    // with the robots and samples, comes later)
+    crate::admission::check_grid(path, (w * h) as u64)?;
     let mut grid = Grid::new(w, h);
     let mut lines = rest.split('\n');
     for r in 0..h {
@@ -683,7 +676,8 @@ pub fn ros_from_bytes(
             format!("image of {w} x {h} pixels is over the limit of {MAX_IMAGE_PIXELS} pixels"),
         ));
     }
-    admit_size(image_path, w, h)?;
+    // against the memory available before a pixel is decoded
+    crate::admission::check_grid(image_path, (w * h) as u64)?;
     let img = reader()?.decode().map_err(img_err)?;
     if (img.width() as usize, img.height() as usize) != (w, h) {
         return Err(Error::format(

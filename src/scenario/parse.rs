@@ -226,7 +226,7 @@ fn parse_grid(g: &FileGrid, path: &Path, dir: &Path) -> Result<(Grid, Option<map
             let w = int_field(path, "grid.width", w, 1, crate::grid::MAX_SIDE as i64)?;
             let h = int_field(path, "grid.height", h, 1, crate::grid::MAX_SIDE as i64)?;
             let cells = (w * h) as u64;
-            crate::admission::check(path, "grid", crate::admission::estimate(cells, 0, 0))?;
+            crate::admission::check_grid(path, cells)?;
             Grid::new(w as usize, h as usize)
         }
         _ => {

@@ -32,12 +32,14 @@ pub(super) fn fail_flag_error(e: Error, from_file: usize, flags: &[Failure]) -> 
             Some(f) => Error::Usage(format!("--fail {}@{}: {message}", f.robot, f.iteration)),
             None => e,
         },
-        None if field == "failures" && !flags.is_empty() && from_file == 0 => {
-            Error::Usage(format!("--fail: {message}"))
+        None if field == "failures" && !flags.is_empty() => {
+            let with = if from_file > 0 {
+                " (with the scenario's [[failures]])"
+            } else {
+                ""
+            };
+            Error::Usage(format!("--fail{with}: {message}"))
         }
-        None if field == "failures" && !flags.is_empty() => Error::Usage(format!(
-            "--fail (with the scenario's [[failures]]): {message}"
-        )),
         _ => e,
     }
 }

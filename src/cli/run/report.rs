@@ -85,7 +85,7 @@ pub fn summary_lines(sc: &Scenario, sum: &RunSummary, out: &Path) -> String {
         &mut s,
         format!(
             "wrote into {}: {}",
-            crate::scenario::input::shown(&out.display().to_string()),
+            crate::scenario::input::shown(out.display()),
             crate::cli::compare::file_names(&sum.files)
         ),
     );
