@@ -1628,3 +1628,32 @@ fn every_shipped_scenario_loads() {
     }
     assert!(n >= 10, "{n} scenarios");
 }
+
+/// A deleted input's inode number, handed to a new file, does not make the new file an input
+/// (the birth time tells them apart), while the input itself and a hard link to it still are
+/// one. Without this a run's output could be refused as "an input" in a process that had read
+/// and deleted a scenario before (a library caller's, or another test's, temporary file).
+#[test]
+fn a_new_file_on_a_deleted_inputs_inode_is_no_input() {
+    use podsearch::scenario::input::{is_input, read_input, InputKind};
+    use std::os::unix::fs::MetadataExt;
+    let dir = tempfile::tempdir().unwrap();
+    let live = write(dir.path(), "live.toml", "x = 1\n");
+    read_input(&live, InputKind::Toml).unwrap();
+    let link = dir.path().join("link.toml");
+    std::fs::hard_link(&live, &link).unwrap();
+    assert!(is_input(&live).is_some() && is_input(&link).is_some());
+    let mut reused = 0;
+    for k in 0..20 {
+        let gone = write(dir.path(), &format!("gone{k}.toml"), "x = 1\n");
+        read_input(&gone, InputKind::Toml).unwrap();
+        let ino = std::fs::metadata(&gone).unwrap().ino();
+        std::fs::remove_file(&gone).unwrap();
+        let new = write(dir.path(), &format!("new{k}"), "y");
+        if std::fs::metadata(&new).unwrap().ino() == ino {
+            reused += 1;
+            assert_eq!(is_input(&new), None, "new{k} took gone{k}'s inode");
+        }
+    }
+    assert!(reused > 0, "no inode was reused: the case went untested");
+}

@@ -235,12 +235,27 @@ pub fn num(v: f64) -> String {
     }
 }
 
-/// A file this process read, by device and inode.
+/// A file this process read, by device and inode, and its birth time where the file system
+/// keeps one: an input deleted since (a library caller's temporary scenario) can hand its
+/// inode number to a new file, which is born later and is no input. A rename or another hard
+/// link keeps the birth time.
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct InputId {
     dev: u64,
     ino: u64,
+    born: Option<std::time::SystemTime>,
     path: std::path::PathBuf,
+}
+
+impl InputId {
+    /// Whether `md` is this file's metadata (a birth time missing on either side matches).
+    fn is(&self, md: &std::fs::Metadata) -> bool {
+        file_id(md) == Some((self.dev, self.ino))
+            && match (self.born, md.created().ok()) {
+                (Some(a), Some(b)) => a == b,
+                _ => true,
+            }
+    }
 }
 
 static INPUTS: std::sync::Mutex<Vec<InputId>> = std::sync::Mutex::new(Vec::new());
@@ -262,23 +277,20 @@ fn remember(path: &Path, md: &std::fs::Metadata) {
         return;
     };
     let mut inputs = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
-    if !inputs.iter().any(|i| i.dev == dev && i.ino == ino) {
+    if !inputs.iter().any(|i| i.is(md)) {
         inputs.push(InputId {
             dev,
             ino,
+            born: md.created().ok(),
             path: path.to_path_buf(),
         });
     }
 }
 
-/// The path this process read the file at `path` as (the same device and inode, through any
-/// name or link), if it read it as input ([`read_input`]).
+/// The path this process read the file at `path` as (the same device, inode and birth time,
+/// through any name or link), if it read it as input ([`read_input`]).
 pub fn is_input(path: &Path) -> Option<std::path::PathBuf> {
     let md = std::fs::metadata(path).ok()?;
-    let (dev, ino) = file_id(&md)?;
     let inputs = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
-    inputs
-        .iter()
-        .find(|i| i.dev == dev && i.ino == ino)
-        .map(|i| i.path.clone())
+    inputs.iter().find(|i| i.is(&md)).map(|i| i.path.clone())
 }
